@@ -1,0 +1,1 @@
+"""Device drivers (real and fake) for the Ommie robot rig; no knowledge of sessions."""

@@ -1,0 +1,146 @@
+"""The body motor that makes the robot 'breathe': a Dynamixel X-series servo in
+position mode with a time-based profile, so each move lasts exactly the phase it belongs to.
+
+Dynamixel's time-based profile (drive mode bit 2) reads Profile Velocity (112) as the move's
+total time and Profile Acceleration (108) as its acceleration time, both in ms; the servo then
+follows a trapezoidal velocity profile. `TimedMove` is that profile.
+"""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass
+
+import numpy as np
+
+from devices.base import DeviceInfo, Sample
+from devices.clock import NS_PER_S, Clock, seconds_to_ns
+from devices.pacing import Ticker
+
+RATE_HZ = 21.0
+ACCELERATION_SHARE = 0.25  # of each move spent accelerating (and as much decelerating)
+
+
+@dataclass(frozen=True)
+class MotorCalibration:
+    """Maps body travel (mm, 0 = rest) to servo ticks for one robot."""
+
+    rest_ticks: int = 2048
+    mm_per_tick: float = 0.0125
+    max_travel_mm: float = 20.0
+
+    def ticks(self, mm: float) -> int:
+        if not -0.5 <= mm <= self.max_travel_mm + 0.5:
+            raise ValueError(f"body position {mm} mm is outside 0..{self.max_travel_mm} mm")
+        return self.rest_ticks + round(mm / self.mm_per_tick)
+
+    def mm(self, ticks: float) -> float:
+        return (ticks - self.rest_ticks) * self.mm_per_tick
+
+
+@dataclass(frozen=True)
+class MotorReading:
+    position_ticks: int
+    position_mm: float
+    goal_ticks: int
+    goal_mm: float
+
+
+def profile_times_ms(duration_s: float) -> tuple[int, int]:
+    """(profile velocity, profile acceleration) registers for a move of `duration_s`."""
+    total = max(1, round(duration_s * 1000))
+    return total, max(0, round(total * ACCELERATION_SHARE))
+
+
+@dataclass(frozen=True)
+class TimedMove:
+    start_ns: int  # monotonic
+    from_ticks: float
+    to_ticks: float
+    total_ms: int
+    accel_ms: int
+
+    def _shape(self, t_s: float) -> tuple[float, float]:
+        """(fraction of the distance covered, acceleration in fractions per s^2) at `t_s`."""
+        total, ta = self.total_ms / 1000, min(self.accel_ms / 1000, self.total_ms / 2000)
+        if t_s <= 0:
+            return 0.0, 0.0
+        if t_s >= total:
+            return 1.0, 0.0
+        if ta == 0:
+            return t_s / total, 0.0
+        v = 1.0 / (total - ta)  # peak speed so the trapezoid covers the whole distance
+        a = v / ta
+        if t_s < ta:
+            return 0.5 * a * t_s * t_s, a
+        if t_s <= total - ta:
+            return 0.5 * a * ta * ta + v * (t_s - ta), 0.0
+        left = total - t_s
+        return 1.0 - 0.5 * a * left * left, -a
+
+    def position(self, monotonic_ns: int) -> float:
+        share, _ = self._shape((monotonic_ns - self.start_ns) / NS_PER_S)
+        return self.from_ticks + (self.to_ticks - self.from_ticks) * share
+
+    def acceleration(self, monotonic_ns: int) -> float:
+        """Ticks per s^2."""
+        _, acc = self._shape((monotonic_ns - self.start_ns) / NS_PER_S)
+        return (self.to_ticks - self.from_ticks) * acc
+
+
+class FakeBodyMotor:
+    """A servo that follows its time-based profile with a little tracking error, polled for
+    its present position at ~21 Hz like the real bus."""
+
+    name = "motor"
+    nominal_rate_hz = RATE_HZ
+
+    def __init__(self, clock: Clock, calibration: MotorCalibration | None = None, seed: int = 0):
+        self.clock = clock
+        self.calibration = calibration or MotorCalibration()
+        rest = self.calibration.rest_ticks
+        self._move = TimedMove(clock.monotonic_ns(), rest, rest, 1, 0)
+        self._lock = threading.Lock()
+        self._ticker = Ticker(clock, RATE_HZ)
+        self._rng = np.random.default_rng(seed)
+        self.moves: list[TimedMove] = []
+
+    def open(self) -> DeviceInfo:
+        return DeviceInfo("fake XL430-W250", "FAKE-DXL-1", {"id": 1, "protocol": 2.0})
+
+    def move_to_mm(self, position_mm: float, duration_s: float) -> None:
+        goal = self.calibration.ticks(position_mm)
+        total_ms, accel_ms = profile_times_ms(duration_s)
+        now = self.clock.monotonic_ns()
+        with self._lock:
+            here = self._move.position(now)
+            self._move = TimedMove(now, here, goal, total_ms, accel_ms)
+            self.moves.append(self._move)
+
+    def position_mm_at_realtime(self, realtime_ns: int) -> float:
+        return self.calibration.mm(self._move.position(self._to_mono(realtime_ns)))
+
+    def acceleration_mm_s2_at_realtime(self, realtime_ns: int) -> float:
+        return self._move.acceleration(self._to_mono(realtime_ns)) * self.calibration.mm_per_tick
+
+    def _to_mono(self, realtime_ns: int) -> int:
+        return realtime_ns - (self.clock.realtime_ns() - self.clock.monotonic_ns())
+
+    def read(self, stop: threading.Event) -> Sample[MotorReading] | None:
+        tick = self._ticker.wait(stop)
+        if tick is None:
+            return None
+        before = self.clock.monotonic_ns()
+        with self._lock:
+            move = self._move
+        lag_ns = seconds_to_ns(0.015)  # the servo trails its profile by a control period or so
+        present = round(move.position(before - lag_ns) + self._rng.normal(0, 0.6))
+        goal = round(move.to_ticks)
+        taken = self.clock.realtime_ns() - (self.clock.monotonic_ns() - before) // 2
+        cal = self.calibration
+        return Sample(
+            taken, MotorReading(present, round(cal.mm(present), 3), goal, round(cal.mm(goal), 3))
+        )
+
+    def close(self) -> None:
+        self.move_to_mm(0.0, 1.0)

@@ -1,0 +1,140 @@
+"""A simulated participant who follows breathing instructions the way people do: late by a
+personal reaction time, to a personal depth, with timing that varies from breath to breath,
+and now and then not at all (a cough, a swallow, a lost count).
+
+The participant knows nothing of cadences: it is told to reach a chest level (0 = emptied,
+1 = full) by the end of each instruction, and it keeps the segments it actually breathed, so
+tests and the pre-annotation benchmark can compare labels with the truth.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+NS_PER_S = 1_000_000_000
+RESTING_LEVEL = 0.25
+RESTING_AMPLITUDE = 0.07
+
+
+@dataclass(frozen=True)
+class Instruction:
+    start_s: float
+    duration_s: float
+    level: float
+
+
+@dataclass(frozen=True)
+class Segment:
+    start_s: float
+    end_s: float
+    level_from: float
+    level_to: float
+    deviant: bool = False
+
+
+@dataclass(frozen=True)
+class ParticipantTraits:
+    lag_s: float = 0.4
+    depth: float = 0.9
+    jitter_s: float = 0.15
+    deviance_rate: float = 0.03
+    resting_rate_hz: float = 0.25
+
+    @classmethod
+    def sample(cls, rng: np.random.Generator) -> ParticipantTraits:
+        return cls(
+            lag_s=float(rng.uniform(0.2, 0.7)),
+            depth=float(rng.uniform(0.7, 1.0)),
+            jitter_s=float(rng.uniform(0.05, 0.25)),
+            deviance_rate=float(rng.uniform(0.0, 0.06)),
+            resting_rate_hz=float(rng.uniform(0.2, 0.3)),
+        )
+
+
+def _ease(u: float) -> float:
+    return 0.5 - 0.5 * math.cos(math.pi * min(max(u, 0.0), 1.0))
+
+
+class SimulatedParticipant:
+    def __init__(self, traits: ParticipantTraits, seed: int) -> None:
+        self.traits = traits
+        self.seed = seed
+        self._t0_ns: int | None = None
+        self._segments: list[Segment] = []
+        self._starts: list[float] = []
+
+    @property
+    def segments(self) -> list[Segment]:
+        return list(self._segments)
+
+    def begin(self, t0_ns: int, instructions: Sequence[Instruction]) -> None:
+        """Start following `instructions`, timed from realtime `t0_ns`."""
+        segments = self._plan(instructions)
+        self._starts = [s.start_s for s in segments]
+        self._segments = segments
+        self._t0_ns = t0_ns
+
+    def _plan(self, instructions: Sequence[Instruction]) -> list[Segment]:
+        rng = np.random.default_rng(self.seed)
+        tr = self.traits
+        starts = [
+            max(0.0, ins.start_s + tr.lag_s + rng.normal(0.0, tr.jitter_s)) for ins in instructions
+        ]
+        for i in range(1, len(starts)):  # keep order and at least a short phase
+            starts[i] = max(starts[i], starts[i - 1] + 0.3)
+        level = RESTING_LEVEL
+        segments = []
+        for i, ins in enumerate(instructions):
+            end = (
+                starts[i + 1]
+                if i + 1 < len(instructions)
+                else ins.start_s + ins.duration_s + tr.lag_s
+            )
+            target = self._level(ins.level, level, rng)
+            deviant = bool(rng.random() < tr.deviance_rate)
+            segments.append(Segment(starts[i], end, level, target, deviant))
+            level = target
+        last_end = segments[-1].end_s if segments else 0.0
+        segments.append(Segment(last_end, last_end + 3.0, level, RESTING_LEVEL))
+        return segments
+
+    def _level(self, instructed: float, current: float, rng: np.random.Generator) -> float:
+        if instructed >= 0.5 and current < 0.5:  # a breath in, to this breath's depth
+            return float(np.clip(self.traits.depth + rng.normal(0, 0.04), 0.4, 1.05))
+        if instructed < 0.5 and current >= 0.5:  # a breath out
+            return float(np.clip(0.03 + rng.normal(0, 0.02), -0.05, 0.15))
+        return current
+
+    def chest(self, t_ns: int) -> float:
+        """Chest expansion at realtime `t_ns`: about 0 emptied, 1 full."""
+        t0 = self._t0_ns
+        resting = self._resting(t_ns / NS_PER_S)
+        if t0 is None:
+            return resting
+        t = (t_ns - t0) / NS_PER_S
+        i = bisect.bisect_right(self._starts, t) - 1
+        if i < 0:
+            return resting
+        seg = self._segments[i]
+        if t >= seg.end_s:
+            return resting
+        u = (t - seg.start_s) / max(seg.end_s - seg.start_s, 1e-6)
+        if seg.level_to == seg.level_from:  # a hold: a slow leak at the top, creep at the bottom
+            drift = -0.02 if seg.level_from >= 0.5 else 0.01
+            value = seg.level_from + drift * u
+        else:
+            value = seg.level_from + (seg.level_to - seg.level_from) * _ease(u)
+        if i == len(self._segments) - 1:  # back to normal breathing after the session
+            value = value * (1 - u) + resting * u
+        if seg.deviant:
+            value += 0.12 * math.sin(2 * math.pi * 1.3 * (t - seg.start_s)) * math.sin(math.pi * u)
+        return value
+
+    def _resting(self, t_s: float) -> float:
+        phase = 2 * math.pi * self.traits.resting_rate_hz * t_s + self.seed
+        return RESTING_LEVEL + RESTING_AMPLITUDE * math.sin(phase)

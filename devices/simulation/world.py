@@ -1,0 +1,89 @@
+"""The physics the fake devices sense, in one place so they agree with each other: the
+participant's chest drives the belt and the camera picture; the lap's sway and the robot's
+own body motion drive the IMU and shake the camera."""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable
+from dataclasses import dataclass
+
+import numpy as np
+
+from devices.simulation.egomotion import LapMotion
+from devices.simulation.participant import SimulatedParticipant
+
+NS_PER_S = 1_000_000_000
+GRAVITY = 9.80665
+FOCAL_PX = 530.0  # Pi Camera v2 at 640 px wide: 62.2 degree horizontal field of view
+CHEST_RISE_PX = 7.0  # shoulders at full inhale, seen from the robot's head
+# The camera rides on the body: as it rises the near participant drops in the picture by
+# f x travel / distance minus what the far wall drops, about 0.3 px per mm at 0.6 m and 2.5 m.
+BODY_RISE_PX_PER_MM = 0.3
+LAP_CHEST_COUPLING_M = 0.012  # the abdomen lifts a robot held in the lap
+
+
+@dataclass(frozen=True)
+class BeltFit:
+    """How the belt sits on this participant: tension at rest and per unit chest expansion."""
+
+    baseline_n: float = 4.0
+    gain_n: float = 7.0
+    drift_n_per_min: float = 0.3
+
+
+class SimulatedWorld:
+    def __init__(
+        self,
+        participant: SimulatedParticipant,
+        lap: LapMotion | None,
+        body_position_mm: Callable[[int], float] | None = None,
+        body_acceleration_mm_s2: Callable[[int], float] | None = None,
+        belt_fit: BeltFit | None = None,
+        origin_ns: int = 0,
+    ) -> None:
+        self.participant = participant
+        self.lap = lap
+        self._body_mm = body_position_mm or (lambda _t: 0.0)
+        self._body_acc = body_acceleration_mm_s2 or (lambda _t: 0.0)
+        self.belt_fit = belt_fit or BeltFit()
+        self.origin_ns = origin_ns
+
+    def _t(self, realtime_ns: int) -> float:
+        return (realtime_ns - self.origin_ns) / NS_PER_S
+
+    def belt_force_n(self, realtime_ns: int) -> float:
+        fit = self.belt_fit
+        drift = fit.drift_n_per_min * math.sin(2 * math.pi * self._t(realtime_ns) / 240.0)
+        return fit.baseline_n + fit.gain_n * self.participant.chest(realtime_ns) + drift
+
+    def camera_offsets_px(self, realtime_ns: int) -> tuple[float, float, float]:
+        """(person dy, view dx, view dy) in pixels; negative dy is up in the picture."""
+        person_dy = -CHEST_RISE_PX * self.participant.chest(realtime_ns)
+        person_dy += BODY_RISE_PX_PER_MM * self._body_mm(realtime_ns)
+        view_dx = view_dy = 0.0
+        if self.lap is not None:
+            tilt = self.lap.tilt(self._t(realtime_ns))
+            view_dx, view_dy = FOCAL_PX * tilt[1], FOCAL_PX * tilt[0]
+        return person_dy, view_dx, view_dy
+
+    def imu_motion(self, realtime_ns: int) -> tuple[tuple[float, ...], tuple[float, ...]]:
+        """(linear acceleration m/s^2 xyz, angular velocity rad/s xyz), gravity removed."""
+        t = self._t(realtime_ns)
+        ax = ay = az = 0.0
+        wx = wy = wz = 0.0
+        if self.lap is not None:
+            ax, ay, az = self.lap.acceleration(t)
+            wx, wy, wz = self.lap.angular_velocity(t)
+            az += LAP_CHEST_COUPLING_M * self._chest_acceleration(realtime_ns)
+        az += self._body_acc(realtime_ns) / 1000.0
+        return (ax, ay, az), (wx, wy, wz)
+
+    def _chest_acceleration(self, realtime_ns: int, h_s: float = 0.05) -> float:
+        h = round(h_s * NS_PER_S)
+        c = self.participant.chest
+        return (c(realtime_ns + h) - 2 * c(realtime_ns) + c(realtime_ns - h)) / (h_s * h_s)
+
+
+def noise(rng: np.random.Generator, sd: float, n: int = 3) -> tuple[float, ...]:
+    return tuple(float(v) for v in rng.normal(0.0, sd, n))

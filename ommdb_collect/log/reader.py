@@ -1,0 +1,99 @@
+"""Reads session logs with the plain `mcap` seeking reader: messages, decoded payloads and the
+final `session` metadata record."""
+
+from __future__ import annotations
+
+import json
+from collections.abc import Iterable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from mcap.exceptions import McapError
+from mcap.reader import SeekingReader
+from mcap.records import Schema
+from mcap_protobuf.decoder import DecoderFactory as ProtobufDecoderFactory
+
+from ommdb_collect.log.metadata import RECORD_NAME, SessionMetadata
+
+
+class LogError(Exception):
+    """A log that cannot be read; the message names the file and the fix."""
+
+
+@dataclass(frozen=True)
+class LogMessage:
+    topic: str
+    sequence: int
+    log_time_ns: int
+    publish_time_ns: int
+    data: Any  # a dict for JSON channels, a protobuf message for the camera
+
+
+class SessionLog:
+    def __init__(self, path: Path) -> None:
+        self.path = Path(path)
+        try:
+            self._file = self.path.open("rb")
+        except OSError as e:
+            raise LogError(f"{self.path}: cannot open ({e.strerror}); check the path") from None
+        self._decoders: dict[int, Any] = {}
+        self._reader = SeekingReader(self._file, decoder_factories=[ProtobufDecoderFactory()])
+        try:
+            self.summary = self._reader.get_summary()
+        except (McapError, ValueError, EOFError) as e:
+            self.close()
+            raise LogError(
+                f"{self.path}: not a complete MCAP log ({e}); run `collect recover {self.path}`"
+            ) from None
+        if self.summary is None:
+            self.close()
+            raise LogError(f"{self.path}: log has no summary; run `collect recover {self.path}`")
+
+    def __enter__(self) -> SessionLog:
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        self.close()
+
+    def close(self) -> None:
+        self._file.close()
+
+    @property
+    def topics(self) -> list[str]:
+        return sorted(ch.topic for ch in self.summary.channels.values())
+
+    def message_counts(self) -> dict[str, int]:
+        stats = self.summary.statistics
+        counts = stats.channel_message_counts if stats else {}
+        return {ch.topic: counts.get(cid, 0) for cid, ch in self.summary.channels.items()}
+
+    @property
+    def metadata(self) -> SessionMetadata | None:
+        records = [m for m in self._reader.iter_metadata() if m.name == RECORD_NAME]
+        return SessionMetadata.from_record(dict(records[-1].metadata)) if records else None
+
+    def messages(self, topics: Iterable[str] | None = None) -> Iterator[LogMessage]:
+        """Decoded messages in log-time order: dicts for JSON channels, protobuf otherwise."""
+        wanted = list(topics) if topics is not None else None
+        for schema, channel, message in self._reader.iter_messages(
+            topics=wanted, log_time_order=True
+        ):
+            yield LogMessage(
+                channel.topic,
+                message.sequence,
+                message.log_time,
+                message.publish_time,
+                self._decode(schema, channel.message_encoding, message.data),
+            )
+
+    def _decode(self, schema: Schema | None, encoding: str, data: bytes) -> Any:
+        if encoding == "json":
+            return json.loads(data)
+        key = schema.id if schema else 0
+        if key not in self._decoders:
+            decoder = ProtobufDecoderFactory().decoder_for(encoding, schema)
+            if decoder is None:
+                raise LogError(f"{self.path}: no decoder for {encoding!r} messages")
+            self._decoders[key] = decoder
+        return self._decoders[key](data)

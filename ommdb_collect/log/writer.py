@@ -1,0 +1,52 @@
+"""Writes a session log: zstd-compressed chunks, flushed by the caller at least every second."""
+
+from __future__ import annotations
+
+from typing import BinaryIO
+
+from mcap.writer import CompressionType, Writer
+
+from ommdb_collect.log.channels import channel_specs
+from ommdb_collect.log.metadata import RECORD_NAME, SessionMetadata
+
+PROFILE = "ommdb"
+# Large enough that chunks close on the flush interval, not on size, in a normal session.
+CHUNK_SIZE = 8 * 1024 * 1024
+
+
+class SessionLogWriter:
+    def __init__(self, stream: BinaryIO) -> None:
+        self._stream = stream
+        self._mcap = Writer(stream, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD)
+        self._mcap.start(profile=PROFILE, library="ommdb-toolkit")
+        self._channels: dict[str, int] = {}
+        for spec in channel_specs():
+            schema_id = self._mcap.register_schema(
+                spec.schema_name, spec.schema_encoding, spec.schema_data
+            )
+            self._channels[spec.topic] = self._mcap.register_channel(
+                spec.topic, spec.message_encoding, schema_id
+            )
+        self.message_count = 0
+
+    def write(self, topic: str, sequence: int, log_ns: int, publish_ns: int, data: bytes) -> None:
+        self._mcap.add_message(
+            self._channels[topic],
+            log_time=log_ns,
+            data=data,
+            publish_time=publish_ns,
+            sequence=sequence,
+        )
+        self.message_count += 1
+
+    def write_metadata(self, metadata: SessionMetadata) -> None:
+        self._mcap.add_metadata(RECORD_NAME, metadata.to_record())
+        self.flush()
+
+    def flush(self) -> None:
+        """Close the open chunk and push it to the file, so a crash loses only what follows."""
+        self._mcap.flush()
+
+    def finish(self) -> None:
+        self._mcap.finish()
+        self._stream.flush()

@@ -1,0 +1,187 @@
+"""The recorder: one reader thread per device, a bounded queue each, one writer thread.
+
+A slow disk fills the queues instead of stalling a device; what a full queue drops is counted,
+shows as a gap in the channel's `sequence`, and is reported as a session event every flush.
+Cues, events and tracking never pass a bounded queue: they are few and must not be lost.
+"""
+
+from __future__ import annotations
+
+import queue
+import threading
+from collections.abc import Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from devices.base import DeviceError, SensorDevice
+from devices.clock import Clock, seconds_to_ns
+from ommdb_collect.log.channels import CUE, EVENT, encode_json, encode_sample
+from ommdb_collect.log.writer import SessionLogWriter
+from protocols.runner import Cue
+
+QUEUE_SIZE = 256
+FLUSH_INTERVAL_S = 1.0
+RETRY_AFTER_S = 0.5
+_WRITER_IDLE_S = 0.05  # host seconds the writer waits when no reader wakes it
+
+Message = tuple[str, int, int, int, bytes]  # topic, sequence, log ns, publish ns, data
+
+
+@dataclass
+class DeviceStats:
+    name: str
+    nominal_rate_hz: float
+    received: int = 0
+    dropped: int = 0
+    errors: int = 0
+    first_ns: int | None = None
+    last_ns: int | None = None
+
+    def rate_hz(self) -> float:
+        if self.first_ns is None or self.last_ns is None or self.received < 2:
+            return 0.0
+        return (self.received - 1) / max((self.last_ns - self.first_ns) / 1e9, 1e-9)
+
+
+class Recorder:
+    def __init__(
+        self,
+        clock: Clock,
+        log: SessionLogWriter,
+        devices: Sequence[SensorDevice],
+        queue_size: int = QUEUE_SIZE,
+        flush_interval_s: float = FLUSH_INTERVAL_S,
+    ) -> None:
+        self.clock = clock
+        self.log = log
+        self.devices = list(devices)
+        self.flush_interval_ns = seconds_to_ns(flush_interval_s)
+        self.stats = {d.name: DeviceStats(d.name, d.nominal_rate_hz) for d in self.devices}
+        self._queues: dict[str, queue.Queue[Message]] = {
+            d.name: queue.Queue(maxsize=queue_size) for d in self.devices
+        }
+        self._events: queue.SimpleQueue[Message] = queue.SimpleQueue()
+        self._event_seq = {CUE: 0, EVENT: 0}
+        self._seq_lock = threading.Lock()
+        self._stop_readers = threading.Event()
+        self._stop_writer = threading.Event()
+        self._wake = threading.Event()
+        self._readers = [
+            threading.Thread(target=self._read_loop, args=(d,), name=f"read-{d.name}", daemon=True)
+            for d in self.devices
+        ]
+        self._writer = threading.Thread(target=self._write_loop, name="writer", daemon=True)
+        self._reported_drops: dict[str, int] = {d.name: 0 for d in self.devices}
+        self.writer_error: BaseException | None = None
+
+    # -- the sink the protocol runner and the CLI talk to -------------------------------------
+    def cue(self, cue: Cue) -> None:
+        payload = {
+            "index": cue.index,
+            "cycle": cue.cycle,
+            "phase": cue.phase.value,
+            "planned_start_ns": cue.planned_start_ns,
+            "actual_start_ns": cue.actual_start_ns,
+            "planned_duration_s": cue.planned_duration_s,
+        }
+        self._post(CUE, payload, cue.actual_start_ns)
+
+    def event(self, kind: str, message: str, **fields: Any) -> None:
+        self._post(EVENT, {"kind": kind, "message": message, "fields": fields}, None)
+
+    def _post(self, topic: str, payload: dict[str, Any], publish_ns: int | None) -> None:
+        now = self.clock.realtime_ns()
+        with self._seq_lock:
+            seq = self._event_seq[topic]
+            self._event_seq[topic] += 1
+        self._events.put((topic, seq, now, publish_ns or now, encode_json(payload)))
+
+    # -- lifecycle ------------------------------------------------------------------------------
+    def start(self) -> None:
+        self._writer.start()
+        for t in self._readers:
+            t.start()
+
+    def stop(self) -> None:
+        """Stop the readers, write everything already queued, flush. Idempotent."""
+        self._stop_readers.set()
+        for t in self._readers:
+            t.join()
+        self._stop_writer.set()
+        self._writer.join()
+        if self.writer_error is not None:
+            raise self.writer_error
+
+    # -- threads --------------------------------------------------------------------------------
+    def _read_loop(self, device: SensorDevice) -> None:
+        stats, q, stop = self.stats[device.name], self._queues[device.name], self._stop_readers
+        sequence = 0
+        while not stop.is_set():
+            try:
+                sample = device.read(stop)
+            except DeviceError as e:
+                stats.errors += 1
+                self.event("dropout", f"{device.name}: {e}", device=device.name)
+                retry_at = self.clock.monotonic_ns() + seconds_to_ns(RETRY_AFTER_S)
+                if not self.clock.sleep_until(retry_at, stop):
+                    break
+                continue
+            if sample is None:
+                break
+            log_ns = self.clock.realtime_ns()
+            topic, data = encode_sample(sample.value, sample.taken_ns)
+            try:
+                q.put_nowait((topic, sequence, log_ns, sample.taken_ns, data))
+            except queue.Full:
+                stats.dropped += 1
+            else:
+                self._wake.set()
+                stats.received += 1
+                stats.first_ns = stats.first_ns or sample.taken_ns
+                stats.last_ns = sample.taken_ns
+            sequence += 1
+
+    def _write_loop(self) -> None:
+        try:
+            last_flush = self.clock.monotonic_ns()
+            while True:
+                finishing = self._stop_writer.is_set()
+                wrote = self._drain()
+                now = self.clock.monotonic_ns()
+                if now - last_flush >= self.flush_interval_ns or finishing:
+                    self._report_drops()
+                    self._drain()
+                    self.log.flush()
+                    last_flush = now
+                if finishing:
+                    return
+                if not wrote:
+                    self._wake.wait(_WRITER_IDLE_S)
+                    self._wake.clear()
+        except BaseException as e:  # surfaced by stop(); the readers keep their devices alive
+            self.writer_error = e
+
+    def _drain(self) -> int:
+        n = 0
+        sources: list[Any] = [self._events, *self._queues.values()]
+        for q in sources:
+            while True:
+                try:
+                    msg = q.get_nowait()
+                except queue.Empty:
+                    break
+                self.log.write(*msg)
+                n += 1
+        return n
+
+    def _report_drops(self) -> None:
+        for name, stats in self.stats.items():
+            new = stats.dropped - self._reported_drops[name]
+            if new > 0:
+                self._reported_drops[name] = stats.dropped
+                self.event(
+                    "drop",
+                    f"{name}: queue full, {new} samples dropped ({stats.dropped} in all)",
+                    device=name,
+                    dropped=new,
+                )

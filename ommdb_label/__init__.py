@@ -1,0 +1,1 @@
+"""Labeling and release building for OMMDB: reads the session logs written by `collect`."""

@@ -1,0 +1,1 @@
+"""The study protocol: conditions, cadences, phase schedules, chimes and the runner."""
