@@ -30,9 +30,8 @@ class Ticker:
         if self.start_ns is None:
             self.start_ns = self.clock.monotonic_ns()
         if self.buffer is not None:
-            oldest_kept = (
-                self.clock.monotonic_ns() - self.start_ns
-            ) // self.period_ns - self.buffer
+            newest = (self.clock.monotonic_ns() - self.start_ns) // self.period_ns
+            oldest_kept = newest - self.buffer + 1
             if oldest_kept > self._next:
                 self.skipped += oldest_kept - self._next
                 self._next = oldest_kept

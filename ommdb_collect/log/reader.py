@@ -38,8 +38,8 @@ class SessionLog:
         except OSError as e:
             raise LogError(f"{self.path}: cannot open ({e.strerror}); check the path") from None
         self._decoders: dict[int, Any] = {}
-        self._reader = SeekingReader(self._file, decoder_factories=[ProtobufDecoderFactory()])
         try:
+            self._reader = SeekingReader(self._file)
             self.summary = self._reader.get_summary()
         except (McapError, ValueError, EOFError) as e:
             self.close()

@@ -1,0 +1,3 @@
+from ommdb_collect.cli import main
+
+main()

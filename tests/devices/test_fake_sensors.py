@@ -1,0 +1,127 @@
+import io
+import itertools
+import threading
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from devices.belt import FakeBelt
+from devices.camera import FakeCamera
+from devices.clock import NS_PER_S, ManualClock, ScaledClock
+from devices.imu import FakeImu
+from devices.pacing import Ticker
+from devices.simulation.egomotion import LapMotion
+from devices.simulation.participant import Instruction, ParticipantTraits, SimulatedParticipant
+from devices.simulation.scene import SyntheticScene
+from devices.simulation.world import SimulatedWorld
+
+STOP = threading.Event()
+
+
+def box_instructions(cycles=4):
+    levels = [1.0, 1.0, 0.0, 0.0]
+    return [Instruction(4.0 * i, 4.0, levels[i % 4]) for i in range(4 * cycles)]
+
+
+def test_participant_follows_with_lag_depth_and_deviance_marks():
+    traits = ParticipantTraits(lag_s=0.5, depth=0.9, jitter_s=0.0, deviance_rate=0.0)
+    p = SimulatedParticipant(traits, seed=1)
+    p.begin(0, box_instructions())
+    seg = p.segments
+    assert seg[0].start_s == pytest.approx(0.5) and seg[1].start_s == pytest.approx(4.5)
+    at = lambda s: p.chest(round(s * NS_PER_S))  # noqa: E731
+    assert at(6.5) > 0.8  # holding at the top
+    assert at(14.5) < 0.15  # holding at the bottom
+    assert at(2.5) == pytest.approx((0.25 + seg[0].level_to) / 2, abs=0.05)  # mid-inhale
+    assert not any(s.deviant for s in seg)
+    restless = SimulatedParticipant(ParticipantTraits(deviance_rate=1.0), seed=1)
+    restless.begin(0, box_instructions())
+    assert all(s.deviant for s in restless.segments[:-1])
+
+
+def test_belt_is_stamped_start_plus_i_periods_and_follows_the_chest():
+    clock = ManualClock()
+    person = SimulatedParticipant(ParticipantTraits(jitter_s=0, deviance_rate=0), seed=2)
+    world = SimulatedWorld(person, None, origin_ns=clock.realtime_ns())
+    person.begin(clock.realtime_ns(), box_instructions())
+    belt = FakeBelt(clock, world.belt_force_n)
+    samples = [belt.read(STOP) for _ in range(320)]  # 16 s
+    start = samples[0].taken_ns
+    assert [s.taken_ns - start for s in samples] == [i * 50_000_000 for i in range(320)]
+    force = np.array([s.value.force_n for s in samples])
+    top, bottom = force[120:150].mean(), force[280:310].mean()  # 6-7.5 s and 14-15.5 s
+    assert top - bottom > 4 * 0.8  # gain x depth newtons between full and empty
+
+
+def test_imu_feels_the_lap_but_not_the_table():
+    def run(lap):
+        clock = ManualClock()
+        person = SimulatedParticipant(ParticipantTraits(), seed=3)
+        world = SimulatedWorld(person, lap, origin_ns=clock.realtime_ns())
+        imu = FakeImu(clock, world.imu_motion)
+        imu.open()
+        readings = [imu.read(STOP) for _ in range(24 * 20)]
+        gaps = {b.taken_ns - a.taken_ns for a, b in itertools.pairwise(readings)}
+        assert gaps == {round(NS_PER_S / 24)}
+        acc = np.array([r.value.linear_acceleration for r in readings])
+        gyro = np.array([r.value.angular_velocity for r in readings])
+        return acc.std(), gyro.std(), readings[-1].value.calibration
+
+    table_acc, table_gyro, calibration = run(None)
+    lap_acc, lap_gyro, _ = run(LapMotion(seed=4))
+    assert table_acc < 0.03 and table_gyro < 0.004
+    assert lap_acc > 2 * table_acc and lap_gyro > 2 * table_gyro
+    assert (calibration.system, calibration.gyro) == (3, 3)
+
+
+def decode(jpeg: bytes) -> np.ndarray:
+    image = Image.open(io.BytesIO(jpeg))
+    assert image.format == "JPEG" and image.size == (640, 360)
+    return np.asarray(image.convert("L"), dtype=float)
+
+
+def test_scene_person_rises_and_view_shakes():
+    scene = SyntheticScene(seed=5, max_shake_px=3)
+    rest, raised = decode(scene.render(0, 0, 0)), decode(scene.render(-6, 0, 0))
+    shaken = decode(scene.render(0, 2, 0))
+
+    def best_shift(a, b, axis):
+        errors = {
+            k: np.abs(np.roll(a, k, axis=axis) - b)[30:-30, 30:-30].mean() for k in range(-8, 9)
+        }
+        return min(errors, key=errors.get)
+
+    centre = slice(200, 440)
+    assert best_shift(rest[:, centre], raised[:, centre], axis=0) == -6
+    assert best_shift(rest, shaken, axis=1) == -2
+    assert scene.render(0, 9, 0) == scene.render(0, 3, 0)  # clamped to the declared range
+
+
+def test_camera_stamps_sensor_time_and_drops_only_past_its_buffer():
+    clock = ManualClock()
+    scene = SyntheticScene(seed=6)
+    cam = FakeCamera(clock, scene, lambda _t: (0.0, 0.0, 0.0), buffer_count=6)
+    cam.open()
+    frames = [cam.read(STOP) for _ in range(30)]
+    offset = clock.realtime_ns() - clock.monotonic_ns()
+    for s in frames:
+        assert s.taken_ns == s.value.sensor_timestamp_ns + offset
+        decode(s.value.jpeg)
+    period = NS_PER_S / 30
+    steps = np.diff([s.value.sensor_timestamp_ns for s in frames]) / period
+    assert np.allclose(steps, 1, atol=0.01)
+    clock.advance(1.0)  # the reader stalls for 30 frame periods; 6 are buffered
+    late = cam.read(STOP)
+    skipped = (late.value.sensor_timestamp_ns - frames[-1].value.sensor_timestamp_ns) / period
+    assert round(skipped) == 30 - 6 + 1
+
+
+def test_ticker_waits_on_the_clock_and_stops_on_request():
+    clock = ScaledClock(speed=100)
+    ticker = Ticker(clock, rate_hz=20)
+    ticks = [ticker.wait(STOP) for _ in range(21)]
+    assert clock.monotonic_ns() >= ticks[0].monotonic_ns + NS_PER_S  # a clock second passed
+    stop = threading.Event()
+    stop.set()
+    assert ticker.wait(stop) is None

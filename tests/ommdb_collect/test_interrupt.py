@@ -1,0 +1,59 @@
+"""Ctrl+C or SIGTERM mid-session: stops within a second, the log is finished and readable."""
+
+import signal
+import subprocess
+import sys
+import time
+
+import pytest
+from mcap.reader import SeekingReader
+
+from tests.ommdb_collect.mcap_read import read_raw
+
+
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+def test_signal_finishes_an_incomplete_log(data_dir, signum):
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "ommdb_collect",
+            "run",
+            "--rig",
+            "fake",
+            "--speed",
+            "5",
+            "--yes",
+            "--condition",
+            "breathing-table",
+            "--cadence",
+            "535",
+            "--participant",
+            "42",
+            "--data",
+            str(data_dir),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    path = data_dir / "raw" / "42" / "42_breathing-table_535.mcap"
+    deadline = time.monotonic() + 20
+    while not path.exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    time.sleep(2.0)  # about 10 s of session at 5x
+    sent = time.monotonic()
+    proc.send_signal(signum)
+    _out, err = proc.communicate(timeout=10)
+    assert time.monotonic() - sent < 1.0
+    assert proc.returncode == 1
+    assert signal.Signals(signum).name in err and "incomplete" in err
+    with path.open("rb") as f:  # the plain seeking reader needs the summary and index
+        summary = SeekingReader(f).get_summary()
+    assert summary is not None and summary.statistics.message_count > 0
+    topics, metadata, _ = read_raw(path)
+    final = metadata[-1]
+    assert final["completed"] == "false"
+    assert final["end_reason"] == f"interrupted by {signal.Signals(signum).name}"
+    assert 0 < len(topics["/protocol/cue"]) < 24
+    assert len(topics["/belt/force"]) > 100
