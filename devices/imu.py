@@ -69,7 +69,8 @@ class FakeImu:
         tick = self._ticker.wait(stop)
         if tick is None:
             return None
-        taken = self.clock.realtime_ns()
+        # Stamped when due, not when the thread got round to it: the sensor samples on its own.
+        taken = tick.monotonic_ns + (self.clock.realtime_ns() - self.clock.monotonic_ns())
         accel, gyro = self.motion(taken)
         a = accel + self._rng.normal(0, self.accel_noise, 3)
         w = gyro + self._rng.normal(0, self.gyro_noise, 3)

@@ -130,13 +130,12 @@ class FakeBodyMotor:
         tick = self._ticker.wait(stop)
         if tick is None:
             return None
-        before = self.clock.monotonic_ns()
         with self._lock:
             move = self._move
         lag_ns = seconds_to_ns(0.015)  # the servo trails its profile by a control period or so
-        present = round(move.position(before - lag_ns) + self._rng.normal(0, 0.6))
+        present = round(move.position(tick.monotonic_ns - lag_ns) + self._rng.normal(0, 0.6))
         goal = round(move.to_ticks)
-        taken = self.clock.realtime_ns() - (self.clock.monotonic_ns() - before) // 2
+        taken = tick.monotonic_ns + (self.clock.realtime_ns() - self.clock.monotonic_ns())
         cal = self.calibration
         return Sample(
             taken, MotorReading(present, round(cal.mm(present), 3), goal, round(cal.mm(goal), 3))

@@ -10,7 +10,7 @@ from __future__ import annotations
 import queue
 import threading
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from typing import Any
 
 from devices.base import DeviceError, SensorDevice
@@ -76,14 +76,7 @@ class Recorder:
 
     # -- the sink the protocol runner and the CLI talk to -------------------------------------
     def cue(self, cue: Cue) -> None:
-        payload = {
-            "index": cue.index,
-            "cycle": cue.cycle,
-            "phase": cue.phase.value,
-            "planned_start_ns": cue.planned_start_ns,
-            "actual_start_ns": cue.actual_start_ns,
-            "planned_duration_s": cue.planned_duration_s,
-        }
+        payload = asdict(cue) | {"phase": cue.phase.value}
         self._post(CUE, payload, cue.actual_start_ns)
 
     def event(self, kind: str, message: str, **fields: Any) -> None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import json
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import asdict, dataclass
 from typing import Any
 
 from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
@@ -153,52 +153,29 @@ def _frame(frame: Frame, taken_ns: int) -> bytes:
 
 
 def _imu(r: ImuReading, _taken_ns: int) -> bytes:
-    c = r.calibration
     return encode_json(
         {
             "linear_acceleration": _vector(r.linear_acceleration),
             "angular_velocity": _vector(r.angular_velocity),
-            "calibration": {"system": c.system, "gyro": c.gyro, "accel": c.accel, "mag": c.mag},
+            "calibration": asdict(r.calibration),
         }
     )
 
 
-def _motor(r: MotorReading, _taken_ns: int) -> bytes:
-    return encode_json(
-        {
-            "position_ticks": r.position_ticks,
-            "position_mm": r.position_mm,
-            "goal_ticks": r.goal_ticks,
-            "goal_mm": r.goal_mm,
-        }
-    )
-
-
-def _belt(r: BeltReading, _taken_ns: int) -> bytes:
-    return encode_json({"force_n": r.force_n})
+def _fields(reading: Any, _taken_ns: int) -> bytes:
+    """Readings whose dataclass fields are the message's fields, one to one."""
+    return encode_json(asdict(reading))
 
 
 def _tracking(t: Tracking, _taken_ns: int) -> bytes:
-    return encode_json(
-        {
-            "source": t.source,
-            "reference": t.reference,
-            "leap_status": t.leap_status,
-            "synchronised": t.synchronised,
-            "offset_s": t.offset_s,
-            "rms_offset_s": t.rms_offset_s,
-            "root_delay_s": t.root_delay_s,
-            "root_dispersion_s": t.root_dispersion_s,
-            "frequency_ppm": t.frequency_ppm,
-        }
-    )
+    return encode_json(asdict(t) | {"synchronised": t.synchronised})
 
 
 SAMPLE_ENCODERS: dict[type, tuple[str, Callable[[Any, int], bytes]]] = {
     Frame: (CAMERA, _frame),
     ImuReading: (IMU, _imu),
-    MotorReading: (MOTOR, _motor),
-    BeltReading: (BELT, _belt),
+    MotorReading: (MOTOR, _fields),
+    BeltReading: (BELT, _fields),
     Tracking: (TRACKING, _tracking),
 }
 

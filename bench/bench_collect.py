@@ -1,0 +1,149 @@
+"""Benchmarks of the recording path; prints figures and ratios against baselines run here.
+
+.venv/bin/python bench/bench_collect.py
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+from mcap.writer import CompressionType, Writer
+
+from devices.simulation.egomotion import LapMotion
+from devices.simulation.scene import SyntheticScene
+from ommdb_collect.log.channels import BELT, encode_json
+from ommdb_collect.log.writer import SessionLogWriter
+
+
+def lap_offsets(n: int) -> list[tuple[float, float, float]]:
+    lap = LapMotion(seed=1)
+    out = []
+    for i in range(n):
+        t = i / 30
+        tilt = lap.tilt(t)
+        out.append((-7 * (0.5 + 0.5 * np.sin(2 * np.pi * t / 16)), 530 * tilt[1], 530 * tilt[0]))
+    return out
+
+
+def bench_scene(n: int = 900) -> None:
+    offsets = lap_offsets(n)
+    scene = SyntheticScene(seed=2, max_shake_px=3)
+    start = time.perf_counter()
+    for o in offsets:
+        scene._encode(*scene._key(*o))  # baseline: encode every frame
+    encode_fps = n / (time.perf_counter() - start)
+    warm = time.perf_counter()
+    scene.prewarm()
+    prewarm_s = time.perf_counter() - warm
+    start = time.perf_counter()
+    for o in offsets:
+        scene.render(*o)
+    cached_fps = n / (time.perf_counter() - start)
+    print(f"scene: encode every frame {encode_fps:8.0f} fps (baseline)")
+    print(f"scene: memoised render    {cached_fps:8.0f} fps  ratio {cached_fps / encode_fps:6.0f}x")
+    print(f"scene: prewarm of {scene.distinct_frames} pictures {prewarm_s:.2f} s")
+    print(f"scene: 50x speed needs    {30 * 50:8.0f} fps")
+
+
+def bench_writer(n: int = 20 * 3600) -> None:
+    """An hour of belt samples: our writer (a flush per second) against a bare mcap Writer."""
+    payloads = [encode_json({"force_n": 5 + np.sin(i / 20)}) for i in range(n)]
+
+    def bare() -> float:
+        buf = io.BytesIO()
+        w = Writer(buf, compression=CompressionType.ZSTD)
+        w.start()
+        sid = w.register_schema("b", "jsonschema", b"{}")
+        cid = w.register_channel(BELT, "json", sid)
+        start = time.perf_counter()
+        for i, p in enumerate(payloads):
+            w.add_message(cid, log_time=i, data=p, publish_time=i, sequence=i)
+        w.finish()
+        return time.perf_counter() - start
+
+    def ours() -> float:
+        buf = io.BytesIO()
+        w = SessionLogWriter(buf)
+        start = time.perf_counter()
+        for i, p in enumerate(payloads):
+            w.write(BELT, i, i, i, p)
+            if i % 20 == 19:
+                w.flush()
+        w.finish()
+        return time.perf_counter() - start
+
+    base, mine = bare(), ours()
+    print(f"writer: bare mcap Writer    {n / base:9.0f} msg/s (baseline)")
+    print(
+        f"writer: SessionLogWriter    {n / mine:9.0f} msg/s  takes {mine / base:.2f}x the"
+        " baseline's time, flushing every 20 messages (1 s of belt)"
+    )
+
+
+def bench_session(speed: float = 50) -> None:
+    with tempfile.TemporaryDirectory() as tmp:
+        start = time.perf_counter()
+        subprocess.run(
+            [
+                sys.executable,
+                "-m",
+                "ommdb_collect",
+                "run",
+                "--rig",
+                "fake",
+                "--speed",
+                str(speed),
+                "--yes",
+                "--condition",
+                "breathing-lap",
+                "--cadence",
+                "4444",
+                "--participant",
+                "101",
+                "--data",
+                tmp,
+            ],
+            check=True,
+            capture_output=True,
+        )
+        wall = time.perf_counter() - start
+        path = Path(tmp) / "raw" / "101" / "101_breathing-lap_4444.mcap"
+        report = json.loads(
+            subprocess.run(
+                [sys.executable, "-m", "ommdb_collect", "inspect", "--json", str(path)],
+                check=True,
+                capture_output=True,
+                text=True,
+            ).stdout
+        )
+        from ommdb_collect.log.reader import SessionLog
+
+        with SessionLog(path) as log:
+            late = [
+                (m.data["actual_start_ns"] - m.data["planned_start_ns"]) / speed / 1e6
+                for m in log.messages(["/protocol/cue"])
+            ]
+    ideal = 95 / speed
+    print(
+        f"session: 95 s of clock at {speed:g}x: wall {wall:.2f} s, ideal {ideal:.2f} s, "
+        f"ratio {wall / ideal:.2f}x (process start and camera prewarm included)"
+    )
+    for c in report["channels"]:
+        print(
+            f"session: {c['topic']:<16} {c['count']:5d} msgs {c['mean_rate_hz']:7.2f} Hz "
+            f"largest gap {c['largest_gap_s']:.3f} s"
+        )
+    print(f"session: cue lateness in host ms: median {np.median(late):.2f}, max {np.max(late):.2f}")
+
+
+if __name__ == "__main__":
+    bench_scene()
+    bench_writer()
+    bench_session()
