@@ -141,7 +141,7 @@ def run(
             speed,
             on_start,
         )
-    except DeviceError as e:
+    except (DeviceError, SessionError) as e:
         fail(str(e))
     finally:
         if live is not None:

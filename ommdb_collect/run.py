@@ -62,9 +62,16 @@ def run_session(
     on_start: Callable[[RunResult, ProtocolRunner], None] | None = None,
 ) -> RunResult:
     devices = rig.open()
-    session, path, stream = create_log(
-        data_dir, participant, settings.condition.name, settings.cadence.name
-    )
+    try:
+        session, path, stream = create_log(
+            data_dir, participant, settings.condition.name, settings.cadence.name
+        )
+    except OSError as e:
+        rig.close()
+        raise SessionError(
+            f"{data_dir}: cannot create the session log ({e.strerror}); "
+            "choose a writable --data folder"
+        ) from None
     log = SessionLogWriter(stream)
     meta = SessionMetadata(
         session_id=str(session),
@@ -74,10 +81,10 @@ def run_session(
         planned_duration_s=settings.duration_s,
         protocol=settings.as_dict(),
         rig=rig.name,
+        rig_profile=rig.description,
         devices={
             name: {"model": i.model, "serial": i.serial, **i.details} for name, i in devices.items()
-        }
-        | {"rig": rig.description},
+        },
         host=socket.gethostname(),
         software_version=__version__,
         started_ns=clock.realtime_ns(),

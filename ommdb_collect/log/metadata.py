@@ -12,7 +12,7 @@ from dataclasses import asdict, dataclass, field, fields
 from typing import Any
 
 RECORD_NAME = "session"
-_JSON_FIELDS = ("protocol", "devices", "drops")
+_JSON_FIELDS = ("protocol", "rig_profile", "devices", "drops")
 
 
 @dataclass
@@ -24,6 +24,7 @@ class SessionMetadata:
     planned_duration_s: float
     protocol: dict[str, Any]
     rig: str
+    rig_profile: dict[str, Any]
     devices: dict[str, Any]
     host: str
     software_version: str

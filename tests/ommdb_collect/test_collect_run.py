@@ -33,6 +33,7 @@ METADATA_KEYS = {
     "planned_duration_s",
     "protocol",
     "rig",
+    "rig_profile",
     "devices",
     "host",
     "software_version",
@@ -265,6 +266,27 @@ def test_inspect_text_and_json(session):
     assert all(c["sequence_gaps"] == 0 for c in channels.values())
     assert report["metadata"]["completed"] is True
     assert report["metadata"]["session_id"] == "101_breathing-lap_4444"
+
+
+def test_unwritable_data_folder_is_one_line_exit_1(tmp_path):
+    blocker = tmp_path / "not-a-folder"
+    blocker.write_text("a file where the data folder should be")
+    done = collect(
+        *RUN,
+        "--condition",
+        "breathing-lap",
+        "--cadence",
+        "4444",
+        "--participant",
+        "101",
+        "--data",
+        str(blocker),
+    )
+    assert done.returncode == 1
+    errors = [line for line in done.stderr.splitlines() if line.startswith("error")]
+    assert len(errors) == 1 and "not-a-folder" in errors[0] and "--data" in errors[0]
+    assert "Traceback" not in done.stderr
+    assert blocker.read_text() == "a file where the data folder should be"
 
 
 def test_inspect_bad_file_one_line_exit_1(tmp_path):
