@@ -28,9 +28,36 @@ class DeviceError(Exception):
     """An expected device failure; its message is one line naming the device and the fix."""
 
 
+@dataclass(frozen=True)
+class Notice:
+    kind: str  # e.g. drop, late, dropout, reconnect, resync
+    message: str
+    fields: dict[str, Any] = field(default_factory=dict)
+
+
+class NoticeBoard:
+    """What a driver noticed between reads (dropped frames, a reconnect), for the session log."""
+
+    def __init__(self) -> None:
+        self._items: list[Notice] = []
+        self._lock = threading.Lock()
+
+    def post(self, kind: str, message: str, **fields: Any) -> None:
+        with self._lock:
+            self._items.append(Notice(kind, message, fields))
+
+    def drain(self) -> list[Notice]:
+        if not self._items:
+            return []
+        with self._lock:
+            items, self._items = self._items, []
+        return items
+
+
 class SensorDevice(Protocol[T]):
     name: str
     nominal_rate_hz: float
+    notices: NoticeBoard
 
     def open(self) -> DeviceInfo: ...
 

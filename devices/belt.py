@@ -11,8 +11,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from devices.base import DeviceInfo, Sample
-from devices.clock import Clock
+from devices.base import DeviceInfo, NoticeBoard, Sample
+from devices.clock import Clock, realtime_offset_ns
 from devices.pacing import Ticker
 
 PERIOD_MS = 50
@@ -32,6 +32,7 @@ class FakeBelt:
         self, clock: Clock, force_n: Callable[[int], float], seed: int = 0, noise_n: float = 0.02
     ):
         self.clock = clock
+        self.notices = NoticeBoard()
         self.force_n = force_n
         self.noise_n = noise_n
         self._ticker = Ticker(clock, RATE_HZ)
@@ -47,8 +48,8 @@ class FakeBelt:
         tick = self._ticker.wait(stop)
         if tick is None:
             return None
-        if self._start_real_ns is None:
-            self._start_real_ns = self.clock.realtime_ns()
+        if self._start_real_ns is None:  # the belt started sampling when the first tick was due
+            self._start_real_ns = tick.monotonic_ns + realtime_offset_ns(self.clock)
         taken_ns = self._start_real_ns + tick.index * self._ticker.period_ns
         force = self.force_n(taken_ns) + float(self._rng.normal(0, self.noise_n))
         return Sample(taken_ns, BeltReading(round(force, 3)))

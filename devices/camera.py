@@ -8,8 +8,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from devices.base import DeviceInfo, Sample
-from devices.clock import Clock
+from devices.base import DeviceInfo, NoticeBoard, Sample
+from devices.clock import Clock, realtime_offset_ns
 from devices.pacing import Ticker
 from devices.simulation.scene import SyntheticScene
 
@@ -45,6 +45,7 @@ class FakeCamera:
         buffer_count: int = BUFFER_COUNT,
     ) -> None:
         self.clock = clock
+        self.notices = NoticeBoard()
         self.scene = scene
         self.offsets_px = offsets_px
         self._ticker = Ticker(clock, FPS, buffer=buffer_count)
@@ -62,7 +63,7 @@ class FakeCamera:
             return None
         # Exposure jitter of a real sensor: a few microseconds around the nominal period.
         sensor_ns = tick.monotonic_ns + int(self._rng.normal(0, 20_000))
-        taken_ns = sensor_ns + (self.clock.realtime_ns() - self.clock.monotonic_ns())
+        taken_ns = sensor_ns + realtime_offset_ns(self.clock)
         jpeg = self.scene.render(*self.offsets_px(taken_ns))
         return Sample(taken_ns, Frame(jpeg, WIDTH, HEIGHT, sensor_ns))
 

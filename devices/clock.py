@@ -28,6 +28,12 @@ def seconds_to_ns(seconds: float) -> int:
     return round(seconds * NS_PER_S)
 
 
+def realtime_offset_ns(clock: Clock) -> int:
+    """Realtime minus monotonic now: adds to a monotonic stamp to make it a realtime one.
+    It changes whenever chrony slews or steps the realtime clock, so sample it often."""
+    return clock.realtime_ns() - clock.monotonic_ns()
+
+
 class SystemClock:
     """The host's own clocks; realtime is what chrony keeps in sync."""
 

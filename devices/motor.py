@@ -13,8 +13,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from devices.base import DeviceInfo, Sample
-from devices.clock import NS_PER_S, Clock, seconds_to_ns
+from devices.base import DeviceError, DeviceInfo, NoticeBoard, Sample
+from devices.clock import NS_PER_S, Clock, realtime_offset_ns, seconds_to_ns
 from devices.pacing import Ticker
 
 RATE_HZ = 21.0
@@ -97,6 +97,7 @@ class FakeBodyMotor:
 
     def __init__(self, clock: Clock, calibration: MotorCalibration | None = None, seed: int = 0):
         self.clock = clock
+        self.notices = NoticeBoard()
         self.calibration = calibration or MotorCalibration()
         rest = self.calibration.rest_ticks
         self._move = TimedMove(clock.monotonic_ns(), rest, rest, 1, 0)
@@ -124,7 +125,7 @@ class FakeBodyMotor:
         return self._move.acceleration(self._to_mono(realtime_ns)) * self.calibration.mm_per_tick
 
     def _to_mono(self, realtime_ns: int) -> int:
-        return realtime_ns - (self.clock.realtime_ns() - self.clock.monotonic_ns())
+        return realtime_ns - realtime_offset_ns(self.clock)
 
     def read(self, stop: threading.Event) -> Sample[MotorReading] | None:
         tick = self._ticker.wait(stop)
@@ -135,7 +136,7 @@ class FakeBodyMotor:
         lag_ns = seconds_to_ns(0.015)  # the servo trails its profile by a control period or so
         present = round(move.position(tick.monotonic_ns - lag_ns) + self._rng.normal(0, 0.6))
         goal = round(move.to_ticks)
-        taken = tick.monotonic_ns + (self.clock.realtime_ns() - self.clock.monotonic_ns())
+        taken = tick.monotonic_ns + realtime_offset_ns(self.clock)
         cal = self.calibration
         return Sample(
             taken, MotorReading(present, round(cal.mm(present), 3), goal, round(cal.mm(goal), 3))
@@ -143,3 +144,136 @@ class FakeBodyMotor:
 
     def close(self) -> None:
         self.move_to_mm(0.0, 1.0)
+
+
+# X-series control table (protocol 2.0): address, size in bytes
+DRIVE_MODE = (10, 1)
+OPERATING_MODE = (11, 1)
+TORQUE_ENABLE = (64, 1)
+PROFILE_ACCELERATION = (108, 4)
+PROFILE_VELOCITY = (112, 4)
+GOAL_POSITION = (116, 4)
+PRESENT_POSITION = (132, 4)
+TIME_BASED_PROFILE = 0x04  # drive mode bit 2
+POSITION_CONTROL = 3
+
+
+class DynamixelBodyMotor:
+    """The body servo through dynamixel-sdk (protocol 2.0), e.g. an XL430 on a U2D2 adapter.
+
+    The runner's moves and the 21 Hz position poll come from different threads; one lock keeps
+    their packets from interleaving on the bus. On every exit the body goes back to rest and the
+    torque is left as it was found.
+    """
+
+    name = "motor"
+    nominal_rate_hz = RATE_HZ
+
+    def __init__(
+        self,
+        clock: Clock,
+        port: str = "/dev/ttyUSB0",
+        baud: int = 57600,
+        motor_id: int = 1,
+        calibration: MotorCalibration | None = None,
+        rest_move_s: float = 1.5,
+    ) -> None:
+        self.clock = clock
+        self.notices = NoticeBoard()
+        self.port_name, self.baud, self.motor_id = port, baud, motor_id
+        self.calibration = calibration or MotorCalibration()
+        self.rest_move_s = rest_move_s
+        self._ticker = Ticker(clock, RATE_HZ)
+        self._lock = threading.Lock()
+        self._port = self._packet = None
+        self._torque_found = 0
+        self._goal = self.calibration.rest_ticks
+
+    def open(self) -> DeviceInfo:
+        from devices.hardware import require
+
+        sdk = require("dynamixel_sdk", "motor")
+        where = f"{self.port_name} at {self.baud} baud"
+        try:
+            port = sdk.PortHandler(self.port_name)
+            if not port.openPort() or not port.setBaudRate(self.baud):
+                raise OSError("cannot open the port")
+        except Exception as e:  # pyserial raises SerialException (an OSError) or ValueError
+            raise DeviceError(
+                f"motor: cannot open {where} ({e}); check the USB adapter and its udev rule "
+                "(docs/pi-setup.md)"
+            ) from None
+        self._port, self._packet = port, sdk.PacketHandler(2.0)
+        model, result, _error = self._packet.ping(port, self.motor_id)
+        if result != sdk.COMM_SUCCESS:
+            port.closePort()
+            raise DeviceError(
+                f"motor: no Dynamixel with id {self.motor_id} on {where} "
+                f"({self._packet.getTxRxResult(result)}); check the id, baud rate and power"
+            )
+        self._torque_found = self._read(TORQUE_ENABLE)
+        self._write(TORQUE_ENABLE, 0)  # drive and operating modes are EEPROM: torque off
+        self._write(DRIVE_MODE, self._read(DRIVE_MODE) | TIME_BASED_PROFILE)
+        self._write(OPERATING_MODE, POSITION_CONTROL)
+        self._write(TORQUE_ENABLE, 1)
+        return DeviceInfo(
+            f"Dynamixel model {model}",
+            f"id {self.motor_id}",
+            {"port": self.port_name, "baud": self.baud, "protocol": 2.0},
+        )
+
+    def _transfer(self, what: str, call):
+        with self._lock:
+            *value, result, error = call()
+        if result != 0:  # COMM_SUCCESS
+            raise DeviceError(f"motor: {what} failed ({self._packet.getTxRxResult(result)})")
+        if error:
+            raise DeviceError(f"motor: {what} refused ({self._packet.getRxPacketError(error)})")
+        return value[0] if value else None
+
+    def _read(self, register: tuple[int, int]) -> int:
+        address, size = register
+        reader = {1: self._packet.read1ByteTxRx, 4: self._packet.read4ByteTxRx}[size]
+        value = self._transfer(
+            f"read of {address}", lambda: reader(self._port, self.motor_id, address)
+        )
+        return value - (1 << 32) if size == 4 and value >= 1 << 31 else value
+
+    def _write(self, register: tuple[int, int], value: int) -> None:
+        address, size = register
+        writer = {1: self._packet.write1ByteTxRx, 4: self._packet.write4ByteTxRx}[size]
+        raw = value & 0xFFFFFFFF
+        self._transfer(
+            f"write of {value} to {address}",
+            lambda: writer(self._port, self.motor_id, address, raw),
+        )
+
+    def move_to_mm(self, position_mm: float, duration_s: float) -> None:
+        goal = self.calibration.ticks(position_mm)
+        total_ms, accel_ms = profile_times_ms(duration_s)
+        self._write(PROFILE_ACCELERATION, accel_ms)
+        self._write(PROFILE_VELOCITY, total_ms)
+        self._write(GOAL_POSITION, goal)
+        self._goal = goal
+
+    def read(self, stop: threading.Event) -> Sample[MotorReading] | None:
+        if self._ticker.wait(stop) is None:
+            return None
+        before = self.clock.realtime_ns()
+        present = self._read(PRESENT_POSITION)
+        taken = (before + self.clock.realtime_ns()) // 2
+        cal, goal = self.calibration, self._goal
+        return Sample(
+            taken, MotorReading(present, round(cal.mm(present), 3), goal, round(cal.mm(goal), 3))
+        )
+
+    def close(self) -> None:
+        if self._port is None:
+            return
+        try:
+            self.move_to_mm(0.0, self.rest_move_s)
+            self.clock.sleep_until(self.clock.monotonic_ns() + seconds_to_ns(self.rest_move_s))
+            self._write(TORQUE_ENABLE, self._torque_found)
+        finally:
+            self._port.closePort()
+            self._port = None

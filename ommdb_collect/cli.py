@@ -6,7 +6,9 @@ Expected failures print one line on stderr and exit 1 (the work failed) or 2 (ba
 from __future__ import annotations
 
 import json
+import math
 import signal
+import sys
 import threading
 import zlib
 from pathlib import Path
@@ -40,13 +42,27 @@ out = Console()
 err = Console(stderr=True)
 
 
+def say_error(console: Console, message: str) -> None:
+    console.print(f"error: {message}", markup=False, highlight=False, soft_wrap=True)
+
+
 def fail(message: str, code: int = 1) -> NoReturn:
-    err.print(f"error: {message}", markup=False, highlight=False, soft_wrap=True)
+    say_error(err, message)
     raise typer.Exit(code)
 
 
 def usage(message: str) -> NoReturn:
     fail(message, code=2)
+
+
+MAX_DURATION_S = 3600.0
+MAX_SPEED = 1000.0
+
+
+def _in_range(option: str, value: float, low: float, high: float, unit: str) -> None:
+    """Reject nan, inf, and values outside (low, high]."""
+    if not (math.isfinite(value) and low < value <= high):
+        usage(f"{option} must be more than {low:g} and at most {high:g} {unit}, got {value}")
 
 
 @app.command()
@@ -85,10 +101,9 @@ def run(
         check_participant(participant)
     except ValueError as e:
         usage(str(e))
-    if not duration > 0:
-        usage(f"--duration must be a positive number of seconds, got {duration}")
-    if not speed > 0:
-        usage(f"--speed must be positive, got {speed}")
+    _in_range("--duration", duration, 0, MAX_DURATION_S, "seconds")
+    _in_range("--speed", speed, 0, MAX_SPEED, "times real time")
+    _in_range("--max-offset-ms", max_offset_ms, 0, 1000, "ms")
     if rig != "fake":
         usage(f"unknown rig {rig!r}; valid: fake")
     if speed != 1 and rig != "fake":
@@ -116,6 +131,7 @@ def run(
         stop.set()
 
     previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    err.print(f"opening the {the_rig.name} rig's devices", markup=False, highlight=False)
     live: Live | None = None
 
     def on_start(result: RunResult, runner: ProtocolRunner) -> None:
@@ -204,4 +220,23 @@ def inspect(
 
 
 def main() -> None:
-    app()
+    """Run the app with usage errors as one line on stderr (exit 2), not click's panel."""
+    sys.exit(run_app(app, err))
+
+
+def run_app(application: typer.Typer, console: Console) -> int:
+    """Typer vendors click, so its usage errors are told by shape: a `format_message` and an
+    `exit_code`, as click's ClickException has."""
+    try:
+        code = typer.main.get_command(application).main(standalone_mode=False)
+    except typer.Abort:
+        say_error(console, "aborted")
+        return 1
+    except Exception as e:
+        if not (hasattr(e, "format_message") and hasattr(e, "exit_code")):
+            raise
+        ctx = getattr(e, "ctx", None)
+        hint = f" (see `{ctx.command_path} --help`)" if ctx is not None else ""
+        say_error(console, f"{e.format_message()}{hint}")
+        return e.exit_code
+    return code if isinstance(code, int) else 0

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from devices.base import DeviceError, DeviceInfo, Sample
+from devices.base import DeviceError, DeviceInfo, NoticeBoard, Sample
 from devices.clock import Clock
 from devices.pacing import Ticker
 
@@ -103,10 +103,14 @@ class ChronyTracking:
 
     def __init__(self, clock: Clock) -> None:
         self.clock = clock
+        self.notices = NoticeBoard()
         self._ticker = Ticker(clock, TRACKING_RATE_HZ)
 
     def open(self) -> DeviceInfo:
-        t = read_chrony()
+        try:
+            t = read_chrony()
+        except ClockError as e:
+            raise DeviceError(f"tracking: {e}") from None
         return DeviceInfo("chrony", t.reference)
 
     def read(self, stop: threading.Event) -> Sample[Tracking] | None:
@@ -131,6 +135,7 @@ class SimulatedTracking:
 
     def __init__(self, clock: Clock, seed: int = 0) -> None:
         self.clock = clock
+        self.notices = NoticeBoard()
         self._ticker = Ticker(clock, TRACKING_RATE_HZ)
         self._rng = np.random.default_rng(seed)
 

@@ -37,7 +37,7 @@ class _Running:
 
 def inspect_log(log: SessionLog) -> dict[str, Any]:
     running = {topic: _Running() for topic in log.topics}
-    for m in log.messages():
+    for m in log.messages(decode=False):
         r = running[m.topic]
         if r.last is not None:
             r.largest_gap = max(r.largest_gap, m.publish_time_ns - r.last)

@@ -22,6 +22,7 @@ from protocols.runner import Cue
 QUEUE_SIZE = 256
 FLUSH_INTERVAL_S = 1.0
 RETRY_AFTER_S = 0.5
+JOIN_TIMEOUT_S = 3.0
 _WRITER_IDLE_S = 0.05  # host seconds the writer waits when no reader wakes it
 
 Message = tuple[str, int, int, int, bytes]  # topic, sequence, log ns, publish ns, data
@@ -51,8 +52,12 @@ class Recorder:
         devices: Sequence[SensorDevice],
         queue_size: int = QUEUE_SIZE,
         flush_interval_s: float = FLUSH_INTERVAL_S,
+        session_stop: threading.Event | None = None,
     ) -> None:
         self.clock = clock
+        self.session_stop = session_stop or threading.Event()
+        self._started = False
+        self.failure: str | None = None
         self.log = log
         self.devices = list(devices)
         self.flush_interval_ns = seconds_to_ns(flush_interval_s)
@@ -72,7 +77,6 @@ class Recorder:
         ]
         self._writer = threading.Thread(target=self._write_loop, name="writer", daemon=True)
         self._reported_drops: dict[str, int] = {d.name: 0 for d in self.devices}
-        self.writer_error: BaseException | None = None
 
     # -- the sink the protocol runner and the CLI talk to -------------------------------------
     def cue(self, cue: Cue) -> None:
@@ -83,14 +87,22 @@ class Recorder:
         self._post(EVENT, {"kind": kind, "message": message, "fields": fields}, None)
 
     def _post(self, topic: str, payload: dict[str, Any], publish_ns: int | None) -> None:
-        now = self.clock.realtime_ns()
-        with self._seq_lock:
+        data = encode_json(payload)
+        with self._seq_lock:  # number, time and queue order agree
+            now = self.clock.realtime_ns()
             seq = self._event_seq[topic]
             self._event_seq[topic] += 1
-        self._events.put((topic, seq, now, publish_ns or now, encode_json(payload)))
+            self._events.put((topic, seq, now, publish_ns or now, data))
+
+    def _fail(self, reason: str) -> None:
+        """A fault the session cannot survive: record why and stop the session."""
+        if self.failure is None:
+            self.failure = reason
+        self.session_stop.set()
 
     # -- lifecycle ------------------------------------------------------------------------------
     def start(self) -> None:
+        self._started = True
         self._writer.start()
         for t in self._readers:
             t.start()
@@ -98,12 +110,15 @@ class Recorder:
     def stop(self) -> None:
         """Stop the readers, write everything already queued, flush. Idempotent."""
         self._stop_readers.set()
+        if not self._started:
+            return
         for t in self._readers:
-            t.join()
+            t.join(JOIN_TIMEOUT_S)
+            if t.is_alive():  # a read that ignores the stop request (a hung USB device)
+                self.event("warning", f"{t.name} did not stop within {JOIN_TIMEOUT_S:g} s")
         self._stop_writer.set()
+        self._wake.set()
         self._writer.join()
-        if self.writer_error is not None:
-            raise self.writer_error
 
     # -- threads --------------------------------------------------------------------------------
     def _read_loop(self, device: SensorDevice) -> None:
@@ -114,11 +129,22 @@ class Recorder:
                 sample = device.read(stop)
             except DeviceError as e:
                 stats.errors += 1
-                self.event("dropout", f"{device.name}: {e}", device=device.name)
+                self.event("dropout", str(e), device=device.name)
                 retry_at = self.clock.monotonic_ns() + seconds_to_ns(RETRY_AFTER_S)
                 if not self.clock.sleep_until(retry_at, stop):
                     break
                 continue
+            except Exception as e:  # a driver bug: the channel would silently go quiet
+                self.event("error", f"{device.name}: {type(e).__name__}: {e}", device=device.name)
+                self._fail(f"error: {device.name} failed ({type(e).__name__}: {e})")
+                break
+            for notice in device.notices.drain():
+                self.event(
+                    notice.kind,
+                    f"{device.name}: {notice.message}",
+                    device=device.name,
+                    **notice.fields,
+                )
             if sample is None:
                 break
             log_ns = self.clock.realtime_ns()
@@ -151,8 +177,8 @@ class Recorder:
                 if not wrote:
                     self._wake.wait(_WRITER_IDLE_S)
                     self._wake.clear()
-        except BaseException as e:  # surfaced by stop(); the readers keep their devices alive
-            self.writer_error = e
+        except Exception as e:  # a full or failing disk: stop the session, keep the devices safe
+            self._fail(f"error: writing the log failed ({type(e).__name__}: {e})")
 
     def _drain(self) -> int:
         n = 0

@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import shutil
 import zlib
 from dataclasses import dataclass, field
 from typing import Any
@@ -20,7 +19,7 @@ from devices.simulation.participant import Instruction, ParticipantTraits, Simul
 from devices.simulation.scene import SyntheticScene
 from devices.simulation.world import BeltFit, SimulatedWorld
 from devices.speaker import FakeSpeaker
-from ommdb_collect.clock_sync import ChronyTracking, SimulatedTracking
+from ommdb_collect.clock_sync import ChronyTracking, ClockError, SimulatedTracking, read_chrony
 from protocols.conditions import Condition, Placement
 from protocols.runner import Body, Speaker
 from protocols.schedule import PlannedPhase
@@ -41,7 +40,17 @@ class Rig:
     description: dict[str, Any] = field(default_factory=dict)
 
     def open(self) -> dict[str, DeviceInfo]:
-        return {d.name: d.open() for d in self.sensors}
+        """Open every device, or none: one that fails closes those opened before it."""
+        opened: dict[str, DeviceInfo] = {}
+        try:
+            for d in self.sensors:
+                opened[d.name] = d.open()
+        except BaseException:
+            for d in self.sensors:
+                if d.name in opened:
+                    d.close()
+            raise
+        return opened
 
     def close(self) -> None:
         for d in self.sensors:
@@ -100,11 +109,12 @@ def fake_rig(clock: Clock, condition: Condition, participant: str, session_seed:
         FakeBelt(clock, world.belt_force_n, session_seed + 5),
     ]
     warnings = []
-    if shutil.which("chronyc"):
+    try:
+        read_chrony()
         sensors.append(ChronyTracking(clock))
-    else:
+    except ClockError as e:
         sensors.append(SimulatedTracking(clock, session_seed + 6))
-        warnings.append("chronyc not found: clock sync not checked, tracking is simulated")
+        warnings.append(f"{e}: clock sync not checked, tracking is simulated")
     return Rig(
         name="fake",
         sensors=sensors,

@@ -40,7 +40,7 @@ def check_clock(rig: Rig, allow_unsynced: bool, max_offset_s: float) -> tuple[bo
         problem = check_tracking(read_chrony(), max_offset_s)
     except ClockError as e:
         if not rig.requires_sync:
-            return False, []  # the fake rig already warns that chrony is missing
+            return False, []  # the fake rig warned already and simulates tracking
         problem = str(e)
     if problem is None:
         return True, []
@@ -62,6 +62,9 @@ def run_session(
     on_start: Callable[[RunResult, ProtocolRunner], None] | None = None,
 ) -> RunResult:
     devices = rig.open()
+    if stop.is_set():
+        rig.close()
+        raise SessionError(f"{stop_reason()} before recording started; nothing was written")
     try:
         session, path, stream = create_log(
             data_dir, participant, settings.condition.name, settings.cadence.name
@@ -72,7 +75,6 @@ def run_session(
             f"{data_dir}: cannot create the session log ({e.strerror}); "
             "choose a writable --data folder"
         ) from None
-    log = SessionLogWriter(stream)
     meta = SessionMetadata(
         session_id=str(session),
         participant=participant,
@@ -91,8 +93,33 @@ def run_session(
         speed=speed,
         clock_synchronised=synchronised,
     )
-    log.write_metadata(meta)
-    recorder = Recorder(clock, log, rig.sensors)
+    with stream:
+        log = SessionLogWriter(stream)
+        log.write_metadata(meta)
+        recorder = Recorder(clock, log, rig.sensors, session_stop=stop)
+        result = RunResult(session, path, False, "recording", recorder, list(rig.warnings))
+        try:
+            _record(clock, rig, settings, stop, recorder, result, on_start)
+            result.completed = result.completed and recorder.failure is None
+            if not result.completed:
+                result.end_reason = recorder.failure or stop_reason()
+        except BaseException as e:
+            result.end_reason = f"error: {type(e).__name__}: {e}"
+            raise
+        finally:
+            _finish(clock, rig, recorder, log, meta, result)
+    return result
+
+
+def _record(
+    clock: Clock,
+    rig: Rig,
+    settings: ProtocolSettings,
+    stop: threading.Event,
+    recorder: Recorder,
+    result: RunResult,
+    on_start: Callable[[RunResult, ProtocolRunner], None] | None,
+) -> None:
     runner = ProtocolRunner(
         clock,
         settings,
@@ -102,33 +129,42 @@ def run_session(
         stop,
         on_cadence_start=lambda t0: rig.start_cadence(t0, runner.schedule),
     )
-    result = RunResult(session, path, False, "recording", recorder, list(rig.warnings))
     for w in rig.warnings:
         recorder.event("warning", w)
     recorder.start()
+    if on_start is not None:
+        on_start(result, runner)
+    outcome = runner.run()
+    if outcome.completed:  # keep recording while the body returns to rest
+        clock.sleep_until(clock.monotonic_ns() + seconds_to_ns(settings.rest_move_s), stop)
+    result.completed = outcome.completed and not stop.is_set()
+    result.end_reason = "completed" if result.completed else "stopped"
+
+
+def _finish(
+    clock: Clock,
+    rig: Rig,
+    recorder: Recorder,
+    log: SessionLogWriter,
+    meta: SessionMetadata,
+    result: RunResult,
+) -> None:
+    """Stop everything and close the log whatever happened; the rig is closed even if the
+    disk failed, and a log that cannot be finished is one line, not a traceback."""
     try:
-        if on_start is not None:
-            on_start(result, runner)
-        outcome = runner.run()
-        if outcome.completed:  # keep recording while the body returns to rest
-            tail = clock.monotonic_ns() + seconds_to_ns(settings.rest_move_s)
-            clock.sleep_until(tail, stop)
-        result.completed = outcome.completed and not stop.is_set()
-        result.end_reason = "completed" if result.completed else stop_reason()
-    except BaseException as e:
-        result.end_reason = f"error: {type(e).__name__}: {e}"
-        raise
+        recorder.event("session-end", result.end_reason)
+        recorder.stop()
     finally:
-        recorder.event("end", result.end_reason)
-        try:
-            recorder.stop()
-        finally:
-            rig.close()
-            meta.ended_ns = clock.realtime_ns()
-            meta.completed = result.completed
-            meta.end_reason = result.end_reason
-            meta.drops = {name: s.dropped for name, s in recorder.stats.items()}
-            log.write_metadata(meta)
-            log.finish()
-            stream.close()
-    return result
+        rig.close()
+    meta.ended_ns = clock.realtime_ns()
+    meta.completed = result.completed
+    meta.end_reason = result.end_reason
+    meta.drops = {name: s.dropped for name, s in recorder.stats.items()}
+    try:
+        log.write_metadata(meta)
+        log.finish()
+    except OSError as e:
+        raise SessionError(
+            f"{result.path}: cannot finish the log ({e.strerror or e}); free disk space and "
+            f"run `collect recover {result.path}`"
+        ) from None

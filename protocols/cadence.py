@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from enum import StrEnum
 
@@ -52,8 +53,8 @@ CADENCE_NAMES = ("323", "4444", "535")
 
 def parse_cadence(value: str, brief_hold_s: float = DEFAULT_BRIEF_HOLD_S) -> Cadence:
     """The cadence named `value`; the 'pause briefly' of 323 and 535 lasts `brief_hold_s`."""
-    if brief_hold_s <= 0:
-        raise ValueError(f"brief hold must be positive, got {brief_hold_s}")
+    if not (math.isfinite(brief_hold_s) and 0 < brief_hold_s <= 10):
+        raise ValueError(f"--brief-hold must be more than 0 and at most 10 s, got {brief_hold_s}")
     cadences = {
         "323": Cadence("323", 3.0, 2.0, 3.0, brief_hold_s),
         "4444": Cadence("4444", 4.0, 4.0, 4.0, 4.0),

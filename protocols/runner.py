@@ -12,7 +12,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
-from devices.clock import Clock, seconds_to_ns
+from devices.clock import Clock, realtime_offset_ns, seconds_to_ns
 from protocols.cadence import Cadence, Phase
 from protocols.chimes import Chime, ChimeSet, default_chimes
 from protocols.conditions import Condition, Placement
@@ -126,7 +126,7 @@ class ProtocolRunner:
     def run(self) -> RunOutcome:
         s = self.settings
         begin_mono = self.clock.monotonic_ns()
-        to_real = self.clock.realtime_ns() - begin_mono
+        to_real = realtime_offset_ns(self.clock)
         t0_mono = begin_mono + seconds_to_ns(s.countdown_beats * s.beat_s)
         outcome = RunOutcome(completed=False, cadence_start_ns=t0_mono + to_real)
         if self.body is not None:

@@ -4,6 +4,7 @@ final `session` metadata record."""
 from __future__ import annotations
 
 import json
+import struct
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -13,6 +14,7 @@ from mcap.exceptions import McapError
 from mcap.reader import SeekingReader
 from mcap.records import Schema
 from mcap_protobuf.decoder import DecoderFactory as ProtobufDecoderFactory
+from zstandard import ZstdError
 
 from ommdb_collect.log.metadata import RECORD_NAME, SessionMetadata
 
@@ -70,22 +72,36 @@ class SessionLog:
 
     @property
     def metadata(self) -> SessionMetadata | None:
+        """The last `session` record: the final one, or the opening one if the log was cut."""
         records = [m for m in self._reader.iter_metadata() if m.name == RECORD_NAME]
-        return SessionMetadata.from_record(dict(records[-1].metadata)) if records else None
+        if not records:
+            return None
+        try:
+            return SessionMetadata.from_record(dict(records[-1].metadata))
+        except (TypeError, ValueError) as e:
+            raise LogError(f"{self.path}: malformed session metadata ({e})") from None
 
-    def messages(self, topics: Iterable[str] | None = None) -> Iterator[LogMessage]:
-        """Decoded messages in log-time order: dicts for JSON channels, protobuf otherwise."""
+    def messages(
+        self, topics: Iterable[str] | None = None, decode: bool = True
+    ) -> Iterator[LogMessage]:
+        """Messages in log-time order, decoded to dicts (JSON) or protobuf messages unless
+        `decode` is false, when `data` holds the raw bytes."""
         wanted = list(topics) if topics is not None else None
-        for schema, channel, message in self._reader.iter_messages(
-            topics=wanted, log_time_order=True
-        ):
-            yield LogMessage(
-                channel.topic,
-                message.sequence,
-                message.log_time,
-                message.publish_time,
-                self._decode(schema, channel.message_encoding, message.data),
-            )
+        try:
+            for schema, channel, message in self._reader.iter_messages(
+                topics=wanted, log_time_order=True
+            ):
+                data = message.data
+                if decode:
+                    data = self._decode(schema, channel.message_encoding, data)
+                yield LogMessage(
+                    channel.topic, message.sequence, message.log_time, message.publish_time, data
+                )
+        except (McapError, ZstdError, EOFError, ValueError, struct.error) as e:
+            raise LogError(
+                f"{self.path}: corrupt data in the log ({type(e).__name__}: {e}); "
+                f"run `collect recover {self.path}`"
+            ) from None
 
     def _decode(self, schema: Schema | None, encoding: str, data: bytes) -> Any:
         if encoding == "json":

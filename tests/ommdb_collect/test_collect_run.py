@@ -152,6 +152,11 @@ def test_session_metadata_complete(session):
     assert first["completed"] == "false" and first["end_reason"] == "recording"
     assert set(final) >= METADATA_KEYS
     assert final["completed"] == "true" and final["end_reason"] == "completed"
+    assert float(final["speed"]) == 50.0
+    assert final["clock_synchronised"] in ("true", "false")
+    assert json.loads(final["drops"]) == {
+        d: 0 for d in ("camera", "imu", "motor", "belt", "tracking")
+    }
     assert final["session_id"] == "101_breathing-lap_4444"
     assert (final["participant"], final["condition"], final["cadence"]) == (
         "101",
@@ -231,20 +236,37 @@ def test_not_breathing_motor_stays_at_rest_and_a_retake_never_overwrites(data_di
         ("--cadence", "333", "323, 4444, 535"),
         ("--participant", "10/1", "letters or digits"),
         ("--participant", "101_a", "letters or digits"),
-        ("--speed", "0", "positive"),
+        ("--speed", "0", "more than 0"),
+        ("--speed", "inf", "at most 1000"),
+        ("--duration", "nan", "more than 0"),
+        ("--duration", "-1", "more than 0"),
+        ("--duration", "abc", "valid number"),
+        ("--brief-hold", "nan", "at most 10"),
+        ("--max-offset-ms", "nan", "more than 0"),
+        ("--bogus", "1", "No such option"),
     ],
 )
 def test_bad_values_give_one_line_exit_2_and_no_file(data_dir, option, value, listed):
     values = {"--condition": "breathing-lap", "--cadence": "4444", "--participant": "101"}
     values[option] = value
     flat = [x for kv in values.items() for x in kv]
-    extra = [] if option in values else [option, value]
-    done = collect(*RUN[:-1], "--yes", *flat, *extra, "--data", str(data_dir))
+    done = collect(*RUN, *flat, "--data", str(data_dir))
     assert done.returncode == 2
     lines = done.stderr.strip().splitlines()
     assert len(lines) == 1, lines
-    assert listed in lines[0] and value in lines[0]
+    assert lines[0].startswith("error: ") and listed in lines[0]
+    assert value in lines[0] or option in lines[0]
     assert not data_dir.exists()
+
+
+def test_a_missing_option_is_one_line_exit_2(data_dir):
+    done = collect(
+        "run", "--yes", "--cadence", "4444", "--participant", "1", "--data", str(data_dir)
+    )
+    assert done.returncode == 2
+    assert done.stderr.strip().splitlines() == [
+        "error: Missing option '--condition'. (see `python -m ommdb_collect run --help`)"
+    ]
 
 
 def test_inspect_text_and_json(session):

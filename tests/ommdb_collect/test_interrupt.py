@@ -57,3 +57,40 @@ def test_signal_finishes_an_incomplete_log(data_dir, signum):
     assert final["end_reason"] == f"interrupted by {signal.Signals(signum).name}"
     assert 0 < len(topics["/protocol/cue"]) < 24
     assert len(topics["/belt/force"]) > 100
+
+
+def test_interrupt_before_recording_starts_writes_nothing(data_dir):
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "ommdb_collect",
+            "run",
+            "--rig",
+            "fake",
+            "--speed",
+            "5",
+            "--yes",
+            "--condition",
+            "breathing-lap",
+            "--cadence",
+            "4444",
+            "--participant",
+            "43",
+            "--data",
+            str(data_dir),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    while "opening the fake rig's devices" not in proc.stderr.readline():
+        pass  # the handlers are in place; the camera's prewarm takes most of a second
+    sent = time.monotonic()
+    proc.send_signal(signal.SIGINT)
+    _out, err = proc.communicate(timeout=10)
+    assert time.monotonic() - sent < 1.0
+    assert proc.returncode == 1
+    assert "Traceback" not in err
+    raw = data_dir / "raw" / "43"
+    assert not raw.exists() or list(raw.iterdir()) == []

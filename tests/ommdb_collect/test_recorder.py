@@ -2,7 +2,7 @@
 
 import threading
 
-from devices.base import DeviceInfo, Sample
+from devices.base import DeviceInfo, NoticeBoard, Sample
 from devices.belt import BeltReading
 from devices.clock import ScaledClock
 from devices.pacing import Ticker
@@ -15,44 +15,54 @@ class FastBelt:
     name = "belt"
     nominal_rate_hz = 200.0
 
-    def __init__(self, clock):
+    def __init__(self, clock, fail_at=None):
         self.clock = clock
+        self.notices = NoticeBoard()
         self.ticker = Ticker(clock, self.nominal_rate_hz)
+        self.fail_at = fail_at
 
     def open(self):
         return DeviceInfo("test", "0")
 
     def read(self, stop):
         tick = self.ticker.wait(stop)
-        return (
-            None
-            if tick is None
-            else Sample(self.clock.realtime_ns(), BeltReading(float(tick.index)))
-        )
+        if tick is None:
+            return None
+        if tick.index == self.fail_at:
+            raise ZeroDivisionError("a bug in the driver")
+        if tick.index % 50 == 0:
+            self.notices.post("late", f"packet {tick.index} late", index=tick.index)
+        return Sample(self.clock.realtime_ns(), BeltReading(float(tick.index)))
 
     def close(self):
         pass
 
 
 class SlowDisk(SessionLogWriter):
-    """Every write of a belt sample takes a while, as on a stalled SD card."""
-
-    def __init__(self, stream, gate: threading.Event):
-        super().__init__(stream)
-        self.gate = gate
+    """Every write of a belt sample takes 20 ms of host time, as on a stalled SD card."""
 
     def write(self, topic, *args):
         if topic == "/belt/force":
-            self.gate.wait(0.02)
+            threading.Event().wait(0.02)
         super().write(topic, *args)
+
+
+class FullDisk(SessionLogWriter):
+    def __init__(self, stream, fail_after):
+        super().__init__(stream)
+        self.fail_after = fail_after
+
+    def write(self, *args):
+        if self.message_count >= self.fail_after:
+            raise OSError(28, "No space left on device")
+        super().write(*args)
 
 
 def test_a_slow_writer_drops_counted_samples_never_blocks_the_device(tmp_path):
     clock = ScaledClock(speed=1)
     path = tmp_path / "slow.mcap"
-    gate = threading.Event()
     with path.open("wb") as f:
-        log = SlowDisk(f, gate)
+        log = SlowDisk(f)
         device = FastBelt(clock)
         recorder = Recorder(clock, log, [device], queue_size=8)
         recorder.start()
@@ -75,3 +85,37 @@ def test_a_slow_writer_drops_counted_samples_never_blocks_the_device(tmp_path):
     assert [int(m.data["force_n"]) for m in belt] == sequences
     reported = sum(e["fields"]["dropped"] for e in events if e["kind"] == "drop")
     assert reported == stats.dropped
+    notes = [e for e in events if e["kind"] == "late"]
+    assert notes and all(e["message"].startswith("belt: packet") for e in notes)
+
+
+def test_a_failing_disk_stops_the_session_with_the_reason(tmp_path):
+    clock = ScaledClock(speed=10)
+    stop = threading.Event()
+    with (tmp_path / "full.mcap").open("wb") as f:
+        recorder = Recorder(
+            clock, FullDisk(f, fail_after=100), [FastBelt(clock)], session_stop=stop
+        )
+        recorder.start()
+        assert stop.wait(5.0)  # the session is told to stop
+        recorder.stop()
+    assert recorder.failure.startswith("error: writing the log failed (OSError")
+    assert "No space left" in recorder.failure
+
+
+def test_a_driver_bug_stops_the_session_instead_of_silencing_the_channel(tmp_path):
+    clock = ScaledClock(speed=10)
+    stop = threading.Event()
+    path = tmp_path / "bug.mcap"
+    with path.open("wb") as f:
+        log = SessionLogWriter(f)
+        recorder = Recorder(clock, log, [FastBelt(clock, fail_at=30)], session_stop=stop)
+        recorder.start()
+        assert stop.wait(5.0)
+        recorder.stop()
+        log.finish()
+    assert recorder.failure == "error: belt failed (ZeroDivisionError: a bug in the driver)"
+    with SessionLog(path) as read_back:
+        events = [m.data for m in read_back.messages(["/session/event"])]
+        assert len(list(read_back.messages(["/belt/force"]))) == 30
+    assert any(e["kind"] == "error" and "ZeroDivisionError" in e["message"] for e in events)

@@ -1,0 +1,71 @@
+"""The real BNO055 driver over the real adafruit library, on a fake register map."""
+
+import itertools
+import math
+import threading
+
+import pytest
+
+from devices.base import DeviceError
+from devices.clock import NS_PER_S, ManualClock
+from devices.imu import Bno055Imu
+from tests.devices.fakes.bno055 import MODE, Bno055Registers, FakeI2C, FakeUart
+
+pytest.importorskip("adafruit_bno055")
+STOP = threading.Event()
+MOTION = ((0.12, -0.34, 9.0), (0.5, -0.25, 0.015))
+
+
+def registers():
+    return Bno055Registers(lambda: MOTION, calibration=(3, 2, 1, 0))
+
+
+@pytest.mark.parametrize("transport", ["i2c", "uart"])
+def test_reads_linear_acceleration_and_gyro_in_si_units(transport):
+    regs = registers()
+    bus = FakeI2C(regs) if transport == "i2c" else FakeUart(regs)
+    imu = Bno055Imu(ManualClock(), transport=transport, bus=bus)
+    info = imu.open()
+    assert info.model == "BNO055"
+    assert regs.mode == 0x0C  # NDOF
+    assert (MODE, 0x0C) in regs.writes
+    sample = imu.read(STOP)
+    lin, gyro = sample.value.linear_acceleration, sample.value.angular_velocity
+    assert lin == pytest.approx(MOTION[0], abs=0.005)  # 1/100 m/s^2 resolution
+    assert gyro == pytest.approx(MOTION[1], abs=math.radians(1 / 16))  # rad/s, not dps
+    c = sample.value.calibration
+    assert (c.system, c.gyro, c.accel, c.mag) == (3, 2, 1, 0)
+
+
+def test_reads_are_paced_and_stamped_at_their_midpoint():
+    clock = ManualClock()
+    imu = Bno055Imu(clock, bus=FakeI2C(registers()))
+    imu.open()
+    samples = [imu.read(STOP) for _ in range(48)]
+    gaps = {b.taken_ns - a.taken_ns for a, b in itertools.pairwise(samples)}
+    assert gaps == {round(NS_PER_S / 24)}
+
+
+def test_transient_bus_errors_are_retried_and_counted():
+    bus = FakeI2C(registers())
+    imu = Bno055Imu(ManualClock(), bus=bus)
+    imu.open()
+    bus.fail_every = 7
+    samples = [imu.read(STOP) for _ in range(50)]
+    assert all(s.value.linear_acceleration == pytest.approx(MOTION[0], abs=0.005) for s in samples)
+    assert bus.failures > 10 and imu.retried == bus.failures
+
+
+def test_a_dead_bus_fails_in_one_line():
+    bus = FakeI2C(registers())
+    imu = Bno055Imu(ManualClock(), bus=bus)
+    imu.open()
+    bus.fail_every = 1
+    with pytest.raises(DeviceError, match=r"imu: 4 reads in a row failed"):
+        imu.read(STOP)
+
+
+def test_wrong_address_fails_before_the_session_in_one_line():
+    imu = Bno055Imu(ManualClock(), address=0x29, bus=FakeI2C(registers()))
+    with pytest.raises(DeviceError, match=r"imu: no BNO055 at I2C address 0x29 .*i2cdetect"):
+        imu.open()
