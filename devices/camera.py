@@ -43,7 +43,9 @@ class FakeCamera:
         offsets_px: Callable[[int], tuple[float, float, float]],
         seed: int = 0,
         buffer_count: int = BUFFER_COUNT,
+        interrupt: threading.Event | None = None,
     ) -> None:
+        self.interrupt = interrupt
         self.clock = clock
         self.notices = NoticeBoard()
         self.scene = scene
@@ -52,7 +54,7 @@ class FakeCamera:
         self._rng = np.random.default_rng(seed)
 
     def open(self) -> DeviceInfo:
-        self.scene.prewarm()
+        self.scene.prewarm(self.interrupt)
         return DeviceInfo(
             "fake imx219", "FAKE-CAM-0", {"width": WIDTH, "height": HEIGHT, "fps": FPS}
         )

@@ -111,7 +111,8 @@ def run(
 
     clock: Clock = ScaledClock(speed) if speed != 1 else SystemClock()
     seed = zlib.crc32(f"{participant}_{condition}_{cadence}".encode())
-    the_rig = fake_rig(clock, cond, participant, seed)
+    stop = threading.Event()
+    the_rig = fake_rig(clock, cond, participant, seed, interrupt=stop)
     settings = ProtocolSettings(cond, cad, duration)
     try:
         synced, clock_warnings = check_clock(the_rig, allow_unsynced, max_offset_ms / 1e3)
@@ -123,7 +124,6 @@ def run(
     if not yes:
         typer.prompt(placement_instruction(cond), default="", show_default=False, prompt_suffix=" ")
 
-    stop = threading.Event()
     reason = {"text": "stopped"}
 
     def on_signal(signum: int, _frame: object) -> None:

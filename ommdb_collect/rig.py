@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import threading
 import zlib
 from dataclasses import dataclass, field
 from typing import Any
@@ -74,7 +75,14 @@ def participant_seed(participant: str) -> int:
     return zlib.crc32(participant.encode())
 
 
-def fake_rig(clock: Clock, condition: Condition, participant: str, session_seed: int) -> Rig:
+def fake_rig(
+    clock: Clock,
+    condition: Condition,
+    participant: str,
+    session_seed: int,
+    interrupt: threading.Event | None = None,
+) -> Rig:
+    """The simulated robot; `interrupt` cuts short the camera's prewarm when set."""
     person_seed = participant_seed(participant)
     rng = np.random.default_rng(person_seed)
     traits = ParticipantTraits.sample(rng)
@@ -103,6 +111,7 @@ def fake_rig(clock: Clock, condition: Condition, participant: str, session_seed:
             world.camera_offsets_px,
             session_seed + 3,
             buffer_count=round(BUFFER_COUNT * max(1.0, getattr(clock, "speed", 1.0))),
+            interrupt=interrupt,
         ),
         FakeImu(clock, world.imu_motion, session_seed + 4),
         motor,

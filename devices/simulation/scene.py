@@ -98,12 +98,14 @@ class SyntheticScene:
             self._cache[key] = jpeg
         return jpeg
 
-    def prewarm(self) -> None:
-        """Encode every picture the declared ranges allow (about 1.5 ms each)."""
+    def prewarm(self, stop: threading.Event | None = None) -> None:
+        """Encode every picture the declared ranges allow (about 1 ms each), unless stopped."""
         (low, high), shake = self.person_range_px, self.max_shake_px
         for dy in range(low, high + 1):
             for sx in range(-shake, shake + 1):
                 for sy in range(-shake, shake + 1):
+                    if stop is not None and stop.is_set():
+                        return
                     self.render(dy, sx, sy)
 
     @property
