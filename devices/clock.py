@@ -28,10 +28,20 @@ def seconds_to_ns(seconds: float) -> int:
     return round(seconds * NS_PER_S)
 
 
-def realtime_offset_ns(clock: Clock) -> int:
+def realtime_offset_ns(clock: Clock, tries: int = 3) -> int:
     """Realtime minus monotonic now: adds to a monotonic stamp to make it a realtime one.
-    It changes whenever chrony slews or steps the realtime clock, so sample it often."""
-    return clock.realtime_ns() - clock.monotonic_ns()
+
+    The realtime reading is bracketed by two monotonic ones and the tightest of a few tries
+    kept, so a preemption between the reads does not skew it. The offset changes whenever
+    chrony slews or steps the realtime clock, so sample it often."""
+    best_span, best = None, 0
+    for _ in range(tries):
+        before = clock.monotonic_ns()
+        real = clock.realtime_ns()
+        after = clock.monotonic_ns()
+        if best_span is None or after - before < best_span:
+            best_span, best = after - before, real - (before + after) // 2
+    return best
 
 
 class SystemClock:

@@ -1,0 +1,115 @@
+"""A fake `godirect` library: a GoDirect object and a GDX-RB device with the calls the belt
+driver makes, producing packets on an injected clock.
+
+Faults: `drop` packet indexes never arrive; `late_s` delays named packets; `dead_after` makes
+`read()` time out after that many packets (`dead_reads` times), as a BLE link out of range
+until the device is reopened; `batch` values per
+packet (BLE groups them).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+
+from devices.clock import NS_PER_S, Clock
+
+
+class FakeSensor:
+    sensor_number = 1
+    sensor_description = "Force"
+    sensor_units = "N"
+
+    def __init__(self) -> None:
+        self.values: list[float] = []
+        self.enabled = False
+
+    def clear(self) -> None:
+        self.values.clear()
+
+
+@dataclass
+class FakeGdxRb:
+    clock: Clock
+    force: callable = lambda i: 5.0 + 0.01 * i
+    name: str = "GDX-RB 0K1012"
+    serial_number: str = "0K1012"
+    batch: int = 1
+    drop: set[int] = field(default_factory=set)
+    late_s: dict[int, float] = field(default_factory=dict)
+    dead_after: int | None = None
+    dead_reads: int = 10**9  # how many reads time out once dead
+    opened: int = 0
+    closed: int = 0
+    sensor: FakeSensor = field(default_factory=FakeSensor)
+    _period_ns: int = 0
+    _start: int = 0
+    _packet: int = 0
+
+    def open(self, auto_start: bool = False) -> bool:
+        self.opened += 1
+        return True
+
+    def enable_sensors(self, sensors: list[int]) -> None:
+        if 1 in sensors:
+            self.sensor.enabled = True
+
+    def get_enabled_sensors(self) -> list[FakeSensor]:
+        return [self.sensor] if self.sensor.enabled else []
+
+    def start(self, period: int | None = None) -> bool:
+        self._period_ns = (period or 100) * 1_000_000
+        self._start = self.clock.monotonic_ns()
+        self._packet = 0
+        self.sensor.clear()
+        return True
+
+    def read(self, timeout: int = 5000) -> bool:
+        while True:
+            if self.dead_after is not None and self._packet >= self.dead_after and self.dead_reads:
+                self.dead_reads -= 1
+                self.clock.sleep_until(self.clock.monotonic_ns() + timeout * 1_000_000)
+                return False
+            index = self._packet
+            self._packet += 1
+            # a packet leaves once its last value has been measured
+            due = self._start + (index * self.batch + self.batch - 1) * self._period_ns
+            self.clock.sleep_until(due + round(self.late_s.get(index, 0.0) * NS_PER_S))
+            if index in self.drop:
+                continue
+            first = index * self.batch
+            self.sensor.values.extend(self.force(first + k) for k in range(self.batch))
+            return True
+
+    def stop(self) -> bool:
+        return True
+
+    def close(self) -> None:
+        self.closed += 1
+
+    def __str__(self) -> str:
+        return self.name
+
+
+class FakeGoDirectLibrary:
+    """Stands in for the `godirect` module: `GoDirect(use_ble=, use_usb=)`."""
+
+    def __init__(self, devices: list[FakeGdxRb]) -> None:
+        self.devices = devices
+        self.made: list[dict] = []
+        self.quits = 0
+
+    def GoDirect(self, use_ble: bool = True, use_usb: bool = True):  # noqa: N802 - godirect's name
+        self.made.append({"use_ble": use_ble, "use_usb": use_usb})
+        library = self
+
+        class GoDirect:
+            def list_devices(self):
+                return list(library.devices)
+
+            def get_device(self, threshold=None):
+                return library.devices[0] if library.devices else None
+
+            def quit(self):
+                library.quits += 1
+
+        return GoDirect()
