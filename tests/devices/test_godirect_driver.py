@@ -22,7 +22,7 @@ def belt_with(clock, **faults):
 
 def test_values_are_stamped_start_plus_i_periods():
     clock = ManualClock()
-    belt, device, library = belt_with(clock, batch=3)
+    belt, _device, library = belt_with(clock, batch=3)
     info = belt.open()
     assert library.made == [{"use_ble": False, "use_usb": True}]
     assert info.model == "GDX-RB 0K1012" and info.serial == "0K1012"

@@ -1,6 +1,7 @@
 """The real camera driver over a fake picamera2 package (picamera2 needs libcamera and a Pi)."""
 
 import io
+import itertools
 import threading
 
 import pytest
@@ -45,7 +46,7 @@ def test_configures_640x360_at_30_fps_and_stamps_sensor_time(monkeypatch):
     camera.close()
     assert cam.closed
     sensor = [f.value.sensor_timestamp_ns for f in frames]
-    assert {b - a for a, b in zip(sensor, sensor[1:], strict=False)} == {PERIOD_NS}
+    assert {b - a for a, b in itertools.pairwise(sensor)} == {PERIOD_NS}
     assert sensor == cam.sent[:60]  # exact ns from SensorTimestamp, not the encoder's us stamp
     offset = clock.realtime_ns() - clock.monotonic_ns()
     for f in frames:

@@ -98,7 +98,7 @@ class FakeGoDirectLibrary:
         self.made: list[dict] = []
         self.quits = 0
 
-    def GoDirect(self, use_ble: bool = True, use_usb: bool = True):  # noqa: N802 - godirect's name
+    def GoDirect(self, use_ble: bool = True, use_usb: bool = True):
         self.made.append({"use_ble": use_ble, "use_usb": use_usb})
         library = self
 
