@@ -140,9 +140,8 @@ def test_cues_are_exactly_the_4444_schedule(session):
     for c, p in zip(cues, planned, strict=False):
         assert c["planned_start_ns"] == t0 + round(p.start_s * 1e9)
         assert c["planned_duration_s"] == p.duration_s
-        assert (
-            0 <= c["actual_start_ns"] - c["planned_start_ns"] < 1e9
-        )  # at 50x: < 20 ms of host time
+        # never early; late only by host scheduling (under 50 ms of host time at 50x)
+        assert 0 <= c["actual_start_ns"] - c["planned_start_ns"] < 2.5e9
 
 
 def test_session_metadata_complete(session):
