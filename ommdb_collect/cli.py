@@ -11,6 +11,7 @@ import signal
 import sys
 import threading
 import zlib
+from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, NoReturn
 
@@ -21,15 +22,17 @@ from rich.table import Table
 
 from devices.base import DeviceError
 from devices.clock import Clock, ScaledClock, SystemClock
+from ommdb_collect.check import check_rig
 from ommdb_collect.clock_sync import DEFAULT_MAX_OFFSET_S
 from ommdb_collect.inspect import inspect_log
 from ommdb_collect.log.reader import LogError, SessionLog
 from ommdb_collect.progress import progress_view
-from ommdb_collect.rig import fake_rig
-from ommdb_collect.run import RunResult, SessionError, check_clock, run_session
-from ommdb_collect.session import check_participant
+from ommdb_collect.rig import Rig, fake_rig
+from ommdb_collect.rig_profile import ProfileError, load_rig
+from ommdb_collect.run import RunResult, SessionError, check_clock, record_session, run_session
+from ommdb_collect.session import SessionId, check_participant
 from protocols.cadence import DEFAULT_BRIEF_HOLD_S, parse_cadence
-from protocols.conditions import parse_condition
+from protocols.conditions import Condition, parse_condition
 from protocols.runner import ProtocolRunner, ProtocolSettings, placement_instruction
 
 app = typer.Typer(
@@ -75,7 +78,9 @@ def run(
     ],
     cadence: Annotated[str, typer.Option(help="323 | 4444 | 535")],
     participant: Annotated[str, typer.Option(help="participant id, e.g. 101")],
-    rig: Annotated[str, typer.Option(help="'fake' (the built-in simulated robot)")] = "fake",
+    rig: Annotated[
+        str, typer.Option(help="'fake' (the simulated robot) or a rig profile")
+    ] = "fake",
     data: Annotated[
         Path, typer.Option(help="data folder; logs go to DATA/raw/<participant>/")
     ] = Path("data"),
@@ -104,15 +109,9 @@ def run(
     _in_range("--duration", duration, 0, MAX_DURATION_S, "seconds")
     _in_range("--speed", speed, 0, MAX_SPEED, "times real time")
     _in_range("--max-offset-ms", max_offset_ms, 0, 1000, "ms")
-    if rig != "fake":
-        usage(f"unknown rig {rig!r}; valid: fake")
-    if speed != 1 and rig != "fake":
-        usage("--speed works only with --rig fake")
-
-    clock: Clock = ScaledClock(speed) if speed != 1 else SystemClock()
-    seed = zlib.crc32(f"{participant}_{condition}_{cadence}".encode())
+    clock = _clock(rig, speed)
     stop = threading.Event()
-    the_rig = fake_rig(clock, cond, participant, seed, interrupt=stop)
+    the_rig = _rig(rig, clock, cond, participant, f"{participant}_{condition}_{cadence}", stop)
     settings = ProtocolSettings(cond, cad, duration)
     try:
         synced, clock_warnings = check_clock(the_rig, allow_unsynced, max_offset_ms / 1e3)
@@ -124,13 +123,7 @@ def run(
     if not yes:
         typer.prompt(placement_instruction(cond), default="", show_default=False, prompt_suffix=" ")
 
-    reason = {"text": "stopped"}
-
-    def on_signal(signum: int, _frame: object) -> None:
-        reason["text"] = f"interrupted by {signal.Signals(signum).name}"
-        stop.set()
-
-    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    previous, stop_reason = _install_stop(stop)
     err.print(f"opening the {the_rig.name} rig's devices", markup=False, highlight=False)
     live: Live | None = None
 
@@ -152,7 +145,7 @@ def run(
             participant,
             data,
             stop,
-            lambda: reason["text"],
+            stop_reason,
             synced,
             speed,
             on_start,
@@ -162,13 +155,55 @@ def run(
     finally:
         if live is not None:
             live.stop()
-        for s, handler in previous.items():
-            signal.signal(s, handler)
+        _restore(previous)
     _summary(result)
     if not result.completed:
         fail(
             f"session {result.session} incomplete ({result.end_reason}); log kept at {result.path}"
         )
+
+
+def _clock(rig: str, speed: float) -> Clock:
+    if speed != 1 and rig != "fake":
+        usage("--speed works only with --rig fake")
+    return ScaledClock(speed) if speed != 1 else SystemClock()
+
+
+def _rig(
+    rig: str,
+    clock: Clock,
+    condition: Condition,
+    participant: str,
+    seed_text: str,
+    stop: threading.Event,
+) -> Rig:
+    """`fake` or a rig profile; a profile that cannot be used is a usage error."""
+    if rig == "fake":
+        return fake_rig(clock, condition, participant, zlib.crc32(seed_text.encode()), stop)
+    path = Path(rig)
+    if path.suffix != ".toml" and not path.exists():
+        usage(f"unknown rig {rig!r}; use 'fake' or a rig profile (.toml), see docs/pi-setup.md")
+    try:
+        return load_rig(path, clock)
+    except ProfileError as e:
+        usage(str(e))
+
+
+def _install_stop(stop: threading.Event) -> tuple[dict, Callable[[], str]]:
+    """SIGINT and SIGTERM set `stop`; returns the previous handlers and the stop reason."""
+    reason = {"text": "stopped"}
+
+    def on_signal(signum: int, _frame: object) -> None:
+        reason["text"] = f"interrupted by {signal.Signals(signum).name}"
+        stop.set()
+
+    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
+    return previous, lambda: reason["text"]
+
+
+def _restore(previous: dict) -> None:
+    for s, handler in previous.items():
+        signal.signal(s, handler)
 
 
 def _summary(result: RunResult) -> None:
@@ -217,6 +252,89 @@ def inspect(
     for key, value in meta.items():
         md.add_row(key, json.dumps(value) if isinstance(value, dict) else str(value))
     out.print(md)
+
+
+@app.command()
+def check(
+    rig: Annotated[str, typer.Option(help="'fake' or a rig profile (.toml)")] = "fake",
+    seconds: Annotated[float, typer.Option(help="how long to read each device")] = 3.0,
+    max_offset_ms: Annotated[
+        float, typer.Option(help="largest clock offset accepted")
+    ] = DEFAULT_MAX_OFFSET_S * 1e3,
+) -> None:
+    """Open each device, read for a few seconds, compare rates, check the clock."""
+    _in_range("--seconds", seconds, 0, 60, "s")
+    _in_range("--max-offset-ms", max_offset_ms, 0, 1000, "ms")
+    clock = SystemClock()
+    the_rig = _rig(
+        rig, clock, parse_condition("breathing-table"), "check", "check", threading.Event()
+    )
+    rows = check_rig(clock, the_rig, seconds, max_offset_ms / 1e3)
+    table = Table(title=f"collect check: rig {the_rig.name}")
+    for col in ("device", "status", "model", "serial", "rate Hz", "expected", "detail"):
+        table.add_column(col, justify="right" if "Hz" in col or col == "expected" else "left")
+    for r in rows:
+        table.add_row(
+            r.device,
+            "ok" if r.ok else "FAILED",
+            r.model,
+            r.serial,
+            "" if r.measured_hz is None else f"{r.measured_hz:.1f}",
+            "" if r.expected_hz is None else f"{r.expected_hz:g}",
+            r.detail,
+            style=None if r.ok else "red",
+        )
+    # the detail column carries whole sentences: give a pipe or file room for them
+    (out if out.is_terminal else Console(width=200)).print(table)
+    failed = [r.device for r in rows if not r.ok]
+    if failed:
+        fail(f"check failed for {', '.join(failed)}")
+
+
+@app.command()
+def record(
+    rig: Annotated[str, typer.Option(help="'fake' or a rig profile (.toml)")],
+    session_id: Annotated[
+        str, typer.Option(help="the session this host records, e.g. 101_breathing-lap_4444")
+    ],
+    duration: Annotated[float, typer.Option(help="seconds to record")],
+    data: Annotated[Path, typer.Option(help="data folder")] = Path("data"),
+    host: Annotated[str | None, typer.Option(help="host name in the file name")] = None,
+    speed: Annotated[float, typer.Option(help="fake rig only: clock speed")] = 1.0,
+    allow_unsynced: Annotated[bool, typer.Option("--allow-unsynced")] = False,
+    max_offset_ms: Annotated[float, typer.Option()] = DEFAULT_MAX_OFFSET_S * 1e3,
+) -> None:
+    """Record a rig with no protocol for an existing session: a second host, e.g. the belt."""
+    try:
+        session = SessionId.parse(session_id)
+    except ValueError as e:
+        usage(str(e))
+    _in_range("--duration", duration, 0, MAX_DURATION_S, "seconds")
+    _in_range("--speed", speed, 0, MAX_SPEED, "times real time")
+    clock = _clock(rig, speed)
+    stop = threading.Event()
+    the_rig = _rig(
+        rig, clock, parse_condition(session.condition), session.participant, session_id, stop
+    )
+    try:
+        synced, warnings = check_clock(the_rig, allow_unsynced, max_offset_ms / 1e3)
+    except SessionError as e:
+        fail(str(e))
+    for w in [*the_rig.warnings, *warnings]:
+        err.print(f"warning: {w}", markup=False, highlight=False)
+    the_rig.warnings.extend(warnings)
+    previous, stop_reason = _install_stop(stop)
+    try:
+        result = record_session(
+            clock, the_rig, session, duration, data, stop, stop_reason, synced, host
+        )
+    except (DeviceError, SessionError, ValueError) as e:
+        fail(str(e))
+    finally:
+        _restore(previous)
+    _summary(result)
+    if not result.completed:
+        fail(f"recording {result.path} incomplete ({result.end_reason})")
 
 
 def main() -> None:

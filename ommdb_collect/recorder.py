@@ -13,7 +13,7 @@ from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 from typing import Any
 
-from devices.base import DeviceError, SensorDevice
+from devices.base import DeviceError, NoticeBoard, SensorDevice
 from devices.clock import Clock, seconds_to_ns
 from ommdb_collect.log.channels import CUE, EVENT, encode_json, encode_sample
 from ommdb_collect.log.writer import SessionLogWriter
@@ -53,9 +53,11 @@ class Recorder:
         queue_size: int = QUEUE_SIZE,
         flush_interval_s: float = FLUSH_INTERVAL_S,
         session_stop: threading.Event | None = None,
+        other_notices: Sequence[tuple[str, NoticeBoard]] = (),
     ) -> None:
         self.clock = clock
         self.session_stop = session_stop or threading.Event()
+        self.other_notices = list(other_notices)  # e.g. the speaker's, drained every flush
         self._started = False
         self.failure: str | None = None
         self.log = log
@@ -169,6 +171,7 @@ class Recorder:
                 now = self.clock.monotonic_ns()
                 if now - last_flush >= self.flush_interval_ns or finishing:
                     self._report_drops()
+                    self._report_notices()
                     self._drain()
                     self.log.flush()
                     last_flush = now
@@ -192,6 +195,11 @@ class Recorder:
                 self.log.write(*msg)
                 n += 1
         return n
+
+    def _report_notices(self) -> None:
+        for name, board in self.other_notices:
+            for n in board.drain():
+                self.event(n.kind, f"{name}: {n.message}", device=name, **n.fields)
 
     def _report_drops(self) -> None:
         for name, stats in self.stats.items():

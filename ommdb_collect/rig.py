@@ -5,11 +5,11 @@ from __future__ import annotations
 import threading
 import zlib
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, Protocol
 
 import numpy as np
 
-from devices.base import DeviceInfo, SensorDevice
+from devices.base import DeviceError, DeviceInfo, NoticeBoard, SensorDevice
 from devices.belt import FakeBelt
 from devices.camera import BUFFER_COUNT, FakeCamera
 from devices.clock import Clock
@@ -29,11 +29,23 @@ FULL_PHASES = ("inhale", "top-hold")
 LAP_SHAKE_PX = 3
 
 
+class RigSpeaker(Speaker, Protocol):
+    name: str
+    notices: NoticeBoard
+
+    def open(self) -> None: ...
+
+    def close(self) -> None: ...
+
+
 @dataclass
 class Rig:
+    """The devices of one recording host. `speaker` and `body` are what the protocol runner
+    needs; a host that only records (the belt on a laptop) has neither."""
+
     name: str
     sensors: list[SensorDevice]
-    speaker: Speaker
+    speaker: RigSpeaker | None
     body: Body | None
     requires_sync: bool
     participant: SimulatedParticipant | None = None
@@ -44,6 +56,8 @@ class Rig:
         """Open every device, or none: one that fails closes those opened before it."""
         opened: dict[str, DeviceInfo] = {}
         try:
+            if self.speaker is not None:
+                self.speaker.open()
             for d in self.sensors:
                 opened[d.name] = d.open()
         except BaseException:
@@ -54,8 +68,15 @@ class Rig:
         return opened
 
     def close(self) -> None:
-        for d in self.sensors:
-            d.close()
+        """Close every device, even when one of them fails to close."""
+        errors = []
+        for d in [*self.sensors, *([self.speaker] if self.speaker else [])]:
+            try:
+                d.close()
+            except Exception as e:
+                errors.append(f"{d.name}: {e}")
+        if errors:
+            raise DeviceError("closing devices failed: " + "; ".join(errors))
 
     def start_cadence(self, t0_ns: int, schedule: list[PlannedPhase]) -> None:
         """Tell the simulated participant, if any, that the cues begin at `t0_ns`."""

@@ -1,5 +1,6 @@
-"""One recorded session: open the rig, check the clock, record every stream while the
-protocol runs, and finish the log whatever happens (DESIGN.md 4-6)."""
+"""Recorded sessions: open the rig, record every stream while the protocol runs (`collect
+run`) or for a set time (`collect record`, an extra host), and finish the log whatever
+happens (DESIGN.md 4-6)."""
 
 from __future__ import annotations
 
@@ -8,6 +9,7 @@ import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
+from typing import BinaryIO
 
 from devices.clock import Clock, seconds_to_ns
 from ommdb_collect import __version__
@@ -16,7 +18,7 @@ from ommdb_collect.log.metadata import SessionMetadata
 from ommdb_collect.log.writer import SessionLogWriter
 from ommdb_collect.recorder import Recorder
 from ommdb_collect.rig import Rig
-from ommdb_collect.session import SessionId, create_log
+from ommdb_collect.session import SessionId, create_host_log, create_log, host_name
 from protocols.runner import ProtocolRunner, ProtocolSettings
 
 
@@ -32,6 +34,22 @@ class RunResult:
     end_reason: str
     recorder: Recorder
     warnings: list[str] = field(default_factory=list)
+
+
+@dataclass(frozen=True)
+class SessionPlan:
+    """What a log says about its session before a single sample is recorded."""
+
+    participant: str
+    condition: str
+    cadence: str
+    planned_duration_s: float
+    protocol: dict
+    synchronised: bool
+    speed: float = 1.0
+
+
+Activity = Callable[[Recorder, RunResult], bool]  # True when it ran to its end
 
 
 def check_clock(rig: Rig, allow_unsynced: bool, max_offset_s: float) -> tuple[bool, list[str]]:
@@ -61,84 +79,138 @@ def run_session(
     speed: float = 1.0,
     on_start: Callable[[RunResult, ProtocolRunner], None] | None = None,
 ) -> RunResult:
+    """The protocol for one session, recorded to the next free take of its log."""
+    if rig.speaker is None:
+        raise SessionError(f"rig {rig.name!r} has no [speaker]; the protocol needs one for chimes")
+    if settings.condition.robot_breathing and rig.body is None:
+        raise SessionError(f"rig {rig.name!r} has no [motor]; {settings.condition.name} needs it")
+    plan = SessionPlan(
+        participant,
+        settings.condition.name,
+        settings.cadence.name,
+        settings.duration_s,
+        settings.as_dict(),
+        synchronised,
+        speed,
+    )
+
+    def protocol(recorder: Recorder, result: RunResult) -> bool:
+        runner = ProtocolRunner(
+            clock,
+            settings,
+            rig.speaker,
+            rig.body,
+            recorder,
+            stop,
+            on_cadence_start=lambda t0: rig.start_cadence(t0, runner.schedule),
+        )
+        if on_start is not None:
+            on_start(result, runner)
+        if not runner.run().completed:
+            return False
+        # keep recording while the body returns to rest
+        clock.sleep_until(clock.monotonic_ns() + seconds_to_ns(settings.rest_move_s), stop)
+        return True
+
+    def open_log() -> tuple[SessionId, Path, BinaryIO]:
+        return create_log(data_dir, participant, settings.condition.name, settings.cadence.name)
+
+    return _session(clock, rig, plan, open_log, stop, stop_reason, protocol)
+
+
+def record_session(
+    clock: Clock,
+    rig: Rig,
+    session: SessionId,
+    duration_s: float,
+    data_dir: Path,
+    stop: threading.Event,
+    stop_reason: Callable[[], str],
+    synchronised: bool,
+    host: str | None = None,
+) -> RunResult:
+    """Record a rig for `duration_s` with no protocol: a second host's share of a session."""
+    plan = SessionPlan(
+        session.participant, session.condition, session.cadence, duration_s, {}, synchronised
+    )
+
+    def wait(_recorder: Recorder, _result: RunResult) -> bool:
+        return clock.sleep_until(clock.monotonic_ns() + seconds_to_ns(duration_s), stop)
+
+    return _session(
+        clock,
+        rig,
+        plan,
+        lambda: create_host_log(data_dir, session, host or host_name()),
+        stop,
+        stop_reason,
+        wait,
+    )
+
+
+def _session(
+    clock: Clock,
+    rig: Rig,
+    plan: SessionPlan,
+    open_log: Callable[[], tuple[SessionId, Path, BinaryIO]],
+    stop: threading.Event,
+    stop_reason: Callable[[], str],
+    activity: Activity,
+) -> RunResult:
     devices = rig.open()
     if stop.is_set():
         rig.close()
         raise SessionError(f"{stop_reason()} before recording started; nothing was written")
     try:
-        session, path, stream = create_log(
-            data_dir, participant, settings.condition.name, settings.cadence.name
-        )
+        session, path, stream = open_log()
+    except FileExistsError as e:
+        rig.close()
+        raise SessionError(f"{e.filename} exists; nothing is overwritten, use a new take") from None
     except OSError as e:
         rig.close()
         raise SessionError(
-            f"{data_dir}: cannot create the session log ({e.strerror}); "
+            f"{e.filename or 'the data folder'}: cannot create the session log ({e.strerror}); "
             "choose a writable --data folder"
         ) from None
     meta = SessionMetadata(
         session_id=str(session),
-        participant=participant,
-        condition=settings.condition.name,
-        cadence=settings.cadence.name,
-        planned_duration_s=settings.duration_s,
-        protocol=settings.as_dict(),
+        participant=plan.participant,
+        condition=plan.condition,
+        cadence=plan.cadence,
+        planned_duration_s=plan.planned_duration_s,
+        protocol=plan.protocol,
         rig=rig.name,
         rig_profile=rig.description,
         devices={
-            name: {"model": i.model, "serial": i.serial, **i.details} for name, i in devices.items()
+            n: {"model": i.model, "serial": i.serial, **i.details} for n, i in devices.items()
         },
         host=socket.gethostname(),
         software_version=__version__,
         started_ns=clock.realtime_ns(),
-        speed=speed,
-        clock_synchronised=synchronised,
+        speed=plan.speed,
+        clock_synchronised=plan.synchronised,
     )
     with stream:
         log = SessionLogWriter(stream)
         log.write_metadata(meta)
-        recorder = Recorder(clock, log, rig.sensors, session_stop=stop)
+        boards = [(rig.speaker.name, rig.speaker.notices)] if rig.speaker else []
+        recorder = Recorder(clock, log, rig.sensors, session_stop=stop, other_notices=boards)
         result = RunResult(session, path, False, "recording", recorder, list(rig.warnings))
         try:
-            _record(clock, rig, settings, stop, recorder, result, on_start)
-            result.completed = result.completed and recorder.failure is None
-            if not result.completed:
-                result.end_reason = recorder.failure or stop_reason()
+            for w in rig.warnings:
+                recorder.event("warning", w)
+            recorder.start()
+            ran_to_end = activity(recorder, result)
+            result.completed = ran_to_end and not stop.is_set() and recorder.failure is None
+            result.end_reason = (
+                "completed" if result.completed else (recorder.failure or stop_reason())
+            )
         except BaseException as e:
             result.end_reason = f"error: {type(e).__name__}: {e}"
             raise
         finally:
             _finish(clock, rig, recorder, log, meta, result)
     return result
-
-
-def _record(
-    clock: Clock,
-    rig: Rig,
-    settings: ProtocolSettings,
-    stop: threading.Event,
-    recorder: Recorder,
-    result: RunResult,
-    on_start: Callable[[RunResult, ProtocolRunner], None] | None,
-) -> None:
-    runner = ProtocolRunner(
-        clock,
-        settings,
-        rig.speaker,
-        rig.body,
-        recorder,
-        stop,
-        on_cadence_start=lambda t0: rig.start_cadence(t0, runner.schedule),
-    )
-    for w in rig.warnings:
-        recorder.event("warning", w)
-    recorder.start()
-    if on_start is not None:
-        on_start(result, runner)
-    outcome = runner.run()
-    if outcome.completed:  # keep recording while the body returns to rest
-        clock.sleep_until(clock.monotonic_ns() + seconds_to_ns(settings.rest_move_s), stop)
-    result.completed = outcome.completed and not stop.is_set()
-    result.end_reason = "completed" if result.completed else "stopped"
 
 
 def _finish(

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import re
+import socket
 from dataclasses import dataclass
 from pathlib import Path
 from typing import BinaryIO
@@ -54,6 +55,26 @@ def raw_dir(data_dir: Path, participant: str) -> Path:
 
 def log_name(session: SessionId, host: str | None = None) -> str:
     return f"{session}.{host}.mcap" if host else f"{session}.mcap"
+
+
+def host_name() -> str:
+    """This host's name as it may appear in a file name."""
+    name = socket.gethostname().split(".")[0]
+    cleaned = re.sub(r"[^A-Za-z0-9-]", "-", name)[:63].strip("-")
+    return cleaned or "host"
+
+
+def create_host_log(
+    data_dir: Path, session: SessionId, host: str
+) -> tuple[SessionId, Path, BinaryIO]:
+    """Open `<session>.<host>.mcap` for a second recording host; it must not exist yet."""
+    if not HOST_RE.fullmatch(host):
+        raise ValueError(f"malformed host name {host!r}; use letters, digits and '-'")
+    folder = raw_dir(data_dir, session.participant)
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / log_name(session, host)
+    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
+    return session, path, os.fdopen(fd, "wb")
 
 
 def create_log(

@@ -1,3 +1,4 @@
+import os
 import subprocess
 import sys
 from pathlib import Path
@@ -5,14 +6,43 @@ from pathlib import Path
 import pytest
 
 
-def collect(*args: str, timeout: float = 120) -> subprocess.CompletedProcess:
+def collect(
+    *args: str, timeout: float = 120, env: dict | None = None
+) -> subprocess.CompletedProcess:
     return subprocess.run(
         [sys.executable, "-m", "ommdb_collect", *args],
         capture_output=True,
         text=True,
         timeout=timeout,
         stdin=subprocess.DEVNULL,
+        env=env,
     )
+
+
+SYNCED = (
+    "C0A80001,laptop.local,3,1765630000.123456789,-0.000042000,0.000010000,0.000051000,"
+    "-12.345,0.001,0.050,0.000300000,0.000200000,64.2,Normal"
+)
+UNSYNCED = (
+    "00000000,,0,0.000000000,0.000000000,0.000000000,0.000000000,0.000,0.000,0.000,"
+    "1.000000000,1.000000000,0.0,Not synchronised"
+)
+
+
+def fake_chronyc(folder: Path, line: str | None, exit_code: int = 0, stderr: str = "") -> dict:
+    """A `chronyc` on PATH that prints one `-c tracking` line; returns the env to use."""
+    folder.mkdir(parents=True, exist_ok=True)
+    script = folder / "chronyc"
+    body = f"echo '{line}'\n" if line is not None else ""
+    err = f"echo '{stderr}' >&2\n" if stderr else ""
+    script.write_text(f"#!/bin/sh\n{body}{err}exit {exit_code}\n")
+    script.chmod(0o755)
+    return {**os.environ, "PATH": f"{folder}{os.pathsep}{os.environ['PATH']}"}
+
+
+@pytest.fixture
+def synced_env(tmp_path: Path) -> dict:
+    return fake_chronyc(tmp_path / "bin", SYNCED)
 
 
 @pytest.fixture

@@ -1,0 +1,99 @@
+"""`collect check`: open each device of a rig, read for a few seconds, compare measured rates
+with the expected ones, and check the clock."""
+
+from __future__ import annotations
+
+import threading
+from dataclasses import dataclass
+
+from devices.base import DeviceError, SensorDevice
+from devices.clock import Clock, seconds_to_ns
+from ommdb_collect.clock_sync import ClockError, check_tracking, read_chrony
+from ommdb_collect.rig import Rig
+
+RATE_TOLERANCE = 0.10
+
+
+@dataclass
+class CheckRow:
+    device: str
+    ok: bool
+    detail: str
+    model: str = ""
+    serial: str = ""
+    measured_hz: float | None = None
+    expected_hz: float | None = None
+
+
+def check_rig(clock: Clock, rig: Rig, seconds: float, max_offset_s: float) -> list[CheckRow]:
+    rows = [_check_clock(rig, max_offset_s)]
+    if rig.speaker is not None:
+        try:
+            rig.speaker.open()
+            rows.append(CheckRow("speaker", True, "ready"))
+        except DeviceError as e:
+            rows.append(CheckRow("speaker", False, str(e)))
+    results: dict[str, CheckRow] = {}
+    threads = [
+        threading.Thread(target=_check_device, args=(clock, d, seconds, results), daemon=True)
+        for d in rig.sensors
+    ]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    return rows + [results[d.name] for d in rig.sensors]
+
+
+def _check_clock(rig: Rig, max_offset_s: float) -> CheckRow:
+    try:
+        tracking = read_chrony()
+    except ClockError as e:
+        if rig.requires_sync:
+            return CheckRow("clock", False, str(e))
+        return CheckRow("clock", True, f"{e} (the fake rig simulates tracking)")
+    problem = check_tracking(tracking, max_offset_s)
+    detail = problem or (
+        f"synchronised to {tracking.reference}, offset {tracking.offset_s * 1e6:+.0f} us, "
+        f"rms {tracking.rms_offset_s * 1e6:.0f} us"
+    )
+    return CheckRow("clock", problem is None, detail, "chrony", tracking.reference)
+
+
+def _check_device(clock: Clock, device: SensorDevice, seconds: float, out: dict) -> None:
+    try:
+        info = device.open()
+    except DeviceError as e:
+        out[device.name] = CheckRow(device.name, False, str(e), expected_hz=device.nominal_rate_hz)
+        return
+    stop = threading.Event()
+    stamps: list[int] = []
+    end = clock.monotonic_ns() + seconds_to_ns(seconds)
+    try:
+        while clock.monotonic_ns() < end:
+            sample = device.read(stop)
+            if sample is None:
+                break
+            stamps.append(sample.taken_ns)
+    except DeviceError as e:
+        out[device.name] = CheckRow(device.name, False, str(e), info.model, info.serial)
+        return
+    finally:
+        device.close()
+    out[device.name] = _rate_row(device, info.model, info.serial, stamps, seconds)
+
+
+def _rate_row(device: SensorDevice, model: str, serial: str, stamps: list[int], seconds: float):
+    expected = device.nominal_rate_hz
+    row = CheckRow(device.name, False, "", model, serial, expected_hz=expected)
+    if not stamps:
+        row.detail = f"no samples in {seconds:g} s"
+        return row
+    if expected * seconds < 5:  # too slow to measure a rate in a short check
+        row.ok, row.detail = True, f"{len(stamps)} sample(s)"
+        return row
+    row.measured_hz = (len(stamps) - 1) / max((stamps[-1] - stamps[0]) / 1e9, 1e-9)
+    error = abs(row.measured_hz - expected) / expected
+    row.ok = error <= RATE_TOLERANCE
+    row.detail = f"{len(stamps)} samples" + ("" if row.ok else f", rate off by {error:.0%}")
+    return row

@@ -1,0 +1,195 @@
+"""`collect check`, rig profiles and the real drivers' failures on this machine."""
+
+import os
+import time
+from pathlib import Path
+
+import pytest
+
+from devices.base import DeviceError
+from devices.belt import GoDirectBelt
+from devices.camera import PiCamera
+from devices.clock import ManualClock
+from devices.imu import Bno055Imu
+from devices.motor import DynamixelBodyMotor
+from devices.speaker import AplaySpeaker
+from ommdb_collect.clock_sync import ChronyTracking
+from ommdb_collect.rig_profile import ProfileError, load_rig
+from protocols.cadence import Phase
+from protocols.chimes import phase_chime
+from tests.conftest import UNSYNCED, collect, fake_chronyc
+
+PROFILE = """
+name = "ommie-pi"
+[camera]
+fps = 30
+[imu]
+transport = "i2c"
+address = 0x29
+[motor]
+port = "/dev/ttyUSB1"
+baud = 1000000
+id = 3
+rest_ticks = 1900
+mm_per_tick = 0.02
+[belt]
+transport = "ble"
+name = "GDX-RB 0K1"
+[speaker]
+device = "hw:1,0"
+"""
+
+
+def test_a_profile_builds_each_device_with_its_settings(tmp_path):
+    path = tmp_path / "ommie.toml"
+    path.write_text(PROFILE)
+    rig = load_rig(path, ManualClock())
+    kinds = [type(d) for d in rig.sensors]
+    assert kinds == [PiCamera, Bno055Imu, DynamixelBodyMotor, GoDirectBelt, ChronyTracking]
+    imu, motor, belt = rig.sensors[1], rig.sensors[2], rig.sensors[3]
+    assert (imu.transport, imu.address) == ("i2c", 0x29)
+    assert (motor.port_name, motor.baud, motor.motor_id) == ("/dev/ttyUSB1", 1_000_000, 3)
+    assert motor.calibration.ticks(17.0) == 1900 + 850
+    assert (belt.transport, belt.device_name) == ("ble", "GDX-RB 0K1")
+    assert rig.speaker.device == "hw:1,0" and rig.body is motor and rig.requires_sync
+    assert rig.name == "ommie-pi"
+
+
+@pytest.mark.parametrize(
+    ("text", "message"),
+    [
+        ("[camra]\n", "unknown section 'camra'; valid: camera, imu, motor, belt, speaker"),
+        ("[imu]\naddres = 0x28\n", "[imu] has unknown setting 'addres'"),
+        ("[imu]\ntransport = 'spi'\n", "[imu] imu transport must be i2c or uart"),
+        ("name = 'x'\n", "names no devices"),
+        ("[belt\n", "not valid TOML"),
+    ],
+)
+def test_bad_profiles_name_the_file_and_the_key(tmp_path, text, message):
+    path = tmp_path / "bad.toml"
+    path.write_text(text)
+    with pytest.raises(ProfileError, match=r"bad\.toml") as e:
+        load_rig(path, ManualClock())
+    assert message in str(e.value)
+
+
+def test_check_fake_rig_passes(tmp_path):
+    done = collect("check", "--rig", "fake", "--seconds", "1.5")
+    assert done.returncode == 0, done.stderr
+    for device in ("clock", "camera", "imu", "motor", "belt", "tracking", "speaker"):
+        assert device in done.stdout
+    assert "FAILED" not in done.stdout
+
+
+def test_check_with_an_unsynchronised_chrony_fails_the_clock(tmp_path):
+    env = fake_chronyc(tmp_path / "bin", UNSYNCED)
+    done = collect("check", "--rig", "fake", "--seconds", "1", env=env)
+    assert done.returncode == 1
+    clock_row = next(line for line in done.stdout.splitlines() if "clock" in line)
+    assert "FAILED" in clock_row and "clock not synchronised" in clock_row
+    assert done.stderr.strip().splitlines() == ["error: check failed for clock"]
+
+
+def fake_aplay(env: dict, log: Path) -> dict:
+    """An `aplay` that saves its arguments and the PCM it is fed, beside the fake chronyc."""
+    folder = Path(env["PATH"].split(os.pathsep)[0])
+    script = folder / "aplay"
+    script.write_text(f'#!/bin/sh\necho "$@" >> {log}.args\ncat >> {log}.pcm\n')
+    script.chmod(0o755)
+    return env
+
+
+def test_aplay_speaker_feeds_the_chime_as_raw_pcm(tmp_path, synced_env, monkeypatch):
+    fake_aplay(synced_env, tmp_path / "played")
+    monkeypatch.setenv("PATH", synced_env["PATH"])
+    speaker = AplaySpeaker("hw:1,0")
+    speaker.open()
+    chime = phase_chime(Phase.INHALE)
+    speaker.play(chime)
+    deadline = time.monotonic() + 5
+    pcm = tmp_path / "played.pcm"
+    while (
+        not pcm.exists() or pcm.stat().st_size < len(chime.pcm16())
+    ) and time.monotonic() < deadline:
+        time.sleep(0.02)
+    assert pcm.read_bytes() == chime.pcm16()
+    args = (tmp_path / "played.args").read_text().split()
+    assert args == ["-q", "-D", "hw:1,0", "-t", "raw", "-f", "S16_LE", "-r", "48000", "-c", "1"]
+    assert speaker.notices.drain() == []
+
+
+def test_a_missing_aplay_fails_in_one_line(monkeypatch, tmp_path):
+    monkeypatch.setenv("PATH", str(tmp_path))
+    with pytest.raises(DeviceError, match="speaker: aplay not found; sudo apt install alsa-utils"):
+        AplaySpeaker().open()
+
+
+def test_a_real_camera_rig_fails_in_one_line_here(tmp_path, synced_env):
+    fake_aplay(synced_env, tmp_path / "played")
+    path = tmp_path / "camera.toml"
+    path.write_text("[camera]\n[speaker]\n")
+    done = collect(
+        "run",
+        "--rig",
+        str(path),
+        "--condition",
+        "not-breathing-table",
+        "--cadence",
+        "4444",
+        "--participant",
+        "5",
+        "--yes",
+        "--data",
+        str(tmp_path / "data"),
+        env=synced_env,
+    )
+    assert done.returncode == 1
+    errors = [line for line in done.stderr.splitlines() if line.startswith("error")]
+    assert len(errors) == 1 and "Traceback" not in done.stderr
+    assert "camera: cannot import picamera2" in errors[0] and "python3-picamera2" in errors[0]
+    assert not (tmp_path / "data").exists()
+    checked = collect("check", "--rig", str(path), "--seconds", "0.5", env=synced_env)
+    assert checked.returncode == 1 and "Traceback" not in checked.stderr
+    assert checked.stderr.strip().splitlines() == ["error: check failed for camera"]
+
+
+def test_a_real_rig_refuses_an_unsynchronised_clock(tmp_path):
+    path = tmp_path / "belt.toml"
+    path.write_text("[belt]\n[speaker]\n")
+    env = fake_chronyc(tmp_path / "bin", UNSYNCED)
+    done = collect(
+        "run",
+        "--rig",
+        str(path),
+        "--condition",
+        "not-breathing-table",
+        "--cadence",
+        "4444",
+        "--participant",
+        "5",
+        "--yes",
+        "--data",
+        str(tmp_path / "data"),
+        env=env,
+    )
+    assert done.returncode == 1
+    assert done.stderr.strip().splitlines()[-1].startswith("error: clock not synchronised")
+    assert "--allow-unsynced" in done.stderr
+    assert not (tmp_path / "data").exists()
+
+
+def test_unknown_rig_is_a_usage_error(tmp_path):
+    done = collect(
+        "run",
+        "--rig",
+        "robot",
+        "--condition",
+        "breathing-lap",
+        "--cadence",
+        "4444",
+        "--participant",
+        "5",
+        "--yes",
+    )
+    assert done.returncode == 2
+    assert "unknown rig 'robot'" in done.stderr
