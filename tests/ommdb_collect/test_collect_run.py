@@ -98,7 +98,7 @@ def test_all_channels_and_rates(session):
     assert abs(len(in_window(topics["/belt/force"], window)) - 1800) <= 18
     assert abs(len(in_window(topics["/imu"], window)) - 24 * 90) <= 0.05 * 24 * 90
     assert abs(len(in_window(topics["/motor/body"], window)) - 21 * 90) <= 0.05 * 21 * 90
-    assert 15 <= len(topics["/clock/tracking"]) <= 22
+    assert 15 <= len(topics["/clock/tracking"]) <= 30  # every 5 s, plus the tail at 50x
 
 
 def test_camera_frames_are_compressed_images_of_valid_jpegs(session):
