@@ -26,6 +26,7 @@ from ommdb_collect.check import check_rig
 from ommdb_collect.clock_sync import DEFAULT_MAX_OFFSET_S
 from ommdb_collect.inspect import inspect_log
 from ommdb_collect.log.reader import LogError, SessionLog
+from ommdb_collect.log.recover import recover as recover_log
 from ommdb_collect.progress import progress_view
 from ommdb_collect.rig import Rig, fake_rig
 from ommdb_collect.rig_profile import ProfileError, load_rig
@@ -335,6 +336,21 @@ def record(
     _summary(result)
     if not result.completed:
         fail(f"recording {result.path} incomplete ({result.end_reason})")
+
+
+@app.command()
+def recover(file: Annotated[Path, typer.Argument(help="a cut-off session log (.mcap)")]) -> None:
+    """Write FILE.recovered.mcap: a valid, indexed copy of what a cut-off log still holds."""
+    try:
+        done = recover_log(file)
+    except LogError as e:
+        fail(str(e))
+    state = f"damaged at {done.damaged_at}" if done.damaged_at else "the file ended cleanly"
+    out.print(
+        f"{done.output}: {done.messages} messages recovered ({state})",
+        markup=False,
+        highlight=False,
+    )
 
 
 def main() -> None:

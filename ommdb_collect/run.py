@@ -19,6 +19,7 @@ from ommdb_collect.log.writer import SessionLogWriter
 from ommdb_collect.recorder import Recorder
 from ommdb_collect.rig import Rig
 from ommdb_collect.session import SessionId, create_host_log, create_log, host_name
+from protocols.chimes import default_chimes
 from protocols.runner import ProtocolRunner, ProtocolSettings
 
 
@@ -84,6 +85,7 @@ def run_session(
         raise SessionError(f"rig {rig.name!r} has no [speaker]; the protocol needs one for chimes")
     if settings.condition.robot_breathing and rig.body is None:
         raise SessionError(f"rig {rig.name!r} has no [motor]; {settings.condition.name} needs it")
+    chimes = default_chimes()  # synthesised now, not between recording start and countdown
     plan = SessionPlan(
         participant,
         settings.condition.name,
@@ -102,6 +104,7 @@ def run_session(
             rig.body,
             recorder,
             stop,
+            chimes,
             on_cadence_start=lambda t0: rig.start_cadence(t0, runner.schedule),
         )
         if on_start is not None:

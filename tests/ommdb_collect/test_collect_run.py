@@ -164,6 +164,16 @@ def test_session_metadata_complete(session):
     )
     assert float(final["planned_duration_s"]) == 90.0
     assert int(final["ended_ns"]) - int(final["started_ns"]) > 90e9
+    events = json_payloads(sorted(session["topics"]["/session/event"], key=lambda r: r[1]))
+    countdown = next(
+        r
+        for r, e in zip(
+            sorted(session["topics"]["/session/event"], key=lambda r: r[1]), events, strict=True
+        )
+        if e["kind"] == "countdown"
+    )
+    # the protocol starts as soon as recording does (at 50x, 2.5 s is 50 ms of host time)
+    assert countdown[1] - int(final["started_ns"]) < 2.5e9
     protocol = json.loads(final["protocol"])
     assert protocol["phase_durations_s"] == {
         "inhale": 4,
