@@ -11,7 +11,6 @@ from devices.clock import NS_PER_S, ManualClock
 from devices.imu import Bno055Imu
 from tests.devices.fakes.bno055 import MODE, Bno055Registers, FakeI2C, FakeUart
 
-pytest.importorskip("adafruit_bno055")
 STOP = threading.Event()
 MOTION = ((0.12, -0.34, 9.0), (0.5, -0.25, 0.015))
 

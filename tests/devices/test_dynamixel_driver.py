@@ -3,6 +3,7 @@
 import itertools
 import threading
 
+import dynamixel_sdk as sdk
 import pytest
 
 from devices.base import DeviceError
@@ -10,7 +11,6 @@ from devices.clock import NS_PER_S, ManualClock
 from devices.motor import DynamixelBodyMotor, MotorCalibration
 from tests.devices.fakes.dynamixel import FakeDynamixelPort, FakeServo, crc16
 
-sdk = pytest.importorskip("dynamixel_sdk")
 STOP = threading.Event()
 
 

@@ -193,3 +193,10 @@ def test_unknown_rig_is_a_usage_error(tmp_path):
     )
     assert done.returncode == 2
     assert "unknown rig 'robot'" in done.stderr
+
+
+@pytest.mark.parametrize("name", ["ommie-pi.toml", "laptop-belt.toml"])
+def test_the_shipped_profiles_load(name):
+    path = Path(__file__).parents[2] / "rigs" / name
+    rig = load_rig(path, ManualClock())
+    assert rig.sensors and rig.requires_sync
