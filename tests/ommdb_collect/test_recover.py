@@ -120,4 +120,4 @@ def test_a_killed_recorder_loses_about_a_second(tmp_path):
     last = max(r[1] for rows in recovered.values() for r in rows)
     assert killed_ns - last < 1.5e9
     assert metadata[-1]["completed"] == "false"
-    assert len(recovered["/belt/force"]) > 3 * 20
+    assert len(recovered["/belt/force"]) > 2 * 20  # 4 s recorded, about 1 s unflushed
