@@ -24,6 +24,7 @@ from devices.base import DeviceError
 from devices.clock import Clock, ScaledClock, SystemClock
 from ommdb_collect.check import check_rig
 from ommdb_collect.clock_sync import DEFAULT_MAX_OFFSET_S
+from ommdb_collect.console import run_app, say_error
 from ommdb_collect.inspect import inspect_log
 from ommdb_collect.log.reader import LogError, SessionLog
 from ommdb_collect.log.recover import recover as recover_log
@@ -44,10 +45,6 @@ app = typer.Typer(
 )
 out = Console()
 err = Console(stderr=True)
-
-
-def say_error(console: Console, message: str) -> None:
-    console.print(f"error: {message}", markup=False, highlight=False, soft_wrap=True)
 
 
 def fail(message: str, code: int = 1) -> NoReturn:
@@ -356,21 +353,3 @@ def recover(file: Annotated[Path, typer.Argument(help="a cut-off session log (.m
 def main() -> None:
     """Run the app with usage errors as one line on stderr (exit 2), not click's panel."""
     sys.exit(run_app(app, err))
-
-
-def run_app(application: typer.Typer, console: Console) -> int:
-    """Typer vendors click, so its usage errors are told by shape: a `format_message` and an
-    `exit_code`, as click's ClickException has."""
-    try:
-        code = typer.main.get_command(application).main(standalone_mode=False)
-    except typer.Abort:
-        say_error(console, "aborted")
-        return 1
-    except Exception as e:
-        if not (hasattr(e, "format_message") and hasattr(e, "exit_code")):
-            raise
-        ctx = getattr(e, "ctx", None)
-        hint = f" (see `{ctx.command_path} --help`)" if ctx is not None else ""
-        say_error(console, f"{e.format_message()}{hint}")
-        return e.exit_code
-    return code if isinstance(code, int) else 0

@@ -16,16 +16,15 @@ from devices.clock import Clock
 from devices.imu import FakeImu
 from devices.motor import FakeBodyMotor
 from devices.simulation.egomotion import LapMotion
-from devices.simulation.participant import Instruction, ParticipantTraits, SimulatedParticipant
+from devices.simulation.participant import ParticipantTraits, SimulatedParticipant
 from devices.simulation.scene import SyntheticScene
 from devices.simulation.world import BeltFit, SimulatedWorld
 from devices.speaker import FakeSpeaker
 from ommdb_collect.clock_sync import ChronyTracking, ClockError, SimulatedTracking, read_chrony
 from protocols.conditions import Condition, Placement
 from protocols.runner import Body, Speaker
-from protocols.schedule import PlannedPhase
+from protocols.schedule import PlannedPhase, breathing_instructions
 
-FULL_PHASES = ("inhale", "top-hold")
 LAP_SHAKE_PX = 3
 
 
@@ -81,14 +80,7 @@ class Rig:
     def start_cadence(self, t0_ns: int, schedule: list[PlannedPhase]) -> None:
         """Tell the simulated participant, if any, that the cues begin at `t0_ns`."""
         if self.participant is not None:
-            self.participant.begin(t0_ns, instructions_for(schedule))
-
-
-def instructions_for(schedule: list[PlannedPhase]) -> list[Instruction]:
-    return [
-        Instruction(p.start_s, p.duration_s, 1.0 if p.phase.value in FULL_PHASES else 0.0)
-        for p in schedule
-    ]
+            self.participant.begin(t0_ns, breathing_instructions(schedule))
 
 
 def participant_seed(participant: str) -> int:

@@ -5,6 +5,7 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
+from devices.simulation.participant import Instruction
 from protocols.cadence import PHASE_ORDER, Cadence, Phase
 
 # Phases shorter than this at the end of a session are not cued: a chime that is cut off
@@ -43,3 +44,10 @@ def build_schedule(cadence: Cadence, duration_s: float) -> list[PlannedPhase]:
         start += cadence.duration(phase)
         index += 1
     return schedule
+
+
+def breathing_instructions(schedule: list[PlannedPhase]) -> list[Instruction]:
+    """What the schedule asks of a (simulated) participant: full by the end of an inhale and
+    a top hold, empty by the end of an exhale and a bottom hold."""
+    full = (Phase.INHALE, Phase.TOP_HOLD)
+    return [Instruction(p.start_s, p.duration_s, 1.0 if p.phase in full else 0.0) for p in schedule]

@@ -1,0 +1,32 @@
+"""Console plumbing both command lines share: one-line errors and usage errors as one line.
+
+`ommdb_label` imports this module and the log format, nothing else of `ommdb_collect`."""
+
+from __future__ import annotations
+
+import typer
+from rich.console import Console
+
+
+def say_error(console: Console, message: str) -> None:
+    console.print(f"error: {message}", markup=False, highlight=False, soft_wrap=True)
+
+
+def run_app(application: typer.Typer, console: Console) -> int:
+    """Run a Typer app; its usage errors print one line (exit 2), not click's panel.
+
+    Typer vendors click, so usage errors are told by shape: a `format_message` and an
+    `exit_code`, as click's ClickException has."""
+    try:
+        code = typer.main.get_command(application).main(standalone_mode=False)
+    except typer.Abort:
+        say_error(console, "aborted")
+        return 1
+    except Exception as e:
+        if not (hasattr(e, "format_message") and hasattr(e, "exit_code")):
+            raise
+        ctx = getattr(e, "ctx", None)
+        hint = f" (see `{ctx.command_path} --help`)" if ctx is not None else ""
+        say_error(console, f"{e.format_message()}{hint}")
+        return e.exit_code
+    return code if isinstance(code, int) else 0

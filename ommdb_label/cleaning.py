@@ -1,0 +1,213 @@
+"""Validate and clean one annotator's regions for one session (DESIGN.md 7).
+
+Label Studio accepts any label and any geometry, so imported regions are checked: unknown
+labels, missing ends, point and reversed regions, overlaps, gaps (small ones closed, large
+ones filled with the phase the cycle implies) and out-of-order phases. Deviance is kept apart.
+Every change and every region left out is an Issue: nothing is dropped silently.
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass, field
+from typing import Any
+
+from ommdb_label.phases import DEVIANCE, PHASES4, STUDIO_LABELS, Region, next_phase
+
+SMALL_GAP_S = 0.3
+
+
+@dataclass(frozen=True)
+class Issue:
+    kind: str  # unknown-label, missing-end, point, reversed, overlap, small-gap, large-gap, out-of-order
+    time_s: float
+    message: str
+    fixed: bool  # True: cleaned automatically; False: left out or left as it is, for a person
+
+
+@dataclass
+class Cleaned:
+    regions: list[Region] = field(default_factory=list)  # phases only, ordered, no overlaps
+    deviance: list[Region] = field(default_factory=list)
+    issues: list[Issue] = field(default_factory=list)
+
+
+def parse_regions(result: list[dict[str, Any]], out: Cleaned) -> list[Region]:
+    """Label Studio `timeserieslabels` results to Regions; bad ones become issues."""
+    regions = []
+    raw = [r for r in result if r.get("type") == "timeserieslabels"]
+    starts = sorted(
+        float(r["value"]["start"]) for r in raw if r.get("value", {}).get("start") is not None
+    )
+    for r in raw:
+        value = r.get("value", {})
+        labels = value.get("timeserieslabels") or []
+        start, end = value.get("start"), value.get("end")
+        if start is None:
+            out.issues.append(
+                Issue("missing-end", 0.0, f"region {r.get('id')} has no start; left out", False)
+            )
+            continue
+        start = float(start)
+        if len(labels) != 1 or labels[0] not in STUDIO_LABELS:
+            out.issues.append(
+                Issue(
+                    "unknown-label",
+                    start,
+                    f"unknown label {labels!r} at {start:.2f} s; valid: {', '.join(STUDIO_LABELS)}; left out",
+                    False,
+                )
+            )
+            continue
+        label = STUDIO_LABELS[labels[0]]
+        if end is None:
+            later = [s for s in starts if s > start]
+            if not later:
+                out.issues.append(
+                    Issue(
+                        "missing-end",
+                        start,
+                        f"{label} at {start:.2f} s has no end and nothing follows; left out",
+                        False,
+                    )
+                )
+                continue
+            end = later[0]
+            out.issues.append(
+                Issue(
+                    "missing-end",
+                    start,
+                    f"{label} at {start:.2f} s had no end; ended at the next region ({end:.2f} s)",
+                    True,
+                )
+            )
+        end = float(end)
+        if end == start or value.get("instant"):
+            out.issues.append(
+                Issue("point", start, f"point {label} at {start:.2f} s; left out", False)
+            )
+            continue
+        if end < start:
+            start, end = end, start
+            out.issues.append(
+                Issue(
+                    "reversed",
+                    start,
+                    f"{label} {end:.2f}-{start:.2f} s was reversed; swapped",
+                    True,
+                )
+            )
+        regions.append(Region(start, end, label))
+    return regions
+
+
+def clean(result: list[dict[str, Any]]) -> Cleaned:
+    out = Cleaned()
+    regions = parse_regions(result, out)
+    out.deviance = sorted((r for r in regions if r.label == DEVIANCE), key=lambda r: r.start_s)
+    phases = sorted((r for r in regions if r.label != DEVIANCE), key=lambda r: (r.start_s, r.end_s))
+    phases = _resolve_overlaps(phases, out)
+    phases = _fill_gaps(phases, out)
+    out.regions = _merge_same(phases)
+    _check_order(out.regions, out)
+    return out
+
+
+def _resolve_overlaps(phases: list[Region], out: Cleaned) -> list[Region]:
+    """The later region wins the overlap; a region inside another splits it."""
+    result: list[Region] = []
+    for r in phases:
+        while result and r.start_s < result[-1].end_s:
+            prev = result.pop()
+            overlap = min(prev.end_s, r.end_s) - r.start_s
+            out.issues.append(
+                Issue(
+                    "overlap",
+                    r.start_s,
+                    f"{prev.label} and {r.label} overlap by {overlap:.2f} s at {r.start_s:.2f} s; {r.label} kept",
+                    True,
+                )
+            )
+            if prev.start_s < r.start_s:
+                result.append(Region(prev.start_s, r.start_s, prev.label))
+            if prev.end_s > r.end_s:
+                result.append(r)
+                r = Region(r.end_s, prev.end_s, prev.label)
+        result.append(r)
+    return sorted(result, key=lambda r: r.start_s)
+
+
+def _fill_gaps(phases: list[Region], out: Cleaned) -> list[Region]:
+    if not phases:
+        return phases
+    filled = [phases[0]]
+    deviant = [(d.start_s, d.end_s) for d in out.deviance]
+    for r in phases[1:]:
+        prev = filled[-1]
+        gap = r.start_s - prev.end_s
+        if gap <= 1e-9 or any(a <= prev.end_s and r.start_s <= b for a, b in deviant):
+            filled.append(r)  # contiguous, or the gap is deviance
+            continue
+        at = prev.end_s
+        if gap <= SMALL_GAP_S:
+            filled[-1] = Region(prev.start_s, r.start_s, prev.label)
+            out.issues.append(
+                Issue(
+                    "small-gap",
+                    at,
+                    f"gap of {gap:.2f} s after {prev.label} at {at:.2f} s closed",
+                    True,
+                )
+            )
+            continue
+        implied = next_phase(prev.label)
+        if implied == r.label:  # nothing missing between them: split the gap
+            middle = (prev.end_s + r.start_s) / 2
+            filled[-1] = Region(prev.start_s, middle, prev.label)
+            filled.append(Region(middle, r.end_s, r.label))
+            out.issues.append(
+                Issue(
+                    "large-gap",
+                    at,
+                    f"gap of {gap:.2f} s between {prev.label} and {r.label} at {at:.2f} s split between them",
+                    True,
+                )
+            )
+            continue
+        filled.append(Region(prev.end_s, r.start_s, implied))
+        out.issues.append(
+            Issue(
+                "large-gap",
+                at,
+                f"gap of {gap:.2f} s at {at:.2f} s filled with {implied}, as the cycle implies",
+                True,
+            )
+        )
+        filled.append(r)
+    return filled
+
+
+def _merge_same(phases: list[Region]) -> list[Region]:
+    merged: list[Region] = []
+    for r in phases:
+        if merged and merged[-1].label == r.label and abs(merged[-1].end_s - r.start_s) < 1e-9:
+            merged[-1] = Region(merged[-1].start_s, r.end_s, r.label)
+        else:
+            merged.append(r)
+    return merged
+
+
+def _check_order(phases: list[Region], out: Cleaned) -> None:
+    for prev, r in itertools.pairwise(phases):
+        if r.label != next_phase(prev.label) and abs(r.start_s - prev.end_s) < 1e-9:
+            out.issues.append(
+                Issue(
+                    "out-of-order",
+                    r.start_s,
+                    f"{prev.label} then {r.label} at {r.start_s:.2f} s; expected {next_phase(prev.label)}; kept for review",
+                    False,
+                )
+            )
+
+
+__all__ = ["PHASES4", "SMALL_GAP_S", "Cleaned", "Issue", "clean"]

@@ -1,0 +1,91 @@
+"""Cleaned labels on disk: DATA/labels/<session>/<annotator>.json, and the overlap set.
+
+A label file that an import would change is kept as `<annotator>.json.<n>` first, so no
+annotation is ever lost."""
+
+from __future__ import annotations
+
+import json
+import re
+from dataclasses import asdict, dataclass
+from pathlib import Path
+from typing import Any
+
+from ommdb_label.cleaning import Cleaned, Issue
+from ommdb_label.phases import Region
+
+
+@dataclass
+class AnnotatorLabels:
+    session: str
+    annotator: str
+    task: int | None
+    regions: list[Region]
+    deviance: list[Region]
+    issues: list[Issue]
+
+
+def labels_dir(data_dir: Path) -> Path:
+    return data_dir / "labels"
+
+
+def slug(name: str) -> str:
+    return re.sub(r"[^A-Za-z0-9._-]", "_", name)
+
+
+def write_labels(
+    data_dir: Path, session: str, annotator: str, task: int | None, cleaned: Cleaned
+) -> Path:
+    folder = labels_dir(data_dir) / session
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"{slug(annotator)}.json"
+    record = {
+        "session": session,
+        "annotator": annotator,
+        "task": task,
+        "regions": [asdict(r) for r in cleaned.regions],
+        "deviance": [asdict(r) for r in cleaned.deviance],
+        "issues": [asdict(i) for i in cleaned.issues],
+    }
+    text = json.dumps(record, indent=1, sort_keys=True) + "\n"
+    if path.exists():
+        if path.read_text() == text:
+            return path
+        n = 1
+        while path.with_name(f"{path.name}.{n}").exists():
+            n += 1
+        path.rename(path.with_name(f"{path.name}.{n}"))
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.write_text(text)
+    tmp.replace(path)
+    return path
+
+
+def read_labels(path: Path) -> AnnotatorLabels:
+    raw: dict[str, Any] = json.loads(path.read_text())
+    return AnnotatorLabels(
+        raw["session"],
+        raw["annotator"],
+        raw.get("task"),
+        [Region(**r) for r in raw["regions"]],
+        [Region(**r) for r in raw["deviance"]],
+        [Issue(**i) for i in raw["issues"]],
+    )
+
+
+def session_labels(data_dir: Path) -> dict[str, list[AnnotatorLabels]]:
+    """Every session's current labels per annotator, annotators in name order."""
+    out: dict[str, list[AnnotatorLabels]] = {}
+    for path in sorted(labels_dir(data_dir).glob("*/*.json")):
+        labels = read_labels(path)
+        out.setdefault(labels.session, []).append(labels)
+    return out
+
+
+def write_overlap(data_dir: Path, sessions: list[str], share: float, seed: int) -> Path:
+    path = labels_dir(data_dir) / "overlap.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(
+        json.dumps({"share": share, "seed": seed, "sessions": sessions}, indent=1) + "\n"
+    )
+    return path

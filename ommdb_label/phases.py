@@ -1,0 +1,37 @@
+"""The label set shared by Label Studio, cleaning, agreement and the release (DESIGN.md 7)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from protocols.cadence import PHASE_ORDER, Phase
+
+DEVIANCE = "deviance"
+STUDIO_LABELS: dict[str, str] = {  # Label Studio value -> phase name
+    "Inhale": Phase.INHALE.value,
+    "Top Hold": Phase.TOP_HOLD.value,
+    "Exhale": Phase.EXHALE.value,
+    "Bottom Hold": Phase.BOTTOM_HOLD.value,
+    "Deviance": DEVIANCE,
+}
+STUDIO_NAMES = {phase: label for label, phase in STUDIO_LABELS.items()}
+PHASES4 = [p.value for p in PHASE_ORDER]  # codes 0..3 in this order
+PHASE3 = {"inhale": "inhale", "top-hold": "hold", "exhale": "exhale", "bottom-hold": "hold"}
+PHASES3 = ["inhale", "hold", "exhale"]
+UNLABELED = -1
+DEVIANT = -2
+
+
+@dataclass(frozen=True)
+class Region:
+    start_s: float
+    end_s: float
+    label: str  # a phase name or "deviance"
+
+    @property
+    def duration_s(self) -> float:
+        return self.end_s - self.start_s
+
+
+def next_phase(phase: str) -> str:
+    return PHASES4[(PHASES4.index(phase) + 1) % len(PHASES4)]
