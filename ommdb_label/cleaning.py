@@ -19,7 +19,8 @@ SMALL_GAP_S = 0.3
 
 @dataclass(frozen=True)
 class Issue:
-    kind: str  # unknown-label, missing-end, point, reversed, overlap, small-gap, large-gap, out-of-order
+    # unknown-label, missing-end, point, reversed, overlap, small-gap, large-gap, out-of-order
+    kind: str
     time_s: float
     message: str
     fixed: bool  # True: cleaned automatically; False: left out or left as it is, for a person
@@ -54,7 +55,8 @@ def parse_regions(result: list[dict[str, Any]], out: Cleaned) -> list[Region]:
                 Issue(
                     "unknown-label",
                     start,
-                    f"unknown label {labels!r} at {start:.2f} s; valid: {', '.join(STUDIO_LABELS)}; left out",
+                    f"unknown label {labels!r} at {start:.2f} s; "
+                    f"valid: {', '.join(STUDIO_LABELS)}; left out",
                     False,
                 )
             )
@@ -124,7 +126,8 @@ def _resolve_overlaps(phases: list[Region], out: Cleaned) -> list[Region]:
                 Issue(
                     "overlap",
                     r.start_s,
-                    f"{prev.label} and {r.label} overlap by {overlap:.2f} s at {r.start_s:.2f} s; {r.label} kept",
+                    f"{prev.label} and {r.label} overlap by {overlap:.2f} s "
+                    f"at {r.start_s:.2f} s; {r.label} kept",
                     True,
                 )
             )
@@ -169,7 +172,8 @@ def _fill_gaps(phases: list[Region], out: Cleaned) -> list[Region]:
                 Issue(
                     "large-gap",
                     at,
-                    f"gap of {gap:.2f} s between {prev.label} and {r.label} at {at:.2f} s split between them",
+                    f"gap of {gap:.2f} s between {prev.label} and {r.label} "
+                    f"at {at:.2f} s split between them",
                     True,
                 )
             )
@@ -204,7 +208,8 @@ def _check_order(phases: list[Region], out: Cleaned) -> None:
                 Issue(
                     "out-of-order",
                     r.start_s,
-                    f"{prev.label} then {r.label} at {r.start_s:.2f} s; expected {next_phase(prev.label)}; kept for review",
+                    f"{prev.label} then {r.label} at {r.start_s:.2f} s; "
+                    f"expected {next_phase(prev.label)}; kept for review",
                     False,
                 )
             )

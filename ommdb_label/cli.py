@@ -107,7 +107,8 @@ def export(
     if to_dir is not None:
         _write_files(to_dir, tasks)
         out.print(
-            f"wrote {len(tasks)} tasks to {to_dir / 'tasks.json'}; overlap {len(doubled)} in {overlap_file}"
+            f"wrote {len(tasks)} tasks to {to_dir / 'tasks.json'}; "
+            f"overlap {len(doubled)} in {overlap_file}"
         )
         return
     try:
@@ -177,7 +178,8 @@ def import_(
                 problems += not issue.fixed
                 mark = "fixed" if issue.fixed else "CHECK"
                 out.print(
-                    f"{mark}  task {_field(task, 'id')}  {annotator}  {issue.time_s:7.2f} s  {issue.message}",
+                    f"{mark}  task {_field(task, 'id')}  {annotator}  "
+                    f"{issue.time_s:7.2f} s  {issue.message}",
                     markup=False,
                     highlight=False,
                 )

@@ -56,21 +56,12 @@ class Project:
 
 def ensure_project(client: LabelStudio, url: str, title: str, config: str, rules: str) -> Project:
     """The project titled `title`, created or updated to the current config and rules."""
+    settings = {"label_config": config, "expert_instruction": rules, "show_instruction": True}
     for p in call(url, lambda: list(client.projects.list(title=title))):
         if p.title == title:
-            call(
-                url,
-                lambda: client.projects.update(
-                    id=p.id, label_config=config, expert_instruction=rules, show_instruction=True
-                ),
-            )
+            call(url, lambda pid=p.id: client.projects.update(id=pid, **settings))
             return Project(p.id, title)
-    created = call(
-        url,
-        lambda: client.projects.create(
-            title=title, label_config=config, expert_instruction=rules, show_instruction=True
-        ),
-    )
+    created = call(url, lambda: client.projects.create(title=title, **settings))
     return Project(created.id, title)
 
 

@@ -26,10 +26,12 @@ def labeling_config() -> str:
   <TimeSeriesLabels name="{FROM_NAME}" toName="{TO_NAME}">
 {labels}
   </TimeSeriesLabels>
-  <TimeSeries name="{TO_NAME}" valueType="json" value="$belt" timeColumn="time" fixedScale="false" overviewChannels="force">
+  <TimeSeries name="{TO_NAME}" valueType="json" value="$belt" timeColumn="time"
+              fixedScale="false" overviewChannels="force">
     <Channel column="force" legend="Force (N)" strokeColor="#333333" units="N"/>
     <Channel column="smoothed" legend="Smoothed force (N)" strokeColor="#17becf" units="N"/>
-    <Channel column="cue" legend="Cued phase (0 inhale, 1 top hold, 2 exhale, 3 bottom hold)" strokeColor="#bbbbbb"/>
+    <Channel column="cue" strokeColor="#bbbbbb"
+             legend="Cued phase (0 inhale, 1 top hold, 2 exhale, 3 bottom hold)"/>
   </TimeSeries>
 </View>
 """
