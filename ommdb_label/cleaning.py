@@ -162,6 +162,7 @@ def _fill_gaps(phases: list[Region], out: Cleaned) -> list[Region]:
                     True,
                 )
             )
+            filled.append(r)
             continue
         implied = next_phase(prev.label)
         if implied == r.label:  # nothing missing between them: split the gap

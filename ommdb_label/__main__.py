@@ -1,0 +1,3 @@
+from ommdb_label.cli import main
+
+main()

@@ -1,0 +1,102 @@
+"""A real Label Studio on 127.0.0.1 for the labeling tests, from the separate venv that
+scripts/setup makes (the server pins many packages of its own)."""
+
+from __future__ import annotations
+
+import os
+import secrets
+import socket
+import subprocess
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import httpx
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+LS_EXE = Path(os.environ.get("OMMDB_LABEL_STUDIO", REPO / ".venv-ls" / "bin" / "label-studio"))
+START_TIMEOUT_S = 240
+
+
+@dataclass(frozen=True)
+class Server:
+    url: str
+    token: str
+    home: Path
+
+    def env(self, **extra: str) -> dict[str, str]:
+        return {
+            **os.environ,
+            "LABEL_STUDIO_URL": self.url,
+            "LABEL_STUDIO_API_KEY": self.token,
+            **extra,
+        }
+
+
+def free_port() -> int:
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="session")
+def label_studio(tmp_path_factory) -> Server:
+    if not LS_EXE.exists():
+        pytest.fail(f"{LS_EXE} is missing: run scripts/setup (it installs Label Studio)")
+    home = tmp_path_factory.mktemp("label-studio")
+    port, token = free_port(), secrets.token_hex(20)
+    env = {
+        **os.environ,
+        "LABEL_STUDIO_BASE_DATA_DIR": str(home / "data"),
+        "XDG_CONFIG_HOME": str(home / "config"),
+        "SENTRY_DSN": "",
+        "LABEL_STUDIO_ENABLE_LEGACY_API_TOKEN": "true",
+        "LABEL_STUDIO_USERNAME": "admin@ommdb.local",
+        "LABEL_STUDIO_PASSWORD": secrets.token_hex(8),
+        "LABEL_STUDIO_USER_TOKEN": token,
+        "LABEL_STUDIO_DISABLE_SIGNUP_WITHOUT_LINK": "true",
+    }
+    log = (home / "server.log").open("w")
+    proc = subprocess.Popen(
+        [str(LS_EXE), "start", "--internal-host", "127.0.0.1", "--port", str(port), "--no-browser"],
+        env=env,
+        stdout=log,
+        stderr=subprocess.STDOUT,
+        stdin=subprocess.DEVNULL,
+    )
+    url = f"http://127.0.0.1:{port}"
+    deadline = time.monotonic() + START_TIMEOUT_S
+    while True:
+        if proc.poll() is not None:
+            pytest.fail(f"Label Studio exited ({proc.returncode}); see {home / 'server.log'}")
+        try:
+            if httpx.get(f"{url}/health", timeout=2).status_code == 200:
+                break
+        except httpx.HTTPError:
+            pass
+        if time.monotonic() > deadline:
+            proc.kill()
+            pytest.fail(
+                f"Label Studio did not start in {START_TIMEOUT_S} s; see {home / 'server.log'}"
+            )
+        time.sleep(1)
+    yield Server(url, token, home)
+    proc.terminate()
+    try:
+        proc.wait(30)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+    log.close()
+
+
+def label(*args: str, env: dict | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "ommdb_label", *args],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        env=env,
+        stdin=subprocess.DEVNULL,
+    )
