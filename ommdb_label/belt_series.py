@@ -90,13 +90,14 @@ def load_belt_series(data_dir: Path, session: SessionId) -> BeltSeries:
 
 
 def cue_codes(t_s: np.ndarray, cues: list[dict], origin_ns: int) -> np.ndarray:
-    """The phase cued at each time: the last cue at or before it, within its planned span."""
+    """The phase cued at each time: the last cue heard at or before it, until the next cue (the
+    last one for its planned duration)."""
     codes = np.full(len(t_s), UNLABELED, dtype=int)
     if not cues:
         return codes
     cues = sorted(cues, key=lambda c: c["actual_start_ns"])
     starts = np.array([(c["actual_start_ns"] - origin_ns) / 1e9 for c in cues])
-    ends = starts + np.array([c["planned_duration_s"] for c in cues])
+    ends = np.append(starts[1:], starts[-1] + cues[-1]["planned_duration_s"])
     which = np.searchsorted(starts, t_s, side="right") - 1
     inside = (which >= 0) & (t_s < ends[np.clip(which, 0, None)])
     phase_codes = np.array([PHASES4.index(c["phase"]) for c in cues])
