@@ -8,7 +8,7 @@ from typing import Any
 import numpy as np
 
 from ommdb_label.belt_series import BeltSeries
-from ommdb_label.phases import STUDIO_NAMES, Region
+from ommdb_label.phases import STUDIO_NAMES, UNLABELED, Region
 from ommdb_label.segmenter import segment
 from ommdb_label.studio_config import FROM_NAME, TO_NAME
 
@@ -49,7 +49,8 @@ def build_task(series: BeltSeries, overlap: bool) -> dict[str, Any]:
             "cue": series.cue.tolist(),
         },
     }
-    regions = segment(series.t_s, series.smoothed_n)
+    cued = series.cue != UNLABELED  # annotators label from the first cue to the last
+    regions = segment(series.t_s[cued], series.smoothed_n[cued]) if cued.any() else []
     return {
         "data": data,
         "predictions": [{"model_version": MODEL_VERSION, "result": region_results(regions)}],

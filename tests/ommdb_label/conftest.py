@@ -25,6 +25,8 @@ class Server:
     url: str
     token: str
     home: Path
+    admin: str
+    password: str
 
     def env(self, **extra: str) -> dict[str, str]:
         return {
@@ -46,7 +48,7 @@ def label_studio(tmp_path_factory) -> Server:
     if not LS_EXE.exists():
         pytest.fail(f"{LS_EXE} is missing: run scripts/setup (it installs Label Studio)")
     home = tmp_path_factory.mktemp("label-studio")
-    port, token = free_port(), secrets.token_hex(20)
+    port, token, password = free_port(), secrets.token_hex(20), secrets.token_hex(8)
     env = {
         **os.environ,
         "LABEL_STUDIO_BASE_DATA_DIR": str(home / "data"),
@@ -54,7 +56,7 @@ def label_studio(tmp_path_factory) -> Server:
         "SENTRY_DSN": "",
         "LABEL_STUDIO_ENABLE_LEGACY_API_TOKEN": "true",
         "LABEL_STUDIO_USERNAME": "admin@ommdb.local",
-        "LABEL_STUDIO_PASSWORD": secrets.token_hex(8),
+        "LABEL_STUDIO_PASSWORD": password,
         "LABEL_STUDIO_USER_TOKEN": token,
         "LABEL_STUDIO_DISABLE_SIGNUP_WITHOUT_LINK": "true",
     }
@@ -82,7 +84,7 @@ def label_studio(tmp_path_factory) -> Server:
                 f"Label Studio did not start in {START_TIMEOUT_S} s; see {home / 'server.log'}"
             )
         time.sleep(1)
-    yield Server(url, token, home)
+    yield Server(url, token, home, "admin@ommdb.local", password)
     proc.terminate()
     try:
         proc.wait(30)

@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import json
+import time
 import xml.etree.ElementTree as ET
+from pathlib import Path
 
 import httpx
 import numpy as np
@@ -204,3 +206,64 @@ def test_to_dir_writes_import_files_and_never_overwrites(recorded, tmp_path):
     }
     again = label("export", "--data", str(recorded), "--to-dir", str(out))
     assert again.returncode == 1 and "exists; nothing is overwritten" in again.stderr
+
+
+def test_a_task_renders_in_chromium_with_the_pre_annotations(recorded, label_studio, tmp_path):
+    """A config the UI cannot show is a bug: open a pre-annotated task in headless Chromium."""
+    webdriver = pytest.importorskip("selenium.webdriver")
+    from selenium.webdriver.common.by import By
+
+    for exe in ("/usr/bin/chromium", "/usr/bin/chromedriver"):
+        if not Path(exe).exists():
+            pytest.fail(f"{exe} missing: apt install chromium chromium-driver (scripts/setup)")
+    env = label_studio.env(OMMDB_LS_PROJECT="ommdb-render")
+    assert label("export", "--data", str(recorded), "--overlap", "0", env=env).returncode == 0
+    p = next(p for p in client(label_studio).projects.list() if p.title == "ommdb-render")
+    task = next(iter(client(label_studio).tasks.list(project=p.id, fields="all")))
+    opts = webdriver.ChromeOptions()
+    for flag in (
+        "--headless=new",
+        "--no-sandbox",
+        "--disable-gpu",
+        "--disable-quic",
+        "--no-first-run",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--window-size=1600,1000",
+        f"--user-data-dir={tmp_path / 'chrome'}",
+    ):
+        opts.add_argument(flag)
+    opts.binary_location = "/usr/bin/chromium"
+    browser = webdriver.Chrome(
+        service=webdriver.ChromeService("/usr/bin/chromedriver"), options=opts
+    )
+    try:
+        browser.get(f"{label_studio.url}/user/login/")
+        browser.find_element(By.NAME, "email").send_keys(label_studio.admin)
+        browser.find_element(By.NAME, "password").send_keys(label_studio.password)
+        browser.find_element(By.CSS_SELECTOR, "button[type=submit], input[type=submit]").click()
+        time.sleep(1)
+        browser.get(f"{label_studio.url}/projects/{p.id}/data?task={task.id}")
+        expected = len(task.predictions[0].result)
+        seen = {}
+        deadline = time.monotonic() + 90
+        while time.monotonic() < deadline:
+            seen = browser.execute_script("""return {
+                curves: Array.from(document.querySelectorAll('svg path'))
+                    .filter(p => (p.getAttribute('d') || '').length > 1000).length,
+                listed: document.querySelectorAll('.lsf-tree__node_type_timeseriesregion').length,
+                regions: document.querySelectorAll('svg .region').length,
+                title: document.body.innerText.includes('Session 201_')};""")
+            if seen["curves"] >= 3 and seen["regions"] >= expected and seen["title"]:
+                break
+            time.sleep(1)
+        browser.save_screenshot(str(tmp_path / "task.png"))
+    finally:
+        browser.quit()
+    assert seen["title"], seen
+    assert seen["curves"] >= 3, seen  # force, smoothed force and cue channels drawn
+    # every pre-annotated region drawn over the channels, and listed in the panel (the
+    # panel's list is virtual: it holds only the rows in view)
+    assert expected > 5 and seen["regions"] == expected, seen
+    assert seen["listed"] >= min(expected, 8), seen
