@@ -1,0 +1,66 @@
+"""Benchmarks of the labeling and release paths; figures and ratios against baselines run here.
+
+.venv/bin/python bench/bench_label.py
+"""
+
+from __future__ import annotations
+
+import bisect
+import time
+
+import numpy as np
+
+from ommdb_label.agreement import discretise, pair_agreement
+from ommdb_label.release.resample import Stream, asof, common_grid
+from ommdb_label.segmenter import segment
+
+
+def session_streams(rng: np.random.Generator) -> list[Stream]:
+    streams = []
+    for name, rate in (("belt", 20), ("imu", 24), ("motor", 21), ("camera", 30)):
+        n = int(rate * 95)
+        times = np.cumsum(rng.exponential(1e9 / rate, n).astype(np.int64) + 1)
+        streams.append(Stream(name, times, rng.normal(size=(n, 3))))
+    return streams
+
+
+def loop_asof(stream: Stream, grid: np.ndarray) -> list:
+    times = stream.times_ns.tolist()
+    return [stream.values[bisect.bisect_right(times, t) - 1] for t in grid.tolist()]
+
+
+def timed(fn, repeat: int) -> float:
+    start = time.perf_counter()
+    for _ in range(repeat):
+        fn()
+    return (time.perf_counter() - start) / repeat
+
+
+def bench_resample() -> None:
+    streams = session_streams(np.random.default_rng(0))
+    grid = common_grid(streams)
+    vector = timed(lambda: [asof(s, grid) for s in streams], 50)
+    loop = timed(lambda: [loop_asof(s, grid) for s in streams], 5)
+    print(f"resample: one session, 4 streams onto {len(grid)} grid points")
+    print(f"resample: loop over grid points (bisect) {loop * 1e3:8.2f} ms (baseline)")
+    ratio = loop / vector
+    print(f"resample: vectorised searchsorted        {vector * 1e3:8.2f} ms  ratio {ratio:5.0f}x")
+    print(f"resample: 280 sessions (paper 3.4) at that speed: {280 * vector:.2f} s")
+
+
+def bench_labels() -> None:
+    t = np.arange(0, 95, 0.05)
+    force = 5 + 3 * np.sin(2 * np.pi * t / 16) + np.random.default_rng(1).normal(0, 0.02, len(t))
+    seg = timed(lambda: segment(t, force), 20)
+    regions = segment(t, force)
+    shifted = [type(r)(r.start_s + 0.1, r.end_s + 0.1, r.label) for r in regions]
+    agree = timed(lambda: pair_agreement("s", ("a", "b"), t, regions, shifted), 50)
+    disc = timed(lambda: discretise(t, regions), 50)
+    print(f"labels: segmenter, one 95 s belt curve ({len(t)} samples): {seg * 1e3:.2f} ms")
+    print(f"labels: discretise {len(regions)} regions: {disc * 1e3:.3f} ms")
+    print(f"labels: pair agreement of two annotators: {agree * 1e3:.2f} ms")
+
+
+if __name__ == "__main__":
+    bench_resample()
+    bench_labels()

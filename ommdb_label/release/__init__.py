@@ -1,0 +1,1 @@
+"""Building and verifying the public dataset release (DESIGN.md 8)."""
