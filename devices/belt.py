@@ -70,10 +70,11 @@ class GoDirectBelt:
 
     godirect's blocking `read()` appends each packet's values to the sensor's `values` list
     and gives no timestamps. The belt samples on its own clock every 50 ms from `start()`, so
-    value i is stamped start + i x 50 ms. A value that arrives much later than its stamp means
-    packets were lost: the count is moved forward so later stamps stay true, and the gap is
-    logged. A read that times out is a dropout (BLE range, a pulled cable): the driver
-    reconnects, re-anchors the start and logs both.
+    value i is stamped start + i x 50 ms. A packet that `read()` had to wait for, yet whose
+    values are much older than their stamps say, means packets were lost: the count is moved
+    forward so later stamps stay true, and the gap is logged. A backlog that piled up while
+    this thread was slow is only late. A read that times out is a dropout (BLE range, a pulled
+    cable): the driver reconnects, re-anchors the start and logs both.
     """
 
     name = "belt"
@@ -150,23 +151,27 @@ class GoDirectBelt:
         while not self._pending:
             if stop.is_set():
                 return None
+            asked = self.clock.monotonic_ns()
             if not self._device.read(timeout=READ_TIMEOUT_MS):
                 if not self._reconnect(stop):
                     return None
                 continue
+            waited_s = (self.clock.monotonic_ns() - asked) / 1e9
             self._pending = list(self._sensor.values)
             self._sensor.clear()
-            self._check_arrival(len(self._pending))
+            self._check_arrival(len(self._pending), fresh=waited_s >= PERIOD_MS / 2000)
         value = self._pending.pop(0)
         taken = self._start_ns + self._index * PERIOD_MS * 1_000_000
         self._index += 1
         return Sample(taken, BeltReading(round(float(value), 4)))
 
-    def _check_arrival(self, count: int) -> None:
+    def _check_arrival(self, count: int, fresh: bool) -> None:
+        """`fresh`: the read blocked until this packet came, so it left the belt just now. A
+        packet that was already waiting (this thread was slow) is late, not a sign of loss."""
         now = self.clock.realtime_ns()
         newest = self._start_ns + (self._index + count - 1) * PERIOD_MS * 1_000_000
         lag_s = (now - newest) / 1e9
-        if lag_s > MISSING_AFTER_S:
+        if lag_s > MISSING_AFTER_S and fresh:
             lost = int(lag_s * 1000 // PERIOD_MS)
             self._index += lost
             self.missing += lost

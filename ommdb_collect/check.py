@@ -63,10 +63,14 @@ def _check_clock(rig: Rig, max_offset_s: float) -> CheckRow:
 def _check_device(clock: Clock, device: SensorDevice, seconds: float, out: dict) -> None:
     try:
         info = device.open()
-    except DeviceError as e:
-        out[device.name] = CheckRow(device.name, False, str(e), expected_hz=device.nominal_rate_hz)
+    except Exception as e:  # a driver bug is a failed check too, not a crashed thread
+        out[device.name] = CheckRow(
+            device.name, False, _reason(e), expected_hz=device.nominal_rate_hz
+        )
         return
     stop = threading.Event()
+    deadline = threading.Timer(seconds + 1.0, stop.set)  # a read that never returns ends here
+    deadline.start()
     stamps: list[int] = []
     end = clock.monotonic_ns() + seconds_to_ns(seconds)
     try:
@@ -75,12 +79,20 @@ def _check_device(clock: Clock, device: SensorDevice, seconds: float, out: dict)
             if sample is None:
                 break
             stamps.append(sample.taken_ns)
-    except DeviceError as e:
-        out[device.name] = CheckRow(device.name, False, str(e), info.model, info.serial)
+    except Exception as e:
+        out[device.name] = CheckRow(device.name, False, _reason(e), info.model, info.serial)
         return
     finally:
-        device.close()
+        deadline.cancel()
+        try:
+            device.close()
+        except Exception as e:
+            out.setdefault(device.name, CheckRow(device.name, False, _reason(e)))
     out[device.name] = _rate_row(device, info.model, info.serial, stamps, seconds)
+
+
+def _reason(e: Exception) -> str:
+    return str(e) if isinstance(e, DeviceError) else f"{type(e).__name__}: {e}"
 
 
 def _rate_row(device: SensorDevice, model: str, serial: str, stamps: list[int], seconds: float):

@@ -73,7 +73,7 @@ class Rig:
             try:
                 d.close()
             except Exception as e:
-                errors.append(f"{d.name}: {e}")
+                errors.append(str(e) if isinstance(e, DeviceError) else f"{d.name}: {e}")
         if errors:
             raise DeviceError("closing devices failed: " + "; ".join(errors))
 

@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import BinaryIO
 
+from devices.base import DeviceError
 from devices.clock import Clock, seconds_to_ns
 from ommdb_collect import __version__
 from ommdb_collect.clock_sync import ClockError, check_tracking, read_chrony
@@ -226,11 +227,15 @@ def _finish(
 ) -> None:
     """Stop everything and close the log whatever happened; the rig is closed even if the
     disk failed, and a log that cannot be finished is one line, not a traceback."""
+    close_error = None
     try:
         recorder.event("session-end", result.end_reason)
         recorder.stop()
     finally:
-        rig.close()
+        try:
+            rig.close()
+        except DeviceError as e:  # an unpowered servo, a vanished belt: still finish the log
+            close_error = e
     meta.ended_ns = clock.realtime_ns()
     meta.completed = result.completed
     meta.end_reason = result.end_reason
@@ -243,3 +248,5 @@ def _finish(
             f"{result.path}: cannot finish the log ({e.strerror or e}); free disk space and "
             f"run `collect recover {result.path}`"
         ) from None
+    if close_error is not None:
+        raise SessionError(f"{close_error}; the log {result.path} is complete")

@@ -36,7 +36,9 @@ def cohen_kappa(a: np.ndarray, b: np.ndarray, n_classes: int) -> float:
         return float("nan")
     observed = np.trace(m) / n
     expected = float((m.sum(axis=1) @ m.sum(axis=0)) / (n * n))
-    return 1.0 if expected == 1 else (observed - expected) / (1 - expected)
+    if expected == 1:  # both raters used one class only: kappa is undefined, as in scikit-learn
+        return float("nan")
+    return (observed - expected) / (1 - expected)
 
 
 def confusion(a: np.ndarray, b: np.ndarray, n_classes: int) -> np.ndarray:

@@ -11,6 +11,7 @@ import numpy as np
 from ommdb_collect.log.merge import MergedSession, session_files
 from ommdb_collect.log.metadata import SessionMetadata
 from ommdb_collect.log.reader import LogError
+from ommdb_collect.log.recover import is_recovered
 from ommdb_collect.session import SESSION_RE, SessionId
 from ommdb_label.phases import PHASES4, UNLABELED
 
@@ -38,7 +39,7 @@ def list_sessions(data_dir: Path) -> list[SessionId]:
     found = set()
     for path in (data_dir / "raw").glob("*/*.mcap"):
         stem = path.name.split(".")[0]
-        if ".recovered" in path.name or not SESSION_RE.fullmatch(stem):
+        if is_recovered(path) or not SESSION_RE.fullmatch(stem):
             continue
         found.add(SessionId.parse(stem))
     return sorted(found, key=str)

@@ -38,10 +38,24 @@ def parse_regions(result: list[dict[str, Any]], out: Cleaned) -> list[Region]:
     regions = []
     raw = [r for r in result if r.get("type") == "timeserieslabels"]
     starts = sorted(
-        float(r["value"]["start"]) for r in raw if r.get("value", {}).get("start") is not None
+        float(r["value"]["start"])
+        for r in raw
+        if isinstance(r.get("value"), dict)
+        and _numbers(r["value"].get("start"))
+        and r["value"].get("start") is not None
     )
     for r in raw:
-        value = r.get("value", {})
+        value = r.get("value")
+        if not isinstance(value, dict) or not _numbers(value.get("start"), value.get("end")):
+            out.issues.append(
+                Issue(
+                    "malformed",
+                    0.0,
+                    f"region {r.get('id')} has no usable start and end ({value!r}); left out",
+                    False,
+                )
+            )
+            continue
         labels = value.get("timeserieslabels") or []
         start, end = value.get("start"), value.get("end")
         if start is None:
@@ -50,7 +64,8 @@ def parse_regions(result: list[dict[str, Any]], out: Cleaned) -> list[Region]:
             )
             continue
         start = float(start)
-        if len(labels) != 1 or labels[0] not in STUDIO_LABELS:
+        known = isinstance(labels, list) and len(labels) == 1 and isinstance(labels[0], str)
+        if not known or labels[0] not in STUDIO_LABELS:
             out.issues.append(
                 Issue(
                     "unknown-label",
@@ -103,6 +118,14 @@ def parse_regions(result: list[dict[str, Any]], out: Cleaned) -> list[Region]:
     return regions
 
 
+def _numbers(*values: Any) -> bool:
+    """None (a missing end) or a real number; anything else is malformed."""
+    return all(
+        v is None or (isinstance(v, int | float) and not isinstance(v, bool) and v == v)
+        for v in values
+    )
+
+
 def clean(result: list[dict[str, Any]]) -> Cleaned:
     out = Cleaned()
     regions = parse_regions(result, out)
@@ -116,28 +139,33 @@ def clean(result: list[dict[str, Any]]) -> Cleaned:
 
 
 def _resolve_overlaps(phases: list[Region], out: Cleaned) -> list[Region]:
-    """The later region wins the overlap; a region inside another splits it."""
-    result: list[Region] = []
-    for r in phases:
-        while result and r.start_s < result[-1].end_s:
-            prev = result.pop()
-            overlap = min(prev.end_s, r.end_s) - r.start_s
-            out.issues.append(
-                Issue(
-                    "overlap",
-                    r.start_s,
-                    f"{prev.label} and {r.label} overlap by {overlap:.2f} s "
-                    f"at {r.start_s:.2f} s; {r.label} kept",
-                    True,
+    """Cut the timeline at every boundary; each piece goes to the latest-starting region that
+    covers it (the later drawing wins), so no overlap survives, however many regions stack."""
+    cuts = sorted({t for r in phases for t in (r.start_s, r.end_s)})
+    pieces: list[Region] = []
+    reported: set[tuple[int, int]] = set()
+    for a, b in itertools.pairwise(cuts):
+        covering = [i for i, r in enumerate(phases) if r.start_s <= a and b <= r.end_s]
+        if not covering:
+            continue
+        # the latest start wins; of two with one start, the shorter (drawn inside the other)
+        winner = max(covering, key=lambda i: (phases[i].start_s, -phases[i].end_s, i))
+        for loser in covering:
+            if loser != winner and (loser, winner) not in reported:
+                reported.add((loser, winner))
+                lose, win = phases[loser], phases[winner]
+                overlap = min(lose.end_s, win.end_s) - max(lose.start_s, win.start_s)
+                out.issues.append(
+                    Issue(
+                        "overlap",
+                        max(lose.start_s, win.start_s),
+                        f"{lose.label} and {win.label} overlap by {overlap:.2f} s "
+                        f"at {max(lose.start_s, win.start_s):.2f} s; {win.label} kept",
+                        True,
+                    )
                 )
-            )
-            if prev.start_s < r.start_s:
-                result.append(Region(prev.start_s, r.start_s, prev.label))
-            if prev.end_s > r.end_s:
-                result.append(r)
-                r = Region(r.end_s, prev.end_s, prev.label)
-        result.append(r)
-    return sorted(result, key=lambda r: r.start_s)
+        pieces.append(Region(a, b, phases[winner].label))
+    return _merge_same(pieces)
 
 
 def _fill_gaps(phases: list[Region], out: Cleaned) -> list[Region]:

@@ -21,10 +21,17 @@ from ommdb_collect.session import SessionId
 from ommdb_label.agreement import pair_agreement
 from ommdb_label.belt_series import BeltSeries, list_sessions, load_belt_series
 from ommdb_label.cleaning import clean
-from ommdb_label.label_store import session_labels, write_labels, write_overlap
+from ommdb_label.label_store import LabelFileError, session_labels, write_labels, write_overlap
 from ommdb_label.overlap import pick_overlap
 from ommdb_label.phases import PHASES4
-from ommdb_label.studio import StudioError, connect, ensure_project, project_tasks, user_names
+from ommdb_label.studio import (
+    StudioError,
+    call,
+    connect,
+    ensure_project,
+    project_tasks,
+    user_names,
+)
 from ommdb_label.studio_config import annotation_rules, labeling_config
 from ommdb_label.tasks import build_task
 
@@ -103,9 +110,9 @@ def export(
         fail(f"{data}: no completed session to export; record one with `collect run`")
     doubled = pick_overlap([SessionId.parse(s.session) for s in series], overlap, seed)
     tasks = [build_task(s, s.session in doubled) for s in series]
-    overlap_file = write_overlap(data, doubled, overlap, seed)
     if to_dir is not None:
         _write_files(to_dir, tasks)
+        overlap_file = write_overlap(data, doubled, overlap, seed)
         out.print(
             f"wrote {len(tasks)} tasks to {to_dir / 'tasks.json'}; "
             f"overlap {len(doubled)} in {overlap_file}"
@@ -119,11 +126,10 @@ def export(
         present = {t.data.get("session") for t in project_tasks(client, base, proj)}
         new = [t for t in tasks if t["data"]["session"] not in present]
         if new:
-            from ommdb_label.studio import call
-
             call(base, lambda: client.projects.import_tasks(id=proj.id, request=new))
     except StudioError as e:
         fail(str(e))
+    write_overlap(data, doubled, overlap, seed)
     out.print(
         f"project {proj.title!r} (id {proj.id}): {len(new)} new tasks, "
         f"{len(tasks) - len(new)} already there; overlap {len(doubled)} sessions"
@@ -141,6 +147,17 @@ def _write_files(folder: Path, tasks: list[dict[str, Any]]) -> None:
         fail(f"{existing[0]} exists; nothing is overwritten, choose an empty --to-dir")
     for path, text in targets.items():
         path.write_text(text)
+
+
+def _no_nan(value: Any) -> Any:
+    """NaN (nothing to compare, or a single class) becomes null: strict JSON has no NaN."""
+    if isinstance(value, float) and value != value:
+        return None
+    if isinstance(value, dict):
+        return {k: _no_nan(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_no_nan(v) for v in value]
+    return value
 
 
 def _field(obj: Any, key: str, default: Any = None) -> Any:
@@ -161,6 +178,10 @@ def import_(
         tasks, names = _load_tasks(from_file) if from_file else _server_tasks(url, project)
     except StudioError as e:
         fail(str(e))
+    where = from_file or "the server's tasks"
+    problem = _malformed(tasks)
+    if problem:  # checked before anything is written
+        fail(f"{where}: {problem}; nothing was imported")
     written = problems = 0
     for task in tasks:
         session = _field(_field(task, "data", {}), "session")
@@ -186,6 +207,28 @@ def import_(
     out.print(
         f"imported {written} annotations into {data / 'labels'}; {problems} need a person's look"
     )
+
+
+def _malformed(tasks: list[Any]) -> str | None:
+    for i, task in enumerate(tasks):
+        data = _field(task, "data", None)
+        session = _field(data, "session") if isinstance(data, dict) else None
+        try:
+            SessionId.parse(str(session))
+        except ValueError:
+            return f"task {_field(task, 'id', i)} has no valid session id ({session!r})"
+        annotations = _field(task, "annotations", []) or []
+        if not isinstance(annotations, list):
+            return f"task {_field(task, 'id', i)}: annotations are not a list"
+        for ann in annotations:
+            result = _field(ann, "result", [])
+            if not isinstance(result, list | type(None)) or not all(
+                isinstance(r, dict) for r in result or []
+            ):
+                return (
+                    f"task {_field(task, 'id', i)}: an annotation's result is not a list of regions"
+                )
+    return None
 
 
 def _server_tasks(url: str | None, project: str | None):
@@ -220,7 +263,11 @@ def agreement(
 ) -> None:
     """Percent matching and Cohen's kappa of the double-labeled sessions, on the belt grid."""
     pairs = []
-    for session, labels in sorted(session_labels(data).items()):
+    try:
+        by_session = session_labels(data)
+    except LabelFileError as e:
+        fail(str(e))
+    for session, labels in sorted(by_session.items()):
         if len(labels) < 2:
             continue
         first, second = labels[0], labels[1]
@@ -244,11 +291,8 @@ def agreement(
         for k in ("percent4", "kappa4", "percent3", "kappa3")
     }
     if as_json:
-        print(
-            json.dumps(
-                {"sessions": [p.__dict__ for p in pairs], "mean": mean, "phases": PHASES4}, indent=1
-            )
-        )
+        document = {"sessions": [p.__dict__ for p in pairs], "mean": mean, "phases": PHASES4}
+        print(json.dumps(_no_nan(document), indent=1, allow_nan=False))
         return
     table = Table(title="agreement on the belt sample grid")
     for col in ("session", "annotators", "samples", "match 4", "kappa 4", "match 3", "kappa 3"):

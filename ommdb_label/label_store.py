@@ -61,16 +61,29 @@ def write_labels(
     return path
 
 
+class LabelFileError(ValueError):
+    """A file under labels/ that `label import` did not write; one line naming it."""
+
+
 def read_labels(path: Path) -> AnnotatorLabels:
-    raw: dict[str, Any] = json.loads(path.read_text())
-    return AnnotatorLabels(
-        raw["session"],
-        raw["annotator"],
-        raw.get("task"),
-        [Region(**r) for r in raw["regions"]],
-        [Region(**r) for r in raw["deviance"]],
-        [Issue(**i) for i in raw["issues"]],
-    )
+    try:
+        raw: dict[str, Any] = json.loads(path.read_text())
+        labels = AnnotatorLabels(
+            raw["session"],
+            raw["annotator"],
+            raw.get("task"),
+            [Region(**r) for r in raw["regions"]],
+            [Region(**r) for r in raw["deviance"]],
+            [Issue(**i) for i in raw["issues"]],
+        )
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        raise LabelFileError(
+            f"{path}: not a label file of `label import` ({type(e).__name__}: {e}); "
+            "move it out of labels/ or import again"
+        ) from None
+    if labels.session != path.parent.name:
+        raise LabelFileError(f"{path}: holds labels of {labels.session!r}, not of its folder")
+    return labels
 
 
 def session_labels(data_dir: Path) -> dict[str, list[AnnotatorLabels]]:

@@ -14,6 +14,7 @@ from pathlib import Path
 
 from ommdb_collect.log.metadata import SessionMetadata
 from ommdb_collect.log.reader import LogError, LogMessage, SessionLog
+from ommdb_collect.log.recover import is_recovered, recovered_path
 from ommdb_collect.session import SessionId, log_name, raw_dir
 
 
@@ -24,11 +25,13 @@ class HostMessage:
 
 
 def session_files(data_dir: Path, session: SessionId) -> list[Path]:
-    """The robot's log first, then any other hosts' `<session>.<host>.mcap`."""
+    """The robot's log first, then any other hosts' `<session>.<host>.mcap`; where
+    `collect recover` made a `.recovered.mcap` copy of a log, the copy stands in for it."""
     folder = raw_dir(data_dir, session.participant)
     main = folder / log_name(session)
-    others = sorted(folder.glob(f"{session}.*.mcap"))
-    return ([main] if main.exists() else []) + others
+    others = sorted(p for p in folder.glob(f"{session}.*.mcap") if not is_recovered(p))
+    logs = ([main] if main.exists() else []) + others
+    return [recovered_path(p) if recovered_path(p).exists() else p for p in logs]
 
 
 class MergedSession:

@@ -35,6 +35,10 @@ def recovered_path(path: Path) -> Path:
     return path.with_name(f"{path.stem}.recovered{path.suffix}")
 
 
+def is_recovered(path: Path) -> bool:
+    return path.name.endswith(f".recovered{path.suffix}")
+
+
 def recover(path: Path) -> Recovery:
     output = recovered_path(path)
     if output.exists():

@@ -82,3 +82,17 @@ def test_close_stops_and_quits():
     belt.read(STOP)
     belt.close()
     assert device.closed == 1 and library.quits == 1
+
+
+def test_a_slow_reader_is_late_not_lossy():
+    """The reading thread stalls 0.8 s: the backlog drains, no sample is lost, stamps stay."""
+    clock = ManualClock()
+    belt, _device, _ = belt_with(clock)
+    belt.open()
+    start = clock.realtime_ns()
+    samples = [belt.read(STOP) for _ in range(10)]
+    clock.advance(0.8)
+    samples += [belt.read(STOP) for _ in range(40)]
+    assert [s.taken_ns - start for s in samples] == [i * 50 * MS for i in range(50)]
+    assert belt.missing == 0
+    assert {n.kind for n in belt.notices.drain()} == {"late"}

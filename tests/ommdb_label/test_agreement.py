@@ -47,3 +47,9 @@ def test_pair_agreement_compares_only_samples_both_labeled():
     assert p.percent4 == pytest.approx(np.mean(da[both] == db[both]))
     assert p.kappa4 == pytest.approx(cohen_kappa_score(da[both], db[both]))
     assert p.kappa3 == pytest.approx(cohen_kappa_score(to_three(da[both]), to_three(db[both])))
+
+
+def test_kappa_of_a_single_class_is_undefined_like_scikit_learn():
+    a = np.zeros(50, dtype=int)
+    assert np.isnan(cohen_kappa(a, a, 4))
+    assert np.isnan(cohen_kappa(np.array([], dtype=int), np.array([], dtype=int), 4))

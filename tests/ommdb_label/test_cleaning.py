@@ -98,3 +98,46 @@ def test_deviance_is_kept_apart_and_its_gap_is_not_filled():
 def test_non_region_results(bad):
     c = clean([bad, region(0, 4, "Inhale")])
     assert c.regions == [Region(0, 4, "inhale")]
+
+
+def test_three_stacked_regions_leave_no_overlap():
+    c = clean([region(0, 10, "Inhale"), region(2, 4, "Top Hold"), region(3, 5, "Exhale")])
+    assert c.regions == [
+        Region(0, 2, "inhale"),
+        Region(2, 3, "top-hold"),
+        Region(3, 5, "exhale"),
+        Region(5, 10, "inhale"),
+    ]
+    assert all(a.end_s <= b.start_s for a, b in zip(c.regions, c.regions[1:], strict=False))
+
+
+def test_a_region_sharing_its_start_with_a_longer_one_is_kept():
+    c = clean([region(0, 8, "Top Hold"), region(0, 3, "Inhale")])
+    assert {r.label for r in c.regions} == {"top-hold", "inhale"}
+    assert sum(r.duration_s for r in c.regions) == 8
+    assert ("overlap", True) in kinds(c)
+
+
+def test_identical_regions_collapse_to_one():
+    c = clean([region(0, 4, "Inhale"), region(0, 4, "Inhale")])
+    assert c.regions == [Region(0, 4, "inhale")]
+
+
+@pytest.mark.parametrize(
+    "bad",
+    [
+        {"type": "timeserieslabels", "value": None},
+        {
+            "type": "timeserieslabels",
+            "value": {"start": "abc", "end": 2, "timeserieslabels": ["Inhale"]},
+        },
+        {
+            "type": "timeserieslabels",
+            "value": {"start": 1, "end": 2, "timeserieslabels": [["Inhale"]]},
+        },
+    ],
+)
+def test_malformed_regions_are_reported_not_crashed_on(bad):
+    c = clean([bad, region(4, 8, "Top Hold")])
+    assert c.regions == [Region(4, 8, "top-hold")]
+    assert len(c.issues) == 1 and not c.issues[0].fixed
