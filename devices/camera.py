@@ -126,6 +126,23 @@ class PiCamera:
                 f"camera: no camera {self.camera_num} ({e or type(e).__name__}); check the "
                 "ribbon cable and `rpicam-hello --list-cameras` (docs/pi-setup.md)"
             ) from None
+        try:
+            self._start(camera, encoders, outputs)
+        except Exception as e:  # libcamera raises many kinds; none may leave the camera open
+            camera.close()
+            raise DeviceError(
+                f"camera: could not start recording ({type(e).__name__}: {e})"
+            ) from None
+        self._camera = camera
+        props = camera.camera_properties
+        return DeviceInfo(
+            str(props.get("Model", "unknown")),
+            f"camera {self.camera_num}",
+            {"width": self.width, "height": self.height, "fps": self.fps, "encoder": "MJPEG"},
+        )
+
+    def _start(self, camera, encoders, outputs) -> None:
+        """Configure 640x360 at the frame rate, hook the metadata, start the MJPEG encoder."""
         period_us = round(1e6 / self.fps)
         config = camera.create_video_configuration(
             main={"size": (self.width, self.height)},
@@ -136,13 +153,6 @@ class PiCamera:
         self._encoder = encoders.MJPEGEncoder()
         self._offset_ns, self._offset_at = realtime_offset_ns(self.clock), self.clock.monotonic_ns()
         camera.start_recording(self._encoder, _frame_output(outputs.Output, self._on_frame))
-        self._camera = camera
-        props = camera.camera_properties
-        return DeviceInfo(
-            str(props.get("Model", "unknown")),
-            f"camera {self.camera_num}",
-            {"width": self.width, "height": self.height, "fps": self.fps, "encoder": "MJPEG"},
-        )
 
     def _on_request(self, request) -> None:
         """picamera2's thread, before encoding: remember each frame's exact sensor time."""

@@ -44,52 +44,79 @@ from devices.motor import DynamixelBodyMotor, MotorCalibration
 from devices.speaker import AplaySpeaker
 from ommdb_collect.clock_sync import ChronyTracking
 from ommdb_collect.rig import Rig
+from protocols.runner import BODY_TRAVEL_MM
 
 
 class ProfileError(ValueError):
     """A rig profile that cannot be used; the message names the file and the fix."""
 
 
-def _camera(clock: Clock, o: dict[str, Any]) -> PiCamera:
+class Settings:
+    """A section's settings, taken one by one with their type and range checked, so a bad
+    value names its key (`baud = "fast"`, `mm_per_tick = 0`) before any device is opened."""
+
+    def __init__(self, options: dict[str, Any]) -> None:
+        self.remaining = dict(options)
+
+    def number(self, key: str, default: float, low: float, high: float, whole: bool = False):
+        value = self.remaining.pop(key, default)
+        kind = int if whole else (int, float)
+        if isinstance(value, bool) or not isinstance(value, kind) or not low <= value <= high:
+            what = "a whole number" if whole else "a number"
+            raise ValueError(f"{key} = {value!r}: want {what} from {low:g} to {high:g}")
+        return value
+
+    def text(self, key: str, default: str | None, choices: tuple[str, ...] = ()) -> str | None:
+        value = self.remaining.pop(key, default)
+        if value is not None and (not isinstance(value, str) or (choices and value not in choices)):
+            want = f"one of {', '.join(choices)}" if choices else "a string"
+            raise ValueError(f"{key} = {value!r}: want {want}")
+        return value
+
+
+def _camera(clock: Clock, o: Settings) -> PiCamera:
     return PiCamera(
         clock,
-        int(o.pop("width", 640)),
-        int(o.pop("height", 360)),
-        float(o.pop("fps", 30.0)),
-        int(o.pop("camera_num", 0)),
+        o.number("width", 640, 64, 3280, whole=True),
+        o.number("height", 360, 64, 2464, whole=True),
+        o.number("fps", 30.0, 1, 120),
+        o.number("camera_num", 0, 0, 7, whole=True),
     )
 
 
-def _imu(clock: Clock, o: dict[str, Any]) -> Bno055Imu:
+def _imu(clock: Clock, o: Settings) -> Bno055Imu:
     return Bno055Imu(
         clock,
-        str(o.pop("transport", "i2c")),
-        int(o.pop("address", 0x28)),
-        str(o.pop("uart_port", "/dev/serial0")),
+        o.text("transport", "i2c", ("i2c", "uart")),
+        o.number("address", 0x28, 0x28, 0x29, whole=True),
+        o.text("uart_port", "/dev/serial0"),
     )
 
 
-def _motor(clock: Clock, o: dict[str, Any]) -> DynamixelBodyMotor:
+def _motor(clock: Clock, o: Settings) -> DynamixelBodyMotor:
     calibration = MotorCalibration(
-        int(o.pop("rest_ticks", 2048)),
-        float(o.pop("mm_per_tick", 0.0125)),
-        float(o.pop("max_travel_mm", 20.0)),
+        o.number("rest_ticks", 2048, 0, 4095, whole=True),
+        o.number("mm_per_tick", 0.0125, 1e-4, 1.0),
+        o.number("max_travel_mm", 20.0, BODY_TRAVEL_MM, 100.0),  # must reach a breath's travel
     )
     return DynamixelBodyMotor(
         clock,
-        str(o.pop("port", "/dev/ttyUSB0")),
-        int(o.pop("baud", 57600)),
-        int(o.pop("id", 1)),
+        o.text("port", "/dev/ttyUSB0"),
+        o.number("baud", 57600, 9600, 4_500_000, whole=True),
+        o.number("id", 1, 0, 252, whole=True),
         calibration,
     )
 
 
-def _belt(clock: Clock, o: dict[str, Any]) -> GoDirectBelt:
-    name = o.pop("name", None)
-    return GoDirectBelt(clock, str(o.pop("transport", "usb")), None if name is None else str(name))
+def _belt(clock: Clock, o: Settings) -> GoDirectBelt:
+    return GoDirectBelt(clock, o.text("transport", "usb", ("usb", "ble")), o.text("name", None))
 
 
-SENSORS: dict[str, Callable[[Clock, dict[str, Any]], SensorDevice]] = {
+def _speaker(_clock: Clock, o: Settings) -> AplaySpeaker:
+    return AplaySpeaker(o.text("device", "default"))
+
+
+SENSORS: dict[str, Callable[[Clock, Settings], SensorDevice]] = {
     "camera": _camera,
     "imu": _imu,
     "motor": _motor,
@@ -119,12 +146,7 @@ def load_rig(path: Path, clock: Clock) -> Rig:
             description[section] = profile[section]
     speaker = None
     if "speaker" in profile:
-        speaker = _build(
-            path,
-            "speaker",
-            profile["speaker"],
-            lambda o: AplaySpeaker(str(o.pop("device", "default"))),
-        )
+        speaker = _build(path, "speaker", profile["speaker"], lambda o: _speaker(clock, o))
         description["speaker"] = profile["speaker"]
     if not sensors:
         raise ProfileError(f"{path}: names no devices; add at least one of {', '.join(SENSORS)}")
@@ -140,14 +162,16 @@ def load_rig(path: Path, clock: Clock) -> Rig:
     )
 
 
-def _build(path: Path, section: str, options: Any, make: Callable[[dict[str, Any]], Any]):
+def _build(path: Path, section: str, options: Any, make: Callable[[Settings], Any]):
     if not isinstance(options, dict):
         raise ProfileError(f"{path}: [{section}] must be a table of settings")
-    remaining = dict(options)
+    settings = Settings(options)
     try:
-        device = make(remaining)
+        device = make(settings)
     except (TypeError, ValueError) as e:
         raise ProfileError(f"{path}: [{section}] {e}") from None
-    if remaining:
-        raise ProfileError(f"{path}: [{section}] has unknown setting {sorted(remaining)[0]!r}")
+    if settings.remaining:
+        raise ProfileError(
+            f"{path}: [{section}] has unknown setting {sorted(settings.remaining)[0]!r}"
+        )
     return device

@@ -87,3 +87,20 @@ def test_no_camera_fails_in_one_line(monkeypatch):
 def test_missing_picamera2_names_the_os_package():
     with pytest.raises(DeviceError, match=r"camera: cannot import picamera2 .*python3-picamera2"):
         PiCamera(ScaledClock(speed=1)).open()
+
+
+def test_a_failing_start_closes_the_camera_and_is_one_line(monkeypatch):
+    clock = ScaledClock(speed=10)
+    system = FakeCameraSystem(clock)
+    system.install(monkeypatch)
+    import sys
+
+    def broken(self, config):
+        raise RuntimeError("Failed to configure: Invalid argument")
+
+    monkeypatch.setattr(sys.modules["picamera2"].Picamera2, "configure", broken)
+    with pytest.raises(
+        DeviceError, match=r"camera: could not start recording \(RuntimeError: Failed to configure"
+    ):
+        PiCamera(clock).open()
+    assert system.instances[0].closed

@@ -60,7 +60,13 @@ def test_a_profile_builds_each_device_with_its_settings(tmp_path):
     [
         ("[camra]\n", "unknown section 'camra'; valid: camera, imu, motor, belt, speaker"),
         ("[imu]\naddres = 0x28\n", "[imu] has unknown setting 'addres'"),
-        ("[imu]\ntransport = 'spi'\n", "[imu] imu transport must be i2c or uart"),
+        ("[imu]\ntransport = 'spi'\n", "[imu] transport = 'spi': want one of i2c, uart"),
+        ("[motor]\nbaud = 'fast'\n", "[motor] baud = 'fast': want a whole number"),
+        ("[motor]\nbaud = true\n", "[motor] baud = True: want a whole number"),
+        ("[motor]\nbaud = inf\n", "[motor] baud = inf: want a whole number"),
+        ("[motor]\nmm_per_tick = 0\n", "[motor] mm_per_tick = 0: want a number from 0.0001"),
+        ("[motor]\nmax_travel_mm = 10\n", "[motor] max_travel_mm = 10: want a number from 17"),
+        ("[camera]\nfps = 0\n", "[camera] fps = 0: want a number from 1"),
         ("name = 'x'\n", "names no devices"),
         ("[belt\n", "not valid TOML"),
     ],
@@ -200,3 +206,47 @@ def test_the_shipped_profiles_load(name):
     path = Path(__file__).parents[2] / "rigs" / name
     rig = load_rig(path, ManualClock())
     assert rig.sensors and rig.requires_sync
+
+
+class SilentDevice:
+    """Opens fine, then never delivers a sample unless told to stop (a belt out of range)."""
+
+    name = "belt"
+    nominal_rate_hz = 20.0
+
+    def __init__(self):
+        self.notices = None
+        self.closed = False
+
+    def open(self):
+        from devices.base import DeviceInfo
+
+        return DeviceInfo("silent", "0")
+
+    def read(self, stop):
+        stop.wait()
+        return None
+
+    def close(self):
+        self.closed = True
+
+
+class BuggyDevice(SilentDevice):
+    name = "imu"
+
+    def read(self, stop):
+        raise ZeroDivisionError("division by zero")
+
+
+def test_check_gives_up_on_a_device_that_never_answers_and_reports_bugs():
+    from devices.clock import SystemClock
+    from ommdb_collect.check import check_rig
+    from ommdb_collect.rig import Rig
+
+    silent, buggy = SilentDevice(), BuggyDevice()
+    rig = Rig("test", [silent, buggy], None, None, requires_sync=False)
+    started = time.monotonic()
+    rows = {r.device: r for r in check_rig(SystemClock(), rig, 0.5, 1e-3)}
+    assert time.monotonic() - started < 3
+    assert not rows["belt"].ok and "no samples" in rows["belt"].detail and silent.closed
+    assert not rows["imu"].ok and rows["imu"].detail == "ZeroDivisionError: division by zero"

@@ -115,3 +115,15 @@ def test_a_bad_session_id_is_a_usage_error(data_dir):
         str(data_dir),
     )
     assert done.returncode == 2 and "malformed session id '101-lap'" in done.stderr
+
+
+def test_a_recovered_copy_stands_in_for_its_damaged_log(data_dir, synced_env):
+    paths = record_both(data_dir, synced_env)
+    robot = paths[0]
+    whole = robot.read_bytes()
+    robot.write_bytes(whole[: len(whole) // 2])  # cut off, as by a power cut
+    assert collect("recover", str(robot)).returncode == 0
+    files = session_files(data_dir, SessionId.parse(SESSION))
+    assert [p.name for p in files] == [f"{SESSION}.recovered.mcap", f"{SESSION}.laptop.mcap"]
+    with MergedSession(files) as merged:
+        assert len(list(merged.messages(["/belt/force"]))) > 12 * 20
