@@ -24,7 +24,7 @@ from devices.base import DeviceError
 from devices.clock import Clock, ScaledClock, SystemClock
 from ommdb_collect.check import check_rig
 from ommdb_collect.clock_sync import DEFAULT_MAX_OFFSET_S
-from ommdb_collect.console import run_app, say_error
+from ommdb_collect.console import err, fail, new_app, out, run_app
 from ommdb_collect.inspect import inspect_log
 from ommdb_collect.log.reader import LogError, SessionLog
 from ommdb_collect.log.recover import recover as recover_log
@@ -37,19 +37,7 @@ from protocols.cadence import DEFAULT_BRIEF_HOLD_S, parse_cadence
 from protocols.conditions import Condition, parse_condition
 from protocols.runner import ProtocolRunner, ProtocolSettings, placement_instruction
 
-app = typer.Typer(
-    add_completion=False,
-    no_args_is_help=True,
-    pretty_exceptions_enable=False,
-    help="Record OMMDB deep-breathing sessions on the Ommie robot.",
-)
-out = Console()
-err = Console(stderr=True)
-
-
-def fail(message: str, code: int = 1) -> NoReturn:
-    say_error(err, message)
-    raise typer.Exit(code)
+app = new_app("Record OMMDB deep-breathing sessions on the Ommie robot.")
 
 
 def usage(message: str) -> NoReturn:

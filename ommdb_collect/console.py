@@ -4,12 +4,29 @@
 
 from __future__ import annotations
 
+from typing import NoReturn
+
 import typer
 from rich.console import Console
+
+out = Console()
+err = Console(stderr=True)
+
+
+def new_app(help_text: str) -> typer.Typer:
+    return typer.Typer(
+        add_completion=False, no_args_is_help=True, pretty_exceptions_enable=False, help=help_text
+    )
 
 
 def say_error(console: Console, message: str) -> None:
     console.print(f"error: {message}", markup=False, highlight=False, soft_wrap=True)
+
+
+def fail(message: str, code: int = 1) -> NoReturn:
+    """One line on stderr and exit `code`: 1 the work failed, 2 bad usage (DESIGN.md 9)."""
+    say_error(err, message)
+    raise typer.Exit(code)
 
 
 def run_app(application: typer.Typer, console: Console) -> int:

@@ -7,7 +7,7 @@ import json
 import os
 import sys
 from pathlib import Path
-from typing import Annotated, Any, NoReturn
+from typing import Annotated, Any
 
 import numpy as np
 import typer
@@ -15,7 +15,7 @@ from rich.console import Console
 from rich.table import Table
 
 from ommdb_collect import __version__
-from ommdb_collect.console import run_app, say_error
+from ommdb_collect.console import err, fail, new_app, out, run_app
 from ommdb_collect.log.reader import LogError
 from ommdb_collect.session import SessionId
 from ommdb_label.agreement import pair_agreement
@@ -35,14 +35,7 @@ from ommdb_label.studio import (
 from ommdb_label.studio_config import annotation_rules, labeling_config
 from ommdb_label.tasks import build_task
 
-app = typer.Typer(
-    add_completion=False,
-    no_args_is_help=True,
-    pretty_exceptions_enable=False,
-    help="Label OMMDB sessions and build the dataset release.",
-)
-out = Console()
-err = Console(stderr=True)
+app = new_app("Label OMMDB sessions and build the dataset release.")
 DEFAULT_PROJECT = "OMMDB breathing phases"
 
 DataOpt = Annotated[Path, typer.Option("--data", help="data folder")]
@@ -52,11 +45,6 @@ UrlOpt = Annotated[
 ProjectOpt = Annotated[
     str | None, typer.Option("--project", help="project title [env OMMDB_LS_PROJECT]")
 ]
-
-
-def fail(message: str, code: int = 1) -> NoReturn:
-    say_error(err, message)
-    raise typer.Exit(code)
 
 
 def _project(title: str | None) -> str:

@@ -19,6 +19,42 @@ def collect(
     )
 
 
+def collect_popen(*args: str) -> subprocess.Popen:
+    """`collect` as a process to signal or kill mid-session."""
+    return subprocess.Popen(
+        [sys.executable, "-m", "ommdb_collect", *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+
+
+def record_fake(
+    data: Path, participant: str, condition: str, cadence: str, *extra: str, env: dict | None = None
+) -> subprocess.CompletedProcess:
+    """One fake session at 50x (`extra`: e.g. --duration 20); it must succeed."""
+    done = collect(
+        "run",
+        "--rig",
+        "fake",
+        "--speed",
+        "50",
+        "--yes",
+        "--condition",
+        condition,
+        "--cadence",
+        cadence,
+        "--participant",
+        participant,
+        "--data",
+        str(data),
+        *extra,
+        env=env,
+    )
+    assert done.returncode == 0, done.stderr
+    return done
+
+
 SYNCED = (
     "C0A80001,laptop.local,3,1765630000.123456789,-0.000042000,0.000010000,0.000051000,"
     "-12.345,0.001,0.050,0.000300000,0.000200000,64.2,Normal"

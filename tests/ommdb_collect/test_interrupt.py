@@ -1,41 +1,32 @@
 """Ctrl+C or SIGTERM mid-session: stops within a second, the log is finished and readable."""
 
 import signal
-import subprocess
-import sys
 import time
 
 import pytest
 from mcap.reader import SeekingReader
 
+from tests.conftest import collect_popen
 from tests.ommdb_collect.mcap_read import read_raw
 
 
 @pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
 def test_signal_finishes_an_incomplete_log(data_dir, signum):
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "ommdb_collect",
-            "run",
-            "--rig",
-            "fake",
-            "--speed",
-            "5",
-            "--yes",
-            "--condition",
-            "breathing-table",
-            "--cadence",
-            "535",
-            "--participant",
-            "42",
-            "--data",
-            str(data_dir),
-        ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
+    proc = collect_popen(
+        "run",
+        "--rig",
+        "fake",
+        "--speed",
+        "5",
+        "--yes",
+        "--condition",
+        "breathing-table",
+        "--cadence",
+        "535",
+        "--participant",
+        "42",
+        "--data",
+        str(data_dir),
     )
     path = data_dir / "raw" / "42" / "42_breathing-table_535.mcap"
     deadline = time.monotonic() + 20
@@ -60,29 +51,21 @@ def test_signal_finishes_an_incomplete_log(data_dir, signum):
 
 
 def test_interrupt_before_recording_starts_writes_nothing(data_dir):
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "ommdb_collect",
-            "run",
-            "--rig",
-            "fake",
-            "--speed",
-            "5",
-            "--yes",
-            "--condition",
-            "breathing-lap",
-            "--cadence",
-            "4444",
-            "--participant",
-            "43",
-            "--data",
-            str(data_dir),
-        ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
+    proc = collect_popen(
+        "run",
+        "--rig",
+        "fake",
+        "--speed",
+        "5",
+        "--yes",
+        "--condition",
+        "breathing-lap",
+        "--cadence",
+        "4444",
+        "--participant",
+        "43",
+        "--data",
+        str(data_dir),
     )
     while "opening the fake rig's devices" not in proc.stderr.readline():
         pass  # the handlers are in place; the camera's prewarm takes most of a second

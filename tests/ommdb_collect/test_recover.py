@@ -1,39 +1,19 @@
 """A log cut off by a crash: `collect recover` makes a valid, indexed copy of what it holds."""
 
 import signal
-import subprocess
-import sys
 import time
 
 import pytest
 from mcap.reader import SeekingReader
 
-from tests.conftest import collect
+from tests.conftest import collect, collect_popen, record_fake
 from tests.ommdb_collect.mcap_read import read_raw
 
 
 @pytest.fixture(scope="module")
 def complete_log(tmp_path_factory):
     data = tmp_path_factory.mktemp("recover") / "data"
-    done = collect(
-        "run",
-        "--rig",
-        "fake",
-        "--speed",
-        "50",
-        "--yes",
-        "--condition",
-        "breathing-table",
-        "--cadence",
-        "323",
-        "--participant",
-        "8",
-        "--duration",
-        "30",
-        "--data",
-        str(data),
-    )
-    assert done.returncode == 0, done.stderr
+    record_fake(data, "8", "breathing-table", "323", "--duration", "30")
     return data / "raw" / "8" / "8_breathing-table_323.mcap"
 
 
@@ -85,26 +65,19 @@ def test_not_an_mcap_file(tmp_path):
 def test_a_killed_recorder_loses_about_a_second(tmp_path):
     """SIGKILL at real speed: what was flushed survives, at most about 1 s is lost."""
     data = tmp_path / "data"
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "ommdb_collect",
-            "run",
-            "--rig",
-            "fake",
-            "--yes",
-            "--condition",
-            "not-breathing-lap",
-            "--cadence",
-            "4444",
-            "--participant",
-            "9",
-            "--data",
-            str(data),
-        ],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
+    proc = collect_popen(
+        "run",
+        "--rig",
+        "fake",
+        "--yes",
+        "--condition",
+        "not-breathing-lap",
+        "--cadence",
+        "4444",
+        "--participant",
+        "9",
+        "--data",
+        str(data),
     )
     path = data / "raw" / "9" / "9_not-breathing-lap_4444.mcap"
     while not path.exists():

@@ -8,32 +8,13 @@ import pytest
 from ommdb_collect.log.merge import MergedSession, session_files
 from ommdb_collect.log.reader import LogError
 from ommdb_collect.session import SessionId
-from tests.conftest import collect
+from tests.conftest import collect, record_fake
 
 SESSION = "101_breathing-lap_4444"
 
 
 def record_both(data_dir, env):
-    robot = collect(
-        "run",
-        "--rig",
-        "fake",
-        "--speed",
-        "50",
-        "--yes",
-        "--condition",
-        "breathing-lap",
-        "--cadence",
-        "4444",
-        "--participant",
-        "101",
-        "--duration",
-        "12",
-        "--data",
-        str(data_dir),
-        env=env,
-    )
-    assert robot.returncode == 0, robot.stderr
+    record_fake(data_dir, "101", "breathing-lap", "4444", "--duration", "12", env=env)
     laptop = collect(
         "record",
         "--rig",

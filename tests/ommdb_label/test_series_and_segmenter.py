@@ -12,7 +12,7 @@ from ommdb_label.belt_series import list_sessions, load_belt_series, smooth
 from ommdb_label.phases import DEVIANCE, PHASES4, UNLABELED
 from ommdb_label.segmenter import segment
 from ommdb_label.truth import true_regions
-from tests.conftest import collect
+from tests.conftest import record_fake
 
 CASES = [("breathing-lap", "4444"), ("not-breathing-table", "323"), ("breathing-table", "535")]
 
@@ -21,23 +21,7 @@ CASES = [("breathing-lap", "4444"), ("not-breathing-table", "323"), ("breathing-
 def data(tmp_path_factory):
     folder = tmp_path_factory.mktemp("series") / "data"
     for condition, cadence in CASES:
-        done = collect(
-            "run",
-            "--rig",
-            "fake",
-            "--speed",
-            "50",
-            "--yes",
-            "--condition",
-            condition,
-            "--cadence",
-            cadence,
-            "--participant",
-            "301",
-            "--data",
-            str(folder),
-        )
-        assert done.returncode == 0, done.stderr
+        record_fake(folder, "301", condition, cadence)
     return folder
 
 

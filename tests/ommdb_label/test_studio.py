@@ -15,7 +15,7 @@ from sklearn.metrics import cohen_kappa_score
 
 from ommdb_collect.session import SessionId
 from ommdb_label.belt_series import load_belt_series
-from tests.conftest import collect
+from tests.conftest import record_fake
 from tests.ommdb_label.conftest import free_port, label
 
 SESSIONS = [("breathing-lap", "4444"), ("not-breathing-table", "323"), ("breathing-table", "535")]
@@ -25,25 +25,7 @@ SESSIONS = [("breathing-lap", "4444"), ("not-breathing-table", "323"), ("breathi
 def recorded(tmp_path_factory):
     data = tmp_path_factory.mktemp("studio") / "data"
     for condition, cadence in SESSIONS:
-        done = collect(
-            "run",
-            "--rig",
-            "fake",
-            "--speed",
-            "50",
-            "--yes",
-            "--condition",
-            condition,
-            "--cadence",
-            cadence,
-            "--participant",
-            "201",
-            "--duration",
-            "40",
-            "--data",
-            str(data),
-        )
-        assert done.returncode == 0, done.stderr
+        record_fake(data, "201", condition, cadence, "--duration", "40")
     return data
 
 
