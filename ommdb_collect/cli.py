@@ -105,12 +105,14 @@ def run(
         fail(str(e))
     the_rig.warnings.extend(clock_warnings)
     for w in the_rig.warnings:
-        err.print(f"warning: {w}", markup=False, highlight=False)
+        err.print(f"warning: {w}", markup=False, highlight=False, soft_wrap=True)
     if not yes:
         typer.prompt(placement_instruction(cond), default="", show_default=False, prompt_suffix=" ")
 
     previous, stop_reason = _install_stop(stop)
-    err.print(f"opening the {the_rig.name} rig's devices", markup=False, highlight=False)
+    err.print(
+        f"opening the {the_rig.name} rig's devices", markup=False, highlight=False, soft_wrap=True
+    )
     live: Live | None = None
 
     def on_start(result: RunResult, runner: ProtocolRunner) -> None:
@@ -199,7 +201,10 @@ def _summary(result: RunResult) -> None:
     )
     state = "completed" if result.completed else "incomplete"
     out.print(
-        f"{result.session}: {state}, wrote {result.path} [{parts}]", markup=False, highlight=False
+        f"{result.session}: {state}, wrote {result.path} [{parts}]",
+        markup=False,
+        highlight=False,
+        soft_wrap=True,
     )
 
 
@@ -307,7 +312,7 @@ def record(
     except SessionError as e:
         fail(str(e))
     for w in [*the_rig.warnings, *warnings]:
-        err.print(f"warning: {w}", markup=False, highlight=False)
+        err.print(f"warning: {w}", markup=False, highlight=False, soft_wrap=True)
     the_rig.warnings.extend(warnings)
     previous, stop_reason = _install_stop(stop)
     try:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 import os
+import re
 import sys
 from pathlib import Path
 from typing import Annotated, Any
@@ -93,7 +94,7 @@ def export(
         fail(f"--overlap must be between 0 and 1, got {overlap}", 2)
     series, skipped = _completed_series(data)
     for line in skipped:
-        err.print(f"skipped {line}", markup=False, highlight=False)
+        err.print(f"skipped {line}", markup=False, highlight=False, soft_wrap=True)
     if not series:
         fail(f"{data}: no completed session to export; record one with `collect run`")
     doubled = pick_overlap([SessionId.parse(s.session) for s in series], overlap, seed)
@@ -310,6 +311,62 @@ def agreement(
     out.print("confusion (rows first annotator, columns second): " + ", ".join(PHASES4))
     for name, row in zip(PHASES4, confusion, strict=True):
         out.print(f"  {name:<12} " + " ".join(f"{v:6d}" for v in row))
+
+
+@app.command()
+def build(
+    out_dir: Annotated[Path, typer.Option("--out", help="folder to write ommdb-<version>/ in")],
+    version: Annotated[str, typer.Option(help="release version, X.Y.Z")],
+    data: DataOpt = Path("data"),
+    jobs: Annotated[int, typer.Option(help="sessions built in parallel")] = 1,
+) -> None:
+    """Build the public release from the logs, labels, participants.tsv and release.toml."""
+    from ommdb_label.release.build import build_release
+    from ommdb_label.release.inputs import InputError, pseudonym_key
+    from ommdb_label.release.verify import verify_release
+
+    if not re.fullmatch(r"\d+\.\d+\.\d+", version):
+        fail(f"--version {version!r}: use X.Y.Z, e.g. 1.0.0", 2)
+    if jobs < 1:
+        fail(f"--jobs must be at least 1, got {jobs}", 2)
+    try:
+        report = build_release(data, out_dir, version, pseudonym_key(), jobs)
+    except (InputError, LabelFileError) as e:
+        fail(str(e))
+    for session, why in report.excluded:
+        out.print(f"left out {session}: {why}", markup=False, highlight=False, soft_wrap=True)
+    problems = verify_release(report.root, data)
+    for p in problems:
+        err.print(f"problem: {p}", markup=False, highlight=False, soft_wrap=True)
+    if problems:
+        fail(f"{report.root}: built but failed its own verification ({len(problems)} problems)")
+    out.print(
+        f"{report.root}: {len(report.included)} sessions, verified",
+        markup=False,
+        highlight=False,
+        soft_wrap=True,
+    )
+
+
+@app.command()
+def verify(
+    release: Annotated[Path, typer.Argument(help="a release folder ommdb-<version>/")],
+    data: Annotated[
+        Path | None,
+        typer.Option("--data", help="the data folder it came from, to scan for original ids"),
+    ] = None,
+) -> None:
+    """Re-check a release from its files: checksums, counts, time, labels, folds, privacy."""
+    from ommdb_label.release.verify import verify_release
+
+    if not (release / "SHA256SUMS").exists():
+        fail(f"{release}: not a release folder (no SHA256SUMS); pass ommdb-<version>/", 2)
+    problems = verify_release(release, data)
+    for p in problems:
+        out.print(f"problem: {p}", markup=False, highlight=False, soft_wrap=True)
+    if problems:
+        fail(f"{release}: {len(problems)} problems")
+    out.print(f"{release}: verified", markup=False, highlight=False, soft_wrap=True)
 
 
 @app.command("simulate-annotators")

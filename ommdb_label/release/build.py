@@ -1,0 +1,226 @@
+"""`label build`: the public release from the logs, the labels and the operator's inputs.
+
+Sessions without labels, incomplete sessions, sessions whose hosts' clocks were not
+synchronised and participants missing from participants.tsv are left out, each with its
+reason in the build report. The same inputs give the same bytes: files are written in a
+fixed order with fixed settings and carry no time of building."""
+
+from __future__ import annotations
+
+import hashlib
+import io
+from concurrent.futures import ThreadPoolExecutor
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+
+from ommdb_collect.log.merge import MergedSession, session_files
+from ommdb_collect.log.reader import LogError
+from ommdb_collect.session import SessionId
+from ommdb_label.agreement import pair_agreement
+from ommdb_label.belt_series import list_sessions
+from ommdb_label.label_store import AnnotatorLabels, session_labels
+from ommdb_label.release.inputs import InputError, read_participants, read_release_toml
+from ommdb_label.release.pseudonyms import age_band, pseudonym
+from ommdb_label.release.session_table import build_table, read_streams
+from ommdb_label.release.splits import SessionRow, condition_folds, participant_folds
+
+MIN_ROWS = 100  # 10 s at 10 Hz
+
+
+@dataclass
+class BuildReport:
+    root: Path
+    included: list[str] = field(default_factory=list)
+    excluded: list[tuple[str, str]] = field(default_factory=list)
+
+
+@dataclass
+class _Built:
+    name: str
+    participant: str
+    condition: str
+    cadence: str
+    table: pa.Table
+    annotators: int
+    kappa: float | None
+
+
+def parquet_bytes(table: pa.Table) -> bytes:
+    sink = io.BytesIO()
+    pq.write_table(table, sink, compression="zstd", use_dictionary=False, write_statistics=False)
+    return sink.getvalue()
+
+
+def _one(
+    data_dir: Path, session: SessionId, labels: list[AnnotatorLabels], key: bytes, known: set[str]
+) -> _Built | str:
+    """A session's release table, or the reason it is left out."""
+    if not labels:
+        return "no labels"
+    if session.participant not in known:
+        return "participant not in participants.tsv"
+    try:
+        with MergedSession(session_files(data_dir, session)) as merged:
+            if not merged.metadata[0].completed:
+                return f"incomplete ({merged.metadata[0].end_reason})"
+            streams = read_streams(merged)
+    except LogError as e:
+        return "clock unsynchronised" if "unsynchronised" in str(e) else f"unreadable log ({e})"
+    except ValueError as e:
+        return f"missing stream ({e})"
+    primary = labels[0]  # the first annotator by name (docs/dataset-format.md)
+    table = build_table(streams, primary.regions, primary.deviance)
+    if table.num_rows < MIN_ROWS:
+        return f"too short ({table.num_rows} rows at 10 Hz)"
+    kappa = None
+    if len(labels) > 1:
+        from ommdb_label.belt_series import load_belt_series
+
+        series = load_belt_series(data_dir, session)
+        kappa = pair_agreement(
+            str(session),
+            (labels[0].annotator, labels[1].annotator),
+            series.t_s,
+            labels[0].regions,
+            labels[1].regions,
+        ).kappa4
+    pseudo = pseudonym(session.participant, key)
+    name = f"{pseudo}_{session.condition}_{session.cadence}" + (
+        f"_r{session.take}" if session.take > 1 else ""
+    )
+    return _Built(name, pseudo, session.condition, session.cadence, table, len(labels), kappa)
+
+
+def build_release(
+    data_dir: Path, out_dir: Path, version: str, key: bytes, jobs: int = 1
+) -> BuildReport:
+    root = out_dir / f"ommdb-{version}"
+    if root.exists() or report_path(root).exists():
+        raise InputError(f"{root} exists; nothing is overwritten, choose a new --version")
+    people = read_participants(data_dir / "participants.tsv")
+    info = read_release_toml(data_dir / "release.toml")
+    labels = session_labels(data_dir)
+    sessions = list_sessions(data_dir)
+    report = BuildReport(root)
+    with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
+        results = list(
+            pool.map(
+                lambda s: _one(data_dir, s, labels.get(str(s), []), key, set(people)), sessions
+            )
+        )
+    built = []
+    for session, result in zip(sessions, results, strict=True):
+        if isinstance(result, str):
+            report.excluded.append((str(session), result))
+        else:
+            built.append(result)
+            report.included.append(str(session))
+    files = _files(built, people, key, info, version, report)
+    root.mkdir(parents=True)
+    for rel, content in sorted(files.items()):
+        path = root / rel
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_bytes(content)
+    sums = "".join(f"{hashlib.sha256(files[rel]).hexdigest()}  {rel}\n" for rel in sorted(files))
+    (root / "SHA256SUMS").write_text(sums)
+    # for the maintainer, beside the release: it names sessions by their original ids
+    left_out = "".join(f"- {s}: {why}\n" for s, why in report.excluded) or "- none\n"
+    report_path(root).write_text(
+        f"# Build report of {root.name}\n\nIncluded: {len(built)} sessions.\n\n"
+        f"Left out:\n{left_out}"
+    )
+    return report
+
+
+def report_path(root: Path) -> Path:
+    return root.with_name(f"{root.name}.build-report.md")
+
+
+def _files(
+    built: list[_Built], people: dict, key: bytes, info: dict, version: str, report: BuildReport
+) -> dict[str, bytes]:
+    files: dict[str, bytes] = {f"data/{b.name}.parquet": parquet_bytes(b.table) for b in built}
+    files["sessions.parquet"] = parquet_bytes(
+        pa.table(
+            {
+                "session": [b.name for b in built],
+                "participant": [b.participant for b in built],
+                "condition": [b.condition for b in built],
+                "cadence": [b.cadence for b in built],
+                "n_rows": pa.array([b.table.num_rows for b in built], type=pa.int32()),
+                "annotators": pa.array([b.annotators for b in built], type=pa.int8()),
+                "kappa": pa.array([b.kappa for b in built], type=pa.float64()),
+            }
+        )
+    )
+    used = sorted({b.participant for b in built})
+    by_pseudo = {pseudonym(p.participant, key): p for p in people.values()}
+    lines = ["participant\tage_band\tgender"] + [
+        f"{p}\t{age_band(by_pseudo[p].age)}\t{by_pseudo[p].gender}" for p in used
+    ]
+    files["participants.tsv"] = ("\n".join(lines) + "\n").encode()
+    rows = [SessionRow(b.name, b.participant, b.condition) for b in built]
+    folds = participant_folds(rows, k=min(5, max(1, len(used))))
+    files["splits/participant_folds.tsv"] = (
+        "participant\tfold\n" + "".join(f"{p}\t{folds[p]}\n" for p in sorted(folds))
+    ).encode()
+    split = condition_folds(rows)
+    files["splits/condition_folds.tsv"] = (
+        "session\tcondition\tsplit\n"
+        + "".join(
+            f"{r.session}\t{r.condition}\t{split[r.session]}\n"
+            for r in sorted(rows, key=lambda r: r.session)
+        )
+    ).encode()
+    labels = (
+        np.concatenate([b.table.column("phase3").to_numpy() for b in built])
+        if built
+        else np.array([])
+    )
+    shares = {
+        name: float(np.mean(labels == code)) if len(labels) else 0.0
+        for code, name in ((0, "inhale"), (1, "hold"), (2, "exhale"))
+    }
+    files["README.md"] = _card(info, version, built, used, shares).encode()
+    files["LICENSE"] = f"{info['license']}\n".encode()
+    files["CITATION.cff"] = _citation(info, version).encode()
+    files["CHANGES"] = f"{version}: {info['version_note']}\n".encode()
+    return files
+
+
+def _card(info: dict, version: str, built: list[_Built], used: list[str], shares: dict) -> str:
+    per_condition = {}
+    for b in built:
+        per_condition[b.condition] = per_condition.get(b.condition, 0) + 1
+    table = "".join(f"| {c} | {n} |\n" for c, n in sorted(per_condition.items()))
+    return f"""---
+license: other
+pretty_name: {info["title"]}
+configs:
+- config_name: default
+  data_files: "data/*.parquet"
+---
+# {info["title"]} {version}
+
+{len(built)} sessions of {len(used)} participants at 10 Hz.
+
+| condition | sessions |
+|---|---|
+{table}
+Label shares (phase3): inhale {shares["inhale"]:.0%}, hold {shares["hold"]:.0%},
+exhale {shares["exhale"]:.0%} (the paper's data: 28%, 41%, 31%).
+
+Ethics: {info["ethics_approval"]}. Contact: {info["contact"]}.
+"""
+
+
+def _citation(info: dict, version: str) -> str:
+    authors = "".join(f'  - name: "{a}"\n' for a in info["authors"])
+    return (
+        f'cff-version: 1.2.0\nmessage: "{info["citation"]}"\ntitle: "{info["title"]}"\n'
+        f'version: "{version}"\nauthors:\n{authors}'
+    )

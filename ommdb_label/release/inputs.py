@@ -1,0 +1,78 @@
+"""The release's inputs besides logs and labels (DESIGN.md 8): `participants.tsv` kept by the
+operator (participant, age, gender, video_consent), `release.toml` (title, authors, license,
+ethics approval, citation, contact) and the pseudonym key, which never enters the release."""
+
+from __future__ import annotations
+
+import csv
+import os
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+
+KEY_ENV = "OMMDB_PSEUDONYM_KEY"
+REQUIRED = ("title", "version_note", "authors", "license", "ethics_approval", "citation", "contact")
+
+
+class InputError(ValueError):
+    """A release input that cannot be used; one line naming the file and the fix."""
+
+
+@dataclass(frozen=True)
+class Participant:
+    participant: str
+    age: int | None
+    gender: str
+    video_consent: bool
+
+
+def read_participants(path: Path) -> dict[str, Participant]:
+    try:
+        rows = list(csv.DictReader(path.read_text().splitlines(), delimiter="\t"))
+    except OSError as e:
+        raise InputError(
+            f"{path}: cannot read ({e.strerror}); the operator keeps it in the data folder"
+        ) from None
+    need = {"participant", "age", "gender", "video_consent"}
+    if not rows or not need <= set(rows[0]):
+        raise InputError(f"{path}: want tab-separated columns {', '.join(sorted(need))}")
+    out = {}
+    for i, row in enumerate(rows, start=2):
+        consent = row["video_consent"].strip().lower()
+        if consent not in ("yes", "no", "true", "false"):
+            raise InputError(f"{path}:{i}: video_consent {row['video_consent']!r}; use yes or no")
+        age = row["age"].strip()
+        if age and not age.isdigit():
+            raise InputError(f"{path}:{i}: age {age!r} is not a whole number")
+        out[row["participant"].strip()] = Participant(
+            row["participant"].strip(),
+            int(age) if age else None,
+            row["gender"].strip(),
+            consent in ("yes", "true"),
+        )
+    return out
+
+
+def read_release_toml(path: Path) -> dict:
+    try:
+        info = tomllib.loads(path.read_text())
+    except OSError as e:
+        raise InputError(
+            f"{path}: cannot read ({e.strerror}); see docs/dataset-format.md"
+        ) from None
+    except tomllib.TOMLDecodeError as e:
+        raise InputError(f"{path}: not valid TOML ({e})") from None
+    missing = [k for k in REQUIRED if k not in info]
+    if missing:
+        raise InputError(f"{path}: missing {', '.join(missing)}")
+    return info
+
+
+def pseudonym_key() -> bytes:
+    key = os.environ.get(KEY_ENV, "")
+    if len(key) < 32:
+        raise InputError(
+            f"set {KEY_ENV} to a secret of at least 32 characters (openssl rand -hex 32); "
+            "keep it outside the release"
+        )
+    return key.encode()

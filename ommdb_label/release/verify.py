@@ -1,0 +1,130 @@
+"""`label verify`: re-check a release from its files alone (DESIGN.md 8), and, given the data
+folder it came from, scan it for anything that names a participant or the lab's machines."""
+
+from __future__ import annotations
+
+import getpass
+import hashlib
+import re
+import socket
+from pathlib import Path
+
+import numpy as np
+import pyarrow.parquet as pq
+
+from ommdb_label.release.inputs import read_participants
+
+PSEUDONYM = re.compile(r"P[0-9a-f]{8}")
+ABSOLUTE_PATH = re.compile(r"(?<![\w.])/(?:home|Users|root|tmp|work|mnt|media|var)/[\w.-]+")
+PHASE4 = {-2, -1, 0, 1, 2, 3}
+PHASE3 = {-2, -1, 0, 1, 2}
+
+
+def verify_release(root: Path, data_dir: Path | None = None) -> list[str]:
+    """Every problem found, as lines naming the file; empty when the release is sound."""
+    problems = _checksums(root)
+    sessions = (
+        pq.read_table(root / "sessions.parquet").to_pylist()
+        if (root / "sessions.parquet").exists()
+        else []
+    )
+    for row in sessions:
+        problems += _session_file(root / "data" / f"{row['session']}.parquet", row)
+    data_files = {p.stem for p in (root / "data").glob("*.parquet")}
+    if data_files != {r["session"] for r in sessions}:
+        problems.append("sessions.parquet: does not list exactly the files in data/")
+    problems += _folds(root, {r["participant"] for r in sessions})
+    problems += _privacy(root, data_dir)
+    return problems
+
+
+def _checksums(root: Path) -> list[str]:
+    sums = root / "SHA256SUMS"
+    if not sums.exists():
+        return ["SHA256SUMS: missing"]
+    listed = {}
+    for line in sums.read_text().splitlines():
+        digest, _, rel = line.partition("  ")
+        listed[rel] = digest
+    problems = [
+        f"{rel}: checksum differs"
+        for rel, digest in listed.items()
+        if not (root / rel).is_file()
+        or hashlib.sha256((root / rel).read_bytes()).hexdigest() != digest
+    ]
+    on_disk = {str(p.relative_to(root)) for p in root.rglob("*") if p.is_file()} - {"SHA256SUMS"}
+    problems += [f"{rel}: not in SHA256SUMS" for rel in sorted(on_disk - set(listed))]
+    return problems
+
+
+def _session_file(path: Path, row: dict) -> list[str]:
+    if not path.exists():
+        return [f"{path.name}: listed in sessions.parquet but missing"]
+    table = pq.read_table(path)
+    problems = []
+    t = table.column("t").to_numpy()
+    if table.num_rows != row["n_rows"]:
+        problems.append(
+            f"{path.name}: {table.num_rows} rows, sessions.parquet says {row['n_rows']}"
+        )
+    if len(t) > 1 and not np.allclose(np.diff(t), 0.1, atol=1e-3):
+        problems.append(f"{path.name}: time is not a monotonic 10 Hz grid")
+    if not set(table.column("phase4").to_numpy()) <= PHASE4:
+        problems.append(f"{path.name}: phase4 values outside {sorted(PHASE4)}")
+    if not set(table.column("phase3").to_numpy()) <= PHASE3:
+        problems.append(f"{path.name}: phase3 values outside {sorted(PHASE3)}")
+    if not PSEUDONYM.fullmatch(row["participant"]):
+        problems.append(f"sessions.parquet: participant {row['participant']!r} is not a pseudonym")
+    return problems
+
+
+def _folds(root: Path, participants: set[str]) -> list[str]:
+    path = root / "splits" / "participant_folds.tsv"
+    if not path.exists():
+        return ["splits/participant_folds.tsv: missing"]
+    rows = [line.split("\t") for line in path.read_text().splitlines()[1:]]
+    people = [p for p, _ in rows]
+    problems = []
+    if len(people) != len(set(people)):
+        problems.append("splits/participant_folds.tsv: a participant is in more than one fold")
+    if set(people) != participants:
+        problems.append("splits/participant_folds.tsv: folds do not cover exactly the participants")
+    return problems
+
+
+def _texts(path: Path) -> list[str]:
+    """What a person could read in a file: a Parquet file's column names, string values and
+    key-value metadata; any other file's text."""
+    if path.suffix != ".parquet":
+        return [path.read_bytes().decode("utf-8", errors="replace")]
+    table = pq.read_table(path)
+    texts = list(table.column_names)
+    for name in table.column_names:
+        if table.schema.field(name).type == "string":
+            texts += [v for v in table.column(name).to_pylist() if v]
+    meta = pq.read_metadata(path).metadata or {}
+    texts += [b.decode("utf-8", errors="replace") for kv in meta.items() for b in kv]
+    return texts
+
+
+def _privacy(root: Path, data_dir: Path | None) -> list[str]:
+    """No original participant id, host name, user name or absolute path, anywhere."""
+    needles = {socket.gethostname(): "the host name", getpass.getuser(): "the user name"}
+    if data_dir is not None and (data_dir / "participants.tsv").exists():
+        for pid in read_participants(data_dir / "participants.tsv"):
+            needles[pid] = f"the original participant id {pid}"
+    patterns = {
+        what: re.compile(rf"(?<![A-Za-z0-9]){re.escape(needle)}(?![A-Za-z0-9])")
+        for needle, what in needles.items()
+        if len(needle) >= 3
+    }
+    problems = []
+    for path in sorted(p for p in root.rglob("*") if p.is_file()):
+        rel = str(path.relative_to(root))
+        texts = [rel, *_texts(path)]
+        for what, pattern in patterns.items():
+            if any(pattern.search(t) for t in texts):
+                problems.append(f"{rel}: contains {what}")
+        if any(ABSOLUTE_PATH.search(t) for t in texts):
+            problems.append(f"{rel}: contains an absolute path")
+    return problems

@@ -1,0 +1,124 @@
+"""`label build` and `label verify` on fake sessions labeled from the fake participant's truth."""
+
+import hashlib
+import subprocess
+
+import pyarrow.parquet as pq
+import pytest
+
+from ommdb_collect.session import SessionId
+from ommdb_label.belt_series import load_belt_series
+from ommdb_label.cleaning import Cleaned
+from ommdb_label.label_store import write_labels
+from ommdb_label.phases import DEVIANCE
+from ommdb_label.truth import true_regions
+from tests.conftest import record_fake
+from tests.ommdb_label.conftest import label
+
+KEY = "k" * 40
+CASES = [
+    ("101", "breathing-lap", "4444"),
+    ("101", "not-breathing-table", "323"),
+    ("102", "breathing-table", "535"),
+    ("103", "not-breathing-lap", "4444"),
+]
+RELEASE_TOML = """title = "OMMDB test release"
+version_note = "first test build"
+authors = ["A. Researcher", "B. Annotator"]
+license = "CC-BY-NC-4.0"
+ethics_approval = "IRB 2026-042"
+citation = "Please cite the OMMDB paper."
+contact = "ommdb@example.org"
+"""
+
+
+@pytest.fixture(scope="module")
+def data(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("release") / "data"
+    for participant, condition, cadence in CASES:
+        record_fake(folder, participant, condition, cadence, "--duration", "30")
+    record_fake(folder, "103", "breathing-lap", "323", "--duration", "30")  # left unlabeled
+    for participant, condition, cadence in CASES:
+        session = f"{participant}_{condition}_{cadence}"
+        series = load_belt_series(folder, SessionId.parse(session))
+        truth = true_regions(series)
+        cleaned = Cleaned(
+            [r for r in truth if r.label != DEVIANCE], [r for r in truth if r.label == DEVIANCE]
+        )
+        write_labels(folder, session, "annotator-a@lab", 1, cleaned)
+    (folder / "participants.tsv").write_text(
+        "participant\tage\tgender\tvideo_consent\n101\t22\tfemale\tyes\n102\t27\tmale\tno\n103\t19\tnonbinary\tyes\n"
+    )
+    (folder / "release.toml").write_text(RELEASE_TOML)
+    return folder
+
+
+def build(data, out, version="1.0.0", jobs="2"):
+    env = {"OMMDB_PSEUDONYM_KEY": KEY}
+    import os
+
+    return label(
+        "build",
+        "--data",
+        str(data),
+        "--out",
+        str(out),
+        "--version",
+        version,
+        "--jobs",
+        jobs,
+        env={**os.environ, **env},
+    )
+
+
+def test_build_then_verify(data, tmp_path):
+    done = build(data, tmp_path / "out")
+    assert done.returncode == 0, done.stderr
+    root = tmp_path / "out" / "ommdb-1.0.0"
+    assert "4 sessions, verified" in done.stdout
+    assert "left out 103_breathing-lap_323: no labels" in done.stdout
+    sessions = pq.read_table(root / "sessions.parquet").to_pylist()
+    assert len(sessions) == 4 and all(r["participant"].startswith("P") for r in sessions)
+    assert {r["condition"] for r in sessions} == {c for _, c, _ in CASES}
+    for r in sessions:
+        table = pq.read_table(root / "data" / f"{r['session']}.parquet")
+        assert table.num_rows == r["n_rows"] > 300
+    checked = subprocess.run(
+        ["sha256sum", "-c", "SHA256SUMS"], cwd=root, capture_output=True, text=True
+    )
+    assert checked.returncode == 0, checked.stdout
+    verified = label("verify", str(root), "--data", str(data))
+    assert verified.returncode == 0 and "verified" in verified.stdout
+    tsv = (root / "participants.tsv").read_text()
+    assert "101" not in tsv and "21-23" in tsv and "27-29" in tsv
+
+
+def test_two_builds_are_byte_identical(data, tmp_path):
+    assert build(data, tmp_path / "a", jobs="1").returncode == 0
+    assert build(data, tmp_path / "b", jobs="3").returncode == 0
+
+    def digests(root):
+        return {
+            p.relative_to(root): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in root.rglob("*")
+            if p.is_file()
+        }
+
+    assert digests(tmp_path / "a" / "ommdb-1.0.0") == digests(tmp_path / "b" / "ommdb-1.0.0")
+
+
+def test_a_planted_leak_fails_verify_and_names_the_file(data, tmp_path):
+    assert build(data, tmp_path / "out").returncode == 0
+    root = tmp_path / "out" / "ommdb-1.0.0"
+    card = root / "README.md"
+    card.write_text(card.read_text() + "\nRecorded with participant 102 on the lab laptop.\n")
+    done = label("verify", str(root), "--data", str(data))
+    assert done.returncode == 1
+    assert "problem: README.md: contains the original participant id 102" in done.stdout
+    assert "problem: README.md: checksum differs" in done.stdout
+
+
+def test_an_existing_release_is_never_overwritten(data, tmp_path):
+    assert build(data, tmp_path / "out").returncode == 0
+    again = build(data, tmp_path / "out")
+    assert again.returncode == 1 and "exists; nothing is overwritten" in again.stderr
