@@ -25,7 +25,7 @@ from ommdb_label.belt_series import list_sessions
 from ommdb_label.label_store import AnnotatorLabels, session_labels
 from ommdb_label.release.inputs import InputError, read_participants, read_release_toml
 from ommdb_label.release.pseudonyms import age_band, pseudonym
-from ommdb_label.release.session_table import build_table, read_streams
+from ommdb_label.release.session_table import build_table, read_streams, video_frames
 from ommdb_label.release.splits import SessionRow, condition_folds, participant_folds
 
 MIN_ROWS = 100  # 10 s at 10 Hz
@@ -47,6 +47,7 @@ class _Built:
     table: pa.Table
     annotators: int
     kappa: float | None
+    video: list[bytes]  # empty without consent
 
 
 def parquet_bytes(table: pa.Table) -> bytes:
@@ -56,12 +57,12 @@ def parquet_bytes(table: pa.Table) -> bytes:
 
 
 def _one(
-    data_dir: Path, session: SessionId, labels: list[AnnotatorLabels], key: bytes, known: set[str]
+    data_dir: Path, session: SessionId, labels: list[AnnotatorLabels], key: bytes, people: dict
 ) -> _Built | str:
     """A session's release table, or the reason it is left out."""
     if not labels:
         return "no labels"
-    if session.participant not in known:
+    if session.participant not in people:
         return "participant not in participants.tsv"
     try:
         with MergedSession(session_files(data_dir, session)) as merged:
@@ -92,7 +93,10 @@ def _one(
     name = f"{pseudo}_{session.condition}_{session.cadence}" + (
         f"_r{session.take}" if session.take > 1 else ""
     )
-    return _Built(name, pseudo, session.condition, session.cadence, table, len(labels), kappa)
+    video = video_frames(streams) if people[session.participant].video_consent else []
+    return _Built(
+        name, pseudo, session.condition, session.cadence, table, len(labels), kappa, video
+    )
 
 
 def build_release(
@@ -108,9 +112,7 @@ def build_release(
     report = BuildReport(root)
     with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
         results = list(
-            pool.map(
-                lambda s: _one(data_dir, s, labels.get(str(s), []), key, set(people)), sessions
-            )
+            pool.map(lambda s: _one(data_dir, s, labels.get(str(s), []), key, people), sessions)
         )
     built = []
     for session, result in zip(sessions, results, strict=True):
@@ -144,6 +146,8 @@ def _files(
     built: list[_Built], people: dict, key: bytes, info: dict, version: str, report: BuildReport
 ) -> dict[str, bytes]:
     files: dict[str, bytes] = {f"data/{b.name}.parquet": parquet_bytes(b.table) for b in built}
+    for b in built:  # the gated tier: one JPEG per 10 Hz row, row i is frame i
+        files.update({f"video/{b.name}/{i:05d}.jpg": jpeg for i, jpeg in enumerate(b.video)})
     files["sessions.parquet"] = parquet_bytes(
         pa.table(
             {

@@ -30,6 +30,7 @@ class SessionStreams:
     streams: dict[str, Stream]
     cues: Stream  # phase code at each cue's actual start
     origin_ns: int  # the robot's recording start: t = 0 of the labels
+    frames: list[bytes]  # camera JPEGs, in the order of the camera stream
 
 
 def _values(name: str, data) -> list[float]:
@@ -46,6 +47,7 @@ def _values(name: str, data) -> list[float]:
 def read_streams(merged: MergedSession) -> SessionStreams:
     rows: dict[str, list[tuple[int, list[float]]]] = {n: [] for n in STREAMS}
     cues: list[tuple[int, float]] = []
+    frames: list[tuple[int, bytes]] = []
     for hm in merged.messages([*TOPICS, "/protocol/cue"]):
         m = hm.message
         if m.topic == "/protocol/cue":
@@ -53,6 +55,8 @@ def read_streams(merged: MergedSession) -> SessionStreams:
         else:
             name = TOPICS[m.topic]
             rows[name].append((m.publish_time_ns, _values(name, m.data)))
+            if name == "camera":
+                frames.append((m.publish_time_ns, bytes(m.data.data)))
     streams = {}
     for name, samples in rows.items():
         samples.sort(key=lambda s: s[0])
@@ -67,7 +71,19 @@ def read_streams(merged: MergedSession) -> SessionStreams:
         np.array([t for t, _ in cues], dtype=np.int64),
         np.array([c for _, c in cues], dtype=float),
     )
-    return SessionStreams(streams, cue_stream, merged.metadata[0].started_ns)
+    frames.sort(key=lambda f: f[0])
+    return SessionStreams(
+        streams, cue_stream, merged.metadata[0].started_ns, [f for _, f in frames]
+    )
+
+
+def video_frames(s: SessionStreams) -> list[bytes]:
+    """The camera frame shown at each grid time (as-of), metadata stripped."""
+    from ommdb_label.release.video import strip_metadata
+
+    grid = common_grid(list(s.streams.values()))
+    index = np.searchsorted(s.streams["camera"].times_ns, grid, side="right") - 1
+    return [strip_metadata(s.frames[i]) for i in index]
 
 
 def build_table(s: SessionStreams, labels: list[Region], deviance: list[Region]) -> pa.Table:

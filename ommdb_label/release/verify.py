@@ -34,6 +34,7 @@ def verify_release(root: Path, data_dir: Path | None = None) -> list[str]:
     if data_files != {r["session"] for r in sessions}:
         problems.append("sessions.parquet: does not list exactly the files in data/")
     problems += _folds(root, {r["participant"] for r in sessions})
+    problems += _video(root, {r["session"]: r["n_rows"] for r in sessions})
     problems += _privacy(root, data_dir)
     return problems
 
@@ -78,6 +79,32 @@ def _session_file(path: Path, row: dict) -> list[str]:
     return problems
 
 
+def _video(root: Path, rows: dict[str, int]) -> list[str]:
+    from ommdb_label.release.video import JpegError, strip_metadata
+
+    problems = []
+    for folder in sorted(p for p in (root / "video").glob("*") if p.is_dir()):
+        frames = sorted(folder.glob("*.jpg"))
+        if folder.name not in rows:
+            problems.append(f"video/{folder.name}: no such session in sessions.parquet")
+        elif len(frames) != rows[folder.name]:
+            problems.append(
+                f"video/{folder.name}: {len(frames)} frames for {rows[folder.name]} rows"
+            )
+        for frame in frames:
+            blob = frame.read_bytes()
+            try:
+                clean = strip_metadata(blob) == blob
+            except JpegError:
+                clean = False
+            if not clean:
+                problems.append(
+                    f"{frame.relative_to(root)}: carries JPEG metadata (EXIF, comments)"
+                )
+                break
+    return problems
+
+
 def _folds(root: Path, participants: set[str]) -> list[str]:
     path = root / "splits" / "participant_folds.tsv"
     if not path.exists():
@@ -95,6 +122,8 @@ def _folds(root: Path, participants: set[str]) -> list[str]:
 def _texts(path: Path) -> list[str]:
     """What a person could read in a file: a Parquet file's column names, string values and
     key-value metadata; any other file's text."""
+    if path.suffix == ".jpg":
+        return []  # pixels only: `_video` checks that no metadata segment is left
     if path.suffix != ".parquet":
         return [path.read_bytes().decode("utf-8", errors="replace")]
     table = pq.read_table(path)

@@ -89,6 +89,20 @@ def test_build_then_verify(data, tmp_path):
     assert checked.returncode == 0, checked.stdout
     verified = label("verify", str(root), "--data", str(data))
     assert verified.returncode == 0 and "verified" in verified.stdout
+    # video only for participants who consented (102 did not)
+    folders = sorted(p.name for p in (root / "video").iterdir())
+    consented = sorted(r["session"] for r in sessions if r["condition"] != "breathing-table")
+    assert folders == consented and len(folders) == 3
+    one = sessions[0]
+    if one["session"] in folders:
+        assert len(list((root / "video" / one["session"]).glob("*.jpg"))) == one["n_rows"]
+    # video only for participants who consented (102 did not)
+    folders = sorted(p.name for p in (root / "video").iterdir())
+    consented = sorted(r["session"] for r in sessions if r["condition"] != "breathing-table")
+    assert folders == consented and len(folders) == 3
+    for r in sessions:
+        if r["session"] in folders:
+            assert len(list((root / "video" / r["session"]).glob("*.jpg"))) == r["n_rows"]
     tsv = (root / "participants.tsv").read_text()
     assert "101" not in tsv and "21-23" in tsv and "27-29" in tsv
 
