@@ -23,6 +23,7 @@ from ommdb_collect.session import SessionId
 from ommdb_label.agreement import pair_agreement
 from ommdb_label.belt_series import list_sessions
 from ommdb_label.label_store import AnnotatorLabels, session_labels
+from ommdb_label.release.croissant import croissant
 from ommdb_label.release.inputs import InputError, read_participants, read_release_toml
 from ommdb_label.release.pseudonyms import age_band, pseudonym
 from ommdb_label.release.session_table import build_table, read_streams, video_frames
@@ -193,6 +194,7 @@ def _files(
     files["LICENSE"] = f"{info['license']}\n".encode()
     files["CITATION.cff"] = _citation(info, version).encode()
     files["CHANGES"] = f"{version}: {info['version_note']}\n".encode()
+    files["croissant.json"] = croissant(info, version, files)
     return files
 
 

@@ -7,6 +7,7 @@ import getpass
 import hashlib
 import re
 import socket
+import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -35,7 +36,59 @@ def verify_release(root: Path, data_dir: Path | None = None) -> list[str]:
         problems.append("sessions.parquet: does not list exactly the files in data/")
     problems += _folds(root, {r["participant"] for r in sessions})
     problems += _video(root, {r["session"]: r["n_rows"] for r in sessions})
+    problems += _croissant(root, sum(r["n_rows"] for r in sessions), len(sessions))
+    problems += _hugging_face(root, sum(r["n_rows"] for r in sessions))
     problems += _privacy(root, data_dir)
+    return problems
+
+
+def _croissant(root: Path, rows: int, sessions: int) -> list[str]:
+    """Croissant must validate *and* load: validation alone misses wrong hashes and columns."""
+    import mlcroissant as mlc
+
+    path = root / "croissant.json"
+    if not path.exists():
+        return ["croissant.json: missing"]
+    try:
+        dataset = mlc.Dataset(jsonld=str(path))
+        loaded = {
+            "sessions": sum(1 for _ in dataset.records(record_set="sessions")),
+            "samples": sum(1 for _ in dataset.records(record_set="samples")),
+        }
+    except Exception as e:  # mlcroissant raises its own and pandas' errors alike
+        return [f"croissant.json: does not validate or load ({type(e).__name__}: {str(e)[:300]})"]
+    problems = []
+    if loaded["sessions"] != sessions:
+        problems.append(
+            f"croissant.json: sessions loads {loaded['sessions']} records, want {sessions}"
+        )
+    if loaded["samples"] != rows:
+        problems.append(f"croissant.json: samples loads {loaded['samples']} records, want {rows}")
+    return problems
+
+
+def _hugging_face(root: Path, rows: int) -> list[str]:
+    """Every config in the card's YAML loads offline with `datasets` (cache in a temp dir)."""
+    import os
+
+    os.environ["HF_DATASETS_OFFLINE"] = "1"
+    os.environ["HF_HUB_OFFLINE"] = "1"
+    import datasets
+
+    problems = []
+    with tempfile.TemporaryDirectory() as cache:
+        for config in datasets.get_dataset_config_names(str(root)):
+            try:
+                loaded = datasets.load_dataset(str(root), config, split="train", cache_dir=cache)
+            except Exception as e:
+                problems.append(
+                    f"README.md: config {config} does not load ({type(e).__name__}: {e})"
+                )
+                continue
+            if config == "default" and loaded.num_rows != rows:
+                problems.append(
+                    f"README.md: config default loads {loaded.num_rows} rows, want {rows}"
+                )
     return problems
 
 
