@@ -23,6 +23,7 @@ from ommdb_collect.session import SessionId
 from ommdb_label.agreement import pair_agreement
 from ommdb_label.belt_series import list_sessions
 from ommdb_label.label_store import AnnotatorLabels, session_labels
+from ommdb_label.release.card import card, datasheet, statistics
 from ommdb_label.release.croissant import croissant
 from ommdb_label.release.inputs import InputError, read_participants, read_release_toml
 from ommdb_label.release.pseudonyms import age_band, pseudonym
@@ -48,6 +49,7 @@ class _Built:
     table: pa.Table
     annotators: int
     kappa: float | None
+    double: pa.Table | None  # each annotator's phase4 on the grid, for double-labeled sessions
     video: list[bytes]  # empty without consent
 
 
@@ -78,7 +80,7 @@ def _one(
     table = build_table(streams, primary.regions, primary.deviance)
     if table.num_rows < MIN_ROWS:
         return f"too short ({table.num_rows} rows at 10 Hz)"
-    kappa = None
+    kappa, double = None, None
     if len(labels) > 1:
         from ommdb_label.belt_series import load_belt_series
 
@@ -90,13 +92,24 @@ def _one(
             labels[0].regions,
             labels[1].regions,
         ).kappa4
+        double = pa.table(
+            {
+                "t": table.column("t"),
+                **{
+                    f"annotator_{k + 1}_phase4": build_table(streams, a.regions, a.deviance).column(
+                        "phase4"
+                    )
+                    for k, a in enumerate(labels[:2])
+                },
+            }
+        )
     pseudo = pseudonym(session.participant, key)
     name = f"{pseudo}_{session.condition}_{session.cadence}" + (
         f"_r{session.take}" if session.take > 1 else ""
     )
     video = video_frames(streams) if people[session.participant].video_consent else []
     return _Built(
-        name, pseudo, session.condition, session.cadence, table, len(labels), kappa, video
+        name, pseudo, session.condition, session.cadence, table, len(labels), kappa, double, video
     )
 
 
@@ -147,6 +160,9 @@ def _files(
     built: list[_Built], people: dict, key: bytes, info: dict, version: str, report: BuildReport
 ) -> dict[str, bytes]:
     files: dict[str, bytes] = {f"data/{b.name}.parquet": parquet_bytes(b.table) for b in built}
+    for b in built:  # both annotators, by number only: their names stay in the lab
+        if b.double is not None:
+            files[f"labels/{b.name}.parquet"] = parquet_bytes(b.double)
     for b in built:  # the gated tier: one JPEG per 10 Hz row, row i is frame i
         files.update({f"video/{b.name}/{i:05d}.jpg": jpeg for i, jpeg in enumerate(b.video)})
     files["sessions.parquet"] = parquet_bytes(
@@ -181,47 +197,24 @@ def _files(
             for r in sorted(rows, key=lambda r: r.session)
         )
     ).encode()
-    labels = (
-        np.concatenate([b.table.column("phase3").to_numpy() for b in built])
-        if built
-        else np.array([])
-    )
-    shares = {
-        name: float(np.mean(labels == code)) if len(labels) else 0.0
-        for code, name in ((0, "inhale"), (1, "hold"), (2, "exhale"))
-    }
-    files["README.md"] = _card(info, version, built, used, shares).encode()
+    phase3 = np.concatenate([b.table.column("phase3").to_numpy() for b in built] or [[]])
+    session_rows = [
+        {
+            "participant": b.participant,
+            "condition": b.condition,
+            "cadence": b.cadence,
+            "n_rows": b.table.num_rows,
+        }
+        for b in built
+    ]
+    stats = statistics(session_rows, phase3.astype(int))
+    files["README.md"] = card(info, version, stats).encode()
+    files["DATASHEET.md"] = datasheet(info, version, stats).encode()
     files["LICENSE"] = f"{info['license']}\n".encode()
     files["CITATION.cff"] = _citation(info, version).encode()
     files["CHANGES"] = f"{version}: {info['version_note']}\n".encode()
     files["croissant.json"] = croissant(info, version, files)
     return files
-
-
-def _card(info: dict, version: str, built: list[_Built], used: list[str], shares: dict) -> str:
-    per_condition = {}
-    for b in built:
-        per_condition[b.condition] = per_condition.get(b.condition, 0) + 1
-    table = "".join(f"| {c} | {n} |\n" for c, n in sorted(per_condition.items()))
-    return f"""---
-license: other
-pretty_name: {info["title"]}
-configs:
-- config_name: default
-  data_files: "data/*.parquet"
----
-# {info["title"]} {version}
-
-{len(built)} sessions of {len(used)} participants at 10 Hz.
-
-| condition | sessions |
-|---|---|
-{table}
-Label shares (phase3): inhale {shares["inhale"]:.0%}, hold {shares["hold"]:.0%},
-exhale {shares["exhale"]:.0%} (the paper's data: 28%, 41%, 31%).
-
-Ethics: {info["ethics_approval"]}. Contact: {info["contact"]}.
-"""
 
 
 def _citation(info: dict, version: str) -> str:

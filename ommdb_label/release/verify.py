@@ -35,6 +35,7 @@ def verify_release(root: Path, data_dir: Path | None = None) -> list[str]:
     if data_files != {r["session"] for r in sessions}:
         problems.append("sessions.parquet: does not list exactly the files in data/")
     problems += _folds(root, {r["participant"] for r in sessions})
+    problems += _card_counts(root, sessions)
     problems += _video(root, {r["session"]: r["n_rows"] for r in sessions})
     problems += _croissant(root, sum(r["n_rows"] for r in sessions), len(sessions))
     problems += _hugging_face(root, sum(r["n_rows"] for r in sessions))
@@ -130,6 +131,22 @@ def _session_file(path: Path, row: dict) -> list[str]:
     if not PSEUDONYM.fullmatch(row["participant"]):
         problems.append(f"sessions.parquet: participant {row['participant']!r} is not a pseudonym")
     return problems
+
+
+def _card_counts(root: Path, sessions: list[dict]) -> list[str]:
+    card = (root / "README.md").read_text() if (root / "README.md").exists() else ""
+    m = re.search(r"(\d+) sessions of (\d+) participants, (\d+) rows", card)
+    want = (
+        len(sessions),
+        len({s["participant"] for s in sessions}),
+        sum(s["n_rows"] for s in sessions),
+    )
+    if m is None or tuple(int(g) for g in m.groups()) != want:
+        return [
+            f"README.md: the card's counts do not match the files ({want[0]} sessions, "
+            f"{want[1]} participants, {want[2]} rows)"
+        ]
+    return []
 
 
 def _video(root: Path, rows: dict[str, int]) -> list[str]:

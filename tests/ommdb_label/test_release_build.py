@@ -46,6 +46,11 @@ def data(tmp_path_factory):
             [r for r in truth if r.label != DEVIANCE], [r for r in truth if r.label == DEVIANCE]
         )
         write_labels(folder, session, "annotator-a@lab", 1, cleaned)
+        if participant == "101":  # a second annotator, boundaries 0.2 s later
+            late = Cleaned(
+                [type(r)(r.start_s + 0.2, r.end_s + 0.2, r.label) for r in cleaned.regions]
+            )
+            write_labels(folder, session, "annotator-b@lab", 2, late)
     (folder / "participants.tsv").write_text(
         "participant\tage\tgender\tvideo_consent\n101\t22\tfemale\tyes\n102\t27\tmale\tno\n103\t19\tnonbinary\tyes\n"
     )
@@ -103,6 +108,14 @@ def test_build_then_verify(data, tmp_path):
     for r in sessions:
         if r["session"] in folders:
             assert len(list((root / "video" / r["session"]).glob("*.jpg"))) == r["n_rows"]
+    double = [r for r in sessions if r["annotators"] == 2]
+    assert len(double) == 2 and all(0.8 < r["kappa"] < 1 for r in double)
+    for r in double:
+        both = pq.read_table(root / "labels" / f"{r['session']}.parquet")
+        assert both.column_names == ["t", "annotator_1_phase4", "annotator_2_phase4"]
+        assert both.num_rows == r["n_rows"]
+    assert "annotator-a" not in (root / "sessions.parquet").read_bytes().decode(errors="replace")
+    assert (root / "DATASHEET.md").read_text().count("## ") >= 10
     tsv = (root / "participants.tsv").read_text()
     assert "101" not in tsv and "21-23" in tsv and "27-29" in tsv
 
