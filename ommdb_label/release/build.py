@@ -38,6 +38,7 @@ class BuildReport:
     root: Path
     included: list[str] = field(default_factory=list)
     excluded: list[tuple[str, str]] = field(default_factory=list)
+    without_video: list[str] = field(default_factory=list)
 
 
 @dataclass
@@ -135,6 +136,8 @@ def build_release(
         else:
             built.append(result)
             report.included.append(str(session))
+            if not result.video:
+                report.without_video.append(str(session))
     files = _files(built, people, key, info, version, report)
     root.mkdir(parents=True)
     for rel, content in sorted(files.items()):
@@ -145,9 +148,10 @@ def build_release(
     (root / "SHA256SUMS").write_text(sums)
     # for the maintainer, beside the release: it names sessions by their original ids
     left_out = "".join(f"- {s}: {why}\n" for s, why in report.excluded) or "- none\n"
+    no_video = "".join(f"- {s}\n" for s in report.without_video) or "- none\n"
     report_path(root).write_text(
         f"# Build report of {root.name}\n\nIncluded: {len(built)} sessions.\n\n"
-        f"Left out:\n{left_out}"
+        f"Left out:\n{left_out}\nVideo left out (no consent):\n{no_video}"
     )
     return report
 

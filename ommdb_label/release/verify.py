@@ -206,16 +206,34 @@ def _texts(path: Path) -> list[str]:
     return texts
 
 
+def _recording_hosts(data_dir: Path) -> set[str]:
+    from ommdb_collect.log.reader import LogError, SessionLog
+
+    hosts = set()
+    for path in (data_dir / "raw").glob("*/*.mcap"):
+        try:
+            with SessionLog(path) as log:
+                meta = log.metadata
+        except LogError:
+            continue
+        if meta is not None:
+            hosts.add(meta.host)
+    return hosts
+
+
 def _privacy(root: Path, data_dir: Path | None) -> list[str]:
     """No original participant id, host name, user name or absolute path, anywhere."""
     needles = {socket.gethostname(): "the host name", getpass.getuser(): "the user name"}
     if data_dir is not None and (data_dir / "participants.tsv").exists():
         for pid in read_participants(data_dir / "participants.tsv"):
             needles[pid] = f"the original participant id {pid}"
+    if data_dir is not None:  # the recording hosts' names, from the logs themselves
+        for host in _recording_hosts(data_dir):
+            needles.setdefault(host, f"the recording host name {host}")
     patterns = {
         what: re.compile(rf"(?<![A-Za-z0-9]){re.escape(needle)}(?![A-Za-z0-9])")
         for needle, what in needles.items()
-        if len(needle) >= 3
+        if len(needle) >= 2
     }
     problems = []
     for path in sorted(p for p in root.rglob("*") if p.is_file()):

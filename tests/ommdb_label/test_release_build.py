@@ -145,6 +145,21 @@ def test_a_planted_leak_fails_verify_and_names_the_file(data, tmp_path):
     assert "problem: README.md: checksum differs" in done.stdout
 
 
+def test_leaks_in_parquet_metadata_and_host_names_are_found(data, tmp_path):
+    import socket
+
+    assert build(data, tmp_path / "out").returncode == 0
+    root = tmp_path / "out" / "ommdb-1.0.0"
+    path = next((root / "data").glob("*.parquet"))
+    table = pq.read_table(path)
+    pq.write_table(table.replace_schema_metadata({"recorded_by": "participant 103"}), path)
+    (root / "CHANGES").write_text(f"built on {socket.gethostname()}\n")
+    done = label("verify", str(root), "--data", str(data))
+    assert done.returncode == 1
+    assert f"problem: data/{path.name}: contains the original participant id 103" in done.stdout
+    assert "problem: CHANGES: contains the" in done.stdout and "host name" in done.stdout
+
+
 def test_an_existing_release_is_never_overwritten(data, tmp_path):
     assert build(data, tmp_path / "out").returncode == 0
     again = build(data, tmp_path / "out")
