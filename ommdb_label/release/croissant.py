@@ -41,6 +41,8 @@ CONTEXT = {
     "source": "cr:source",
     "subField": "cr:subField",
     "transform": "cr:transform",
+    "samplingRate": "cr:samplingRate",
+    "equivalentProperty": "cr:equivalentProperty",
 }
 PARQUET = "application/x-parquet"
 RAI_COLLECTION = (
