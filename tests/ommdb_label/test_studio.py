@@ -9,6 +9,7 @@ from pathlib import Path
 
 import httpx
 import numpy as np
+import pyarrow.parquet as pq
 import pytest
 from label_studio_sdk import LabelStudio
 from sklearn.metrics import cohen_kappa_score
@@ -249,3 +250,25 @@ def test_a_task_renders_in_chromium_with_the_pre_annotations(recorded, label_stu
     # panel's list is virtual: it holds only the rows in view)
     assert expected > 5 and seen["regions"] == expected, seen
     assert seen["listed"] >= min(expected, 8), seen
+
+
+def test_a_release_from_workflow_labels_builds_and_verifies(labeled, tmp_path):
+    import os
+
+    from tests.ommdb_label.test_release_build import RELEASE_TOML
+
+    data, _ = labeled
+    (data / "participants.tsv").write_text(
+        "participant\tage\tgender\tvideo_consent\n201\t24\tfemale\tno\n"
+    )
+    (data / "release.toml").write_text(RELEASE_TOML)
+    env = {**os.environ, "OMMDB_PSEUDONYM_KEY": "s" * 40}
+    done = label(
+        "build", "--data", str(data), "--out", str(tmp_path), "--version", "0.1.0", env=env
+    )
+    assert done.returncode == 0, done.stdout + done.stderr
+    root = tmp_path / "ommdb-0.1.0"
+    sessions = pq.read_table(root / "sessions.parquet").to_pylist()
+    assert len(sessions) == 3 and sum(r["annotators"] == 2 for r in sessions) == 2
+    assert not (root / "video").exists()  # no consent, no video
+    assert label("verify", str(root), "--data", str(data)).returncode == 0
