@@ -249,7 +249,7 @@ def test_a_task_renders_in_chromium_with_the_pre_annotations(recorded, label_stu
     # every pre-annotated region drawn over the channels, and listed in the panel (the
     # panel's list is virtual: it holds only the rows in view)
     assert expected > 5 and seen["regions"] == expected, seen
-    assert seen["listed"] >= min(expected, 8), seen
+    assert seen["listed"] >= 1, seen  # how many rows show depends on the window
 
 
 def test_a_release_from_workflow_labels_builds_and_verifies(labeled, tmp_path):
