@@ -60,6 +60,13 @@ def parquet_bytes(table: pa.Table) -> bytes:
     return sink.getvalue()
 
 
+def primary_first(labels: list[AnnotatorLabels], preferred: list[str]) -> list[AnnotatorLabels]:
+    """The session's annotators with the primary first: the first of release.toml's
+    `primary_annotators` who labeled it, else the first by name (docs/dataset-format.md)."""
+    rank = {name: i for i, name in enumerate(preferred)}
+    return sorted(labels, key=lambda a: (rank.get(a.annotator, len(rank)), a.annotator))
+
+
 def _one(
     data_dir: Path, session: SessionId, labels: list[AnnotatorLabels], key: bytes, people: dict
 ) -> _Built | str:
@@ -77,7 +84,7 @@ def _one(
         return "clock unsynchronised" if "unsynchronised" in str(e) else f"unreadable log ({e})"
     except ValueError as e:
         return f"missing stream ({e})"
-    primary = labels[0]  # the first annotator by name (docs/dataset-format.md)
+    primary = labels[0]  # see primary_first
     table = build_table(streams, primary.regions, primary.deviance)
     if table.num_rows < MIN_ROWS:
         return f"too short ({table.num_rows} rows at 10 Hz)"
@@ -123,11 +130,17 @@ def build_release(
     people = read_participants(data_dir / "participants.tsv")
     info = read_release_toml(data_dir / "release.toml")
     labels = session_labels(data_dir)
+    preferred = [str(a) for a in info.get("primary_annotators", [])]
     sessions = list_sessions(data_dir)
     report = BuildReport(root)
     with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
         results = list(
-            pool.map(lambda s: _one(data_dir, s, labels.get(str(s), []), key, people), sessions)
+            pool.map(
+                lambda s: _one(
+                    data_dir, s, primary_first(labels.get(str(s), []), preferred), key, people
+                ),
+                sessions,
+            )
         )
     built = []
     for session, result in zip(sessions, results, strict=True):
@@ -214,7 +227,7 @@ def _files(
     stats = statistics(session_rows, phase3.astype(int))
     files["README.md"] = card(info, version, stats).encode()
     files["DATASHEET.md"] = datasheet(info, version, stats).encode()
-    files["LICENSE"] = f"{info['license']}\n".encode()
+    files["LICENSE"] = (info.get("license_text") or f"{info['license']}\n").encode()
     files["CITATION.cff"] = _citation(info, version).encode()
     files["CHANGES"] = f"{version}: {info['version_note']}\n".encode()
     files["croissant.json"] = croissant(info, version, files)

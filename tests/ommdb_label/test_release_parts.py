@@ -74,3 +74,13 @@ def test_condition_folds_hold_out_20_and_10_percent_per_condition():
         assert share["test"] == round(0.2 * len(mine)) and share["validation"] == round(
             0.1 * len(mine)
         )
+
+
+def test_the_primary_annotator_is_configurable():
+    from ommdb_label.label_store import AnnotatorLabels
+    from ommdb_label.release.build import primary_first
+
+    a, b = (AnnotatorLabels("s", name, 1, [], [], []) for name in ("alice@lab", "bob@lab"))
+    assert [x.annotator for x in primary_first([b, a], [])] == ["alice@lab", "bob@lab"]
+    assert [x.annotator for x in primary_first([a, b], ["bob@lab"])] == ["bob@lab", "alice@lab"]
+    assert [x.annotator for x in primary_first([a], ["bob@lab"])] == ["alice@lab"]
