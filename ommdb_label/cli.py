@@ -306,7 +306,7 @@ def agreement(
         f"{mean['kappa3']:.3f}",
         style="bold",
     )
-    Console(width=160).print(table) if not out.is_terminal else out.print(table)
+    (out if out.is_terminal else Console(width=160)).print(table)
     confusion = np.sum([p.confusion4 for p in pairs], axis=0)
     out.print("confusion (rows first annotator, columns second): " + ", ".join(PHASES4))
     for name, row in zip(PHASES4, confusion, strict=True):

@@ -10,6 +10,7 @@ import numpy as np
 
 from ommdb_label.belt_series import BeltSeries
 from ommdb_label.phases import DEVIANCE, Region
+from ommdb_label.studio import call
 from ommdb_label.tasks import region_results
 from ommdb_label.truth import true_regions
 
@@ -47,8 +48,6 @@ PAIR = (
 
 def annotate(client, url: str, tasks: list, series_for, users: dict[str, int]) -> int:
     """The first simulated annotator labels every task, the second the overlap tasks."""
-    from ommdb_label.studio import call
-
     made = 0
     for task in tasks:
         done_by = (
@@ -75,8 +74,6 @@ def annotate(client, url: str, tasks: list, series_for, users: dict[str, int]) -
 
 
 def ensure_users(client, url: str) -> dict[str, int]:
-    from ommdb_label.studio import call
-
     existing = {u.email: u.id for u in call(url, lambda: list(client.users.list()))}
     for annotator in PAIR:
         if annotator.email not in existing:
