@@ -24,7 +24,7 @@ from devices.base import DeviceError
 from devices.clock import Clock, ScaledClock, SystemClock
 from ommdb_collect.check import check_rig
 from ommdb_collect.clock_sync import DEFAULT_MAX_OFFSET_S
-from ommdb_collect.console import err, fail, new_app, out, run_app
+from ommdb_collect.console import err, fail, new_app, out, run_app, say
 from ommdb_collect.inspect import inspect_log
 from ommdb_collect.log.reader import LogError, SessionLog
 from ommdb_collect.log.recover import recover as recover_log
@@ -105,14 +105,12 @@ def run(
         fail(str(e))
     the_rig.warnings.extend(clock_warnings)
     for w in the_rig.warnings:
-        err.print(f"warning: {w}", markup=False, highlight=False, soft_wrap=True)
+        say(f"warning: {w}", err)
     if not yes:
         typer.prompt(placement_instruction(cond), default="", show_default=False, prompt_suffix=" ")
 
     previous, stop_reason = _install_stop(stop)
-    err.print(
-        f"opening the {the_rig.name} rig's devices", markup=False, highlight=False, soft_wrap=True
-    )
+    say(f"opening the {the_rig.name} rig's devices", err)
     live: Live | None = None
 
     def on_start(result: RunResult, runner: ProtocolRunner) -> None:
@@ -200,12 +198,7 @@ def _summary(result: RunResult) -> None:
         f"{s.name} {s.received}" + (f" (-{s.dropped})" if s.dropped else "") for s in stats
     )
     state = "completed" if result.completed else "incomplete"
-    out.print(
-        f"{result.session}: {state}, wrote {result.path} [{parts}]",
-        markup=False,
-        highlight=False,
-        soft_wrap=True,
-    )
+    say(f"{result.session}: {state}, wrote {result.path} [{parts}]")
 
 
 @app.command()
@@ -234,10 +227,10 @@ def inspect(
             str(c["sequence_gaps"]),
             f"{c['span_s']:.2f}",
         )
-    out.print(table)
+    say(table)
     meta = report["metadata"]
     if meta is None:
-        out.print("no session metadata")
+        say("no session metadata")
         return
     md = Table(box=None, show_header=False)
     for key, value in meta.items():
@@ -312,7 +305,7 @@ def record(
     except SessionError as e:
         fail(str(e))
     for w in [*the_rig.warnings, *warnings]:
-        err.print(f"warning: {w}", markup=False, highlight=False, soft_wrap=True)
+        say(f"warning: {w}", err)
     the_rig.warnings.extend(warnings)
     previous, stop_reason = _install_stop(stop)
     try:
@@ -336,11 +329,7 @@ def recover(file: Annotated[Path, typer.Argument(help="a cut-off session log (.m
     except LogError as e:
         fail(str(e))
     state = f"damaged at {done.damaged_at}" if done.damaged_at else "the file ended cleanly"
-    out.print(
-        f"{done.output}: {done.messages} messages recovered ({state})",
-        markup=False,
-        highlight=False,
-    )
+    say(f"{done.output}: {done.messages} messages recovered ({state})")
 
 
 def main() -> None:

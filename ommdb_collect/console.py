@@ -19,8 +19,13 @@ def new_app(help_text: str) -> typer.Typer:
     )
 
 
+def say(message: str, console: Console = out) -> None:
+    """One plain line: no rich markup, no highlighting, no wrapping of long paths."""
+    console.print(message, markup=False, highlight=False, soft_wrap=True)
+
+
 def say_error(console: Console, message: str) -> None:
-    console.print(f"error: {message}", markup=False, highlight=False, soft_wrap=True)
+    say(f"error: {message}", console)
 
 
 def fail(message: str, code: int = 1) -> NoReturn:

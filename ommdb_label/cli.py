@@ -16,7 +16,7 @@ from rich.console import Console
 from rich.table import Table
 
 from ommdb_collect import __version__
-from ommdb_collect.console import err, fail, new_app, out, run_app
+from ommdb_collect.console import err, fail, new_app, out, run_app, say
 from ommdb_collect.log.reader import LogError
 from ommdb_collect.session import SessionId
 from ommdb_label.agreement import pair_agreement
@@ -94,7 +94,7 @@ def export(
         fail(f"--overlap must be between 0 and 1, got {overlap}", 2)
     series, skipped = _completed_series(data)
     for line in skipped:
-        err.print(f"skipped {line}", markup=False, highlight=False, soft_wrap=True)
+        say(f"skipped {line}", err)
     if not series:
         fail(f"{data}: no completed session to export; record one with `collect run`")
     doubled = pick_overlap([SessionId.parse(s.session) for s in series], overlap, seed)
@@ -102,7 +102,7 @@ def export(
     if to_dir is not None:
         _write_files(to_dir, tasks)
         overlap_file = write_overlap(data, doubled, overlap, seed)
-        out.print(
+        say(
             f"wrote {len(tasks)} tasks to {to_dir / 'tasks.json'}; "
             f"overlap {len(doubled)} in {overlap_file}"
         )
@@ -119,7 +119,7 @@ def export(
     except StudioError as e:
         fail(str(e))
     write_overlap(data, doubled, overlap, seed)
-    out.print(
+    say(
         f"project {proj.title!r} (id {proj.id}): {len(new)} new tasks, "
         f"{len(tasks) - len(new)} already there; overlap {len(doubled)} sessions"
     )
@@ -187,15 +187,11 @@ def import_(
             for issue in cleaned.issues:
                 problems += not issue.fixed
                 mark = "fixed" if issue.fixed else "CHECK"
-                out.print(
+                say(
                     f"{mark}  task {_field(task, 'id')}  {annotator}  "
-                    f"{issue.time_s:7.2f} s  {issue.message}",
-                    markup=False,
-                    highlight=False,
+                    f"{issue.time_s:7.2f} s  {issue.message}"
                 )
-    out.print(
-        f"imported {written} annotations into {data / 'labels'}; {problems} need a person's look"
-    )
+    say(f"imported {written} annotations into {data / 'labels'}; {problems} need a person's look")
 
 
 def _malformed(tasks: list[Any]) -> str | None:
@@ -308,9 +304,9 @@ def agreement(
     )
     (out if out.is_terminal else Console(width=160)).print(table)
     confusion = np.sum([p.confusion4 for p in pairs], axis=0)
-    out.print("confusion (rows first annotator, columns second): " + ", ".join(PHASES4))
+    say("confusion (rows first annotator, columns second): " + ", ".join(PHASES4))
     for name, row in zip(PHASES4, confusion, strict=True):
-        out.print(f"  {name:<12} " + " ".join(f"{v:6d}" for v in row))
+        say(f"  {name:<12} " + " ".join(f"{v:6d}" for v in row))
 
 
 @app.command()
@@ -334,18 +330,13 @@ def build(
     except (InputError, LabelFileError) as e:
         fail(str(e))
     for session, why in report.excluded:
-        out.print(f"left out {session}: {why}", markup=False, highlight=False, soft_wrap=True)
+        say(f"left out {session}: {why}")
     problems = verify_release(report.root, data)
     for p in problems:
-        err.print(f"problem: {p}", markup=False, highlight=False, soft_wrap=True)
+        say(f"problem: {p}", err)
     if problems:
         fail(f"{report.root}: built but failed its own verification ({len(problems)} problems)")
-    out.print(
-        f"{report.root}: {len(report.included)} sessions, verified",
-        markup=False,
-        highlight=False,
-        soft_wrap=True,
-    )
+    say(f"{report.root}: {len(report.included)} sessions, verified")
 
 
 @app.command()
@@ -363,10 +354,10 @@ def verify(
         fail(f"{release}: not a release folder (no SHA256SUMS); pass ommdb-<version>/", 2)
     problems = verify_release(release, data)
     for p in problems:
-        out.print(f"problem: {p}", markup=False, highlight=False, soft_wrap=True)
+        say(f"problem: {p}")
     if problems:
         fail(f"{release}: {len(problems)} problems")
-    out.print(f"{release}: verified", markup=False, highlight=False, soft_wrap=True)
+    say(f"{release}: verified")
 
 
 @app.command("simulate-annotators")
@@ -388,7 +379,7 @@ def simulate_annotators(
         )
     except (StudioError, LogError) as e:
         fail(str(e))
-    out.print(f"simulated annotators made {made} annotations in {proj.title!r}")
+    say(f"simulated annotators made {made} annotations in {proj.title!r}")
 
 
 def main() -> None:
