@@ -18,7 +18,8 @@ from mcap.writer import CompressionType, Writer
 
 from devices.simulation.egomotion import LapMotion
 from devices.simulation.scene import SyntheticScene
-from ommdb_collect.log.channels import BELT, encode_json
+from ommdb_collect.log.records import encode_json
+from ommdb_collect.log.topics import BELT
 from ommdb_collect.log.writer import SessionLogWriter
 
 

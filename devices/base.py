@@ -25,7 +25,10 @@ class DeviceInfo:
 
 
 class DeviceError(Exception):
-    """An expected device failure; its message is one line naming the device and the fix."""
+    """An expected device failure; its message is one line naming the device and the fix.
+    The devices package's one exception root."""
+
+    exit_code = 1
 
 
 @dataclass(frozen=True)

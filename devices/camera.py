@@ -7,12 +7,8 @@ import threading
 from collections.abc import Callable
 from dataclasses import dataclass
 
-import numpy as np
-
 from devices.base import DeviceError, DeviceInfo, NoticeBoard, Sample
 from devices.clock import NS_PER_S, Clock, realtime_offset_ns
-from devices.pacing import Ticker
-from devices.simulation.scene import SyntheticScene
 
 WIDTH, HEIGHT, FPS = 640, 360, 30.0
 
@@ -23,55 +19,6 @@ class Frame:
     width: int
     height: int
     sensor_timestamp_ns: int  # the sensor's monotonic clock, as picamera2's SensorTimestamp
-
-
-BUFFER_COUNT = 6  # picamera2's default for video configurations
-
-
-class FakeCamera:
-    """Renders the simulated participant at 30 fps into a ring of `buffer_count` frames;
-    a reader that falls further behind loses frames, as with a real sensor, and the gap shows
-    in the sensor timestamps. A rig on a faster clock gives it proportionally more buffers,
-    so host scheduling hiccups do not become drops that the real camera would not have."""
-
-    name = "camera"
-    nominal_rate_hz = FPS
-
-    def __init__(
-        self,
-        clock: Clock,
-        scene: SyntheticScene,
-        offsets_px: Callable[[int], tuple[float, float, float]],
-        seed: int = 0,
-        buffer_count: int = BUFFER_COUNT,
-        interrupt: threading.Event | None = None,
-    ) -> None:
-        self.interrupt = interrupt
-        self.clock = clock
-        self.notices = NoticeBoard()
-        self.scene = scene
-        self.offsets_px = offsets_px
-        self._ticker = Ticker(clock, FPS, buffer=buffer_count)
-        self._rng = np.random.default_rng(seed)
-
-    def open(self) -> DeviceInfo:
-        self.scene.prewarm(self.interrupt)
-        return DeviceInfo(
-            "fake imx219", "FAKE-CAM-0", {"width": WIDTH, "height": HEIGHT, "fps": FPS}
-        )
-
-    def read(self, stop: threading.Event) -> Sample[Frame] | None:
-        tick = self._ticker.wait(stop)
-        if tick is None:
-            return None
-        # Exposure jitter of a real sensor: a few microseconds around the nominal period.
-        sensor_ns = tick.monotonic_ns + int(self._rng.normal(0, 20_000))
-        taken_ns = sensor_ns + realtime_offset_ns(self.clock)
-        jpeg = self.scene.render(*self.offsets_px(taken_ns))
-        return Sample(taken_ns, Frame(jpeg, WIDTH, HEIGHT, sensor_ns))
-
-    def close(self) -> None:
-        pass
 
 
 OFFSET_EVERY_S = 5.0  # how often the monotonic -> realtime offset is sampled again
@@ -125,14 +72,12 @@ class PiCamera:
             raise DeviceError(
                 f"camera: no camera {self.camera_num} ({e or type(e).__name__}); check the "
                 "ribbon cable and `rpicam-hello --list-cameras` (docs/pi-setup.md)"
-            ) from None
+            ) from e
         try:
             self._start(camera, encoders, outputs)
         except Exception as e:  # libcamera raises many kinds; none may leave the camera open
             camera.close()
-            raise DeviceError(
-                f"camera: could not start recording ({type(e).__name__}: {e})"
-            ) from None
+            raise DeviceError(f"camera: could not start recording ({type(e).__name__}: {e})") from e
         self._camera = camera
         props = camera.camera_properties
         return DeviceInfo(

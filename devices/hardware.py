@@ -22,4 +22,4 @@ def require(module: str, device: str) -> ModuleType:
     except Exception as e:  # Blinka and picamera2 raise more than ImportError off the Pi
         raise DeviceError(
             f"{device}: cannot import {module} ({type(e).__name__}: {e}); {INSTALL_HINTS[device]}"
-        ) from None
+        ) from e

@@ -9,6 +9,7 @@ from dataclasses import dataclass
 from devices.base import DeviceError, SensorDevice
 from devices.clock import Clock, seconds_to_ns
 from ommdb_collect.clock_sync import ClockError, check_tracking, read_chrony
+from ommdb_collect.log.rates import mean_rate_hz
 from ommdb_collect.rig import Rig
 
 RATE_TOLERANCE = 0.10
@@ -104,7 +105,7 @@ def _rate_row(device: SensorDevice, model: str, serial: str, stamps: list[int], 
     if expected * seconds < 5:  # too slow to measure a rate in a short check
         row.ok, row.detail = True, f"{len(stamps)} sample(s)"
         return row
-    row.measured_hz = (len(stamps) - 1) / max((stamps[-1] - stamps[0]) / 1e9, 1e-9)
+    row.measured_hz = mean_rate_hz(len(stamps), stamps[0], stamps[-1])
     error = abs(row.measured_hz - expected) / expected
     row.ok = error <= RATE_TOLERANCE
     row.detail = f"{len(stamps)} samples" + ("" if row.ok else f", rate off by {error:.0%}")

@@ -7,11 +7,9 @@ from __future__ import annotations
 
 import json
 import math
-import signal
 import sys
 import threading
 import zlib
-from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated, NoReturn
 
@@ -20,24 +18,31 @@ from rich.console import Console
 from rich.live import Live
 from rich.table import Table
 
-from devices.base import DeviceError
 from devices.clock import Clock, ScaledClock, SystemClock
 from ommdb_collect.check import check_rig
 from ommdb_collect.clock_sync import DEFAULT_MAX_OFFSET_S
-from ommdb_collect.console import err, fail, new_app, out, run_app, say
+from ommdb_collect.console import DebugOpt, err, fail, new_app, out, run_app, say, set_debug
+from ommdb_collect.fake_rig import fake_rig
 from ommdb_collect.inspect import inspect_log
-from ommdb_collect.log.reader import LogError, SessionLog
+from ommdb_collect.log.layout import SessionId
+from ommdb_collect.log.reader import SessionLog
 from ommdb_collect.log.recover import recover as recover_log
+from ommdb_collect.log_files import check_participant
 from ommdb_collect.progress import progress_view
-from ommdb_collect.rig import Rig, fake_rig
-from ommdb_collect.rig_profile import ProfileError, load_rig
-from ommdb_collect.run import RunResult, SessionError, check_clock, record_session, run_session
-from ommdb_collect.session import SessionId, check_participant
+from ommdb_collect.rig import Rig
+from ommdb_collect.rig_profile import load_rig
+from ommdb_collect.run import RunResult, prepare_rig, record_session, run_session
+from ommdb_collect.signals import stop_on_signals
 from protocols.cadence import DEFAULT_BRIEF_HOLD_S, parse_cadence
 from protocols.conditions import Condition, parse_condition
 from protocols.runner import ProtocolRunner, ProtocolSettings, placement_instruction
 
 app = new_app("Record OMMDB deep-breathing sessions on the Ommie robot.")
+
+
+@app.callback()
+def root(debug: DebugOpt = False) -> None:
+    set_debug(debug)
 
 
 def usage(message: str) -> NoReturn:
@@ -86,12 +91,9 @@ def run(
     ] = DEFAULT_MAX_OFFSET_S * 1e3,
 ) -> None:
     """Run the protocol for one session and record every stream to an MCAP log."""
-    try:
-        cond = parse_condition(condition)
-        cad = parse_cadence(cadence, brief_hold)
-        check_participant(participant)
-    except ValueError as e:
-        usage(str(e))
+    cond = parse_condition(condition)
+    cad = parse_cadence(cadence, brief_hold)
+    check_participant(participant)
     _in_range("--duration", duration, 0, MAX_DURATION_S, "seconds")
     _in_range("--speed", speed, 0, MAX_SPEED, "times real time")
     _in_range("--max-offset-ms", max_offset_ms, 0, 1000, "ms")
@@ -99,17 +101,9 @@ def run(
     stop = threading.Event()
     the_rig = _rig(rig, clock, cond, participant, f"{participant}_{condition}_{cadence}", stop)
     settings = ProtocolSettings(cond, cad, duration)
-    try:
-        synced, clock_warnings = check_clock(the_rig, allow_unsynced, max_offset_ms / 1e3)
-    except SessionError as e:
-        fail(str(e))
-    the_rig.warnings.extend(clock_warnings)
-    for w in the_rig.warnings:
-        say(f"warning: {w}", err)
+    synced = _prepare(the_rig, allow_unsynced, max_offset_ms)
     if not yes:
         typer.prompt(placement_instruction(cond), default="", show_default=False, prompt_suffix=" ")
-
-    previous, stop_reason = _install_stop(stop)
     say(f"opening the {the_rig.name} rig's devices", err)
     live: Live | None = None
 
@@ -124,24 +118,22 @@ def run(
             live.start()
 
     try:
-        result = run_session(
-            clock,
-            the_rig,
-            settings,
-            participant,
-            data,
-            stop,
-            stop_reason,
-            synced,
-            speed,
-            on_start,
-        )
-    except (DeviceError, SessionError) as e:
-        fail(str(e))
+        with stop_on_signals(stop) as stop_reason:
+            result = run_session(
+                clock,
+                the_rig,
+                settings,
+                participant,
+                data,
+                stop,
+                stop_reason,
+                synced,
+                speed,
+                on_start,
+            )
     finally:
         if live is not None:
             live.stop()
-        _restore(previous)
     _summary(result)
     if not result.completed:
         fail(
@@ -169,27 +161,15 @@ def _rig(
     path = Path(rig)
     if path.suffix != ".toml" and not path.exists():
         usage(f"unknown rig {rig!r}; use 'fake' or a rig profile (.toml), see docs/pi-setup.md")
-    try:
-        return load_rig(path, clock)
-    except ProfileError as e:
-        usage(str(e))
+    return load_rig(path, clock)
 
 
-def _install_stop(stop: threading.Event) -> tuple[dict, Callable[[], str]]:
-    """SIGINT and SIGTERM set `stop`; returns the previous handlers and the stop reason."""
-    reason = {"text": "stopped"}
-
-    def on_signal(signum: int, _frame: object) -> None:
-        reason["text"] = f"interrupted by {signal.Signals(signum).name}"
-        stop.set()
-
-    previous = {s: signal.signal(s, on_signal) for s in (signal.SIGINT, signal.SIGTERM)}
-    return previous, lambda: reason["text"]
-
-
-def _restore(previous: dict) -> None:
-    for s, handler in previous.items():
-        signal.signal(s, handler)
+def _prepare(rig: Rig, allow_unsynced: bool, max_offset_ms: float) -> bool:
+    """The clock check both `run` and `record` make, and the rig's warnings shown."""
+    synced = prepare_rig(rig, allow_unsynced, max_offset_ms / 1e3)
+    for w in rig.warnings:
+        say(f"warning: {w}", err)
+    return synced
 
 
 def _summary(result: RunResult) -> None:
@@ -207,11 +187,8 @@ def inspect(
     as_json: Annotated[bool, typer.Option("--json", help="print one JSON document")] = False,
 ) -> None:
     """Per-channel counts, rates, gaps and the session metadata of a log."""
-    try:
-        with SessionLog(file) as log:
-            report = inspect_log(log)
-    except LogError as e:
-        fail(str(e))
+    with SessionLog(file) as log:
+        report = inspect_log(log)
     if as_json:
         print(json.dumps(report, indent=2))
         return
@@ -289,10 +266,7 @@ def record(
     max_offset_ms: Annotated[float, typer.Option()] = DEFAULT_MAX_OFFSET_S * 1e3,
 ) -> None:
     """Record a rig with no protocol for an existing session: a second host, e.g. the belt."""
-    try:
-        session = SessionId.parse(session_id)
-    except ValueError as e:
-        usage(str(e))
+    session = SessionId.parse(session_id)
     _in_range("--duration", duration, 0, MAX_DURATION_S, "seconds")
     _in_range("--speed", speed, 0, MAX_SPEED, "times real time")
     clock = _clock(rig, speed)
@@ -300,22 +274,11 @@ def record(
     the_rig = _rig(
         rig, clock, parse_condition(session.condition), session.participant, session_id, stop
     )
-    try:
-        synced, warnings = check_clock(the_rig, allow_unsynced, max_offset_ms / 1e3)
-    except SessionError as e:
-        fail(str(e))
-    for w in [*the_rig.warnings, *warnings]:
-        say(f"warning: {w}", err)
-    the_rig.warnings.extend(warnings)
-    previous, stop_reason = _install_stop(stop)
-    try:
+    synced = _prepare(the_rig, allow_unsynced, max_offset_ms)
+    with stop_on_signals(stop) as stop_reason:
         result = record_session(
             clock, the_rig, session, duration, data, stop, stop_reason, synced, host
         )
-    except (DeviceError, SessionError, ValueError) as e:
-        fail(str(e))
-    finally:
-        _restore(previous)
     _summary(result)
     if not result.completed:
         fail(f"recording {result.path} incomplete ({result.end_reason})")
@@ -324,10 +287,7 @@ def record(
 @app.command()
 def recover(file: Annotated[Path, typer.Argument(help="a cut-off session log (.mcap)")]) -> None:
     """Write FILE.recovered.mcap: a valid, indexed copy of what a cut-off log still holds."""
-    try:
-        done = recover_log(file)
-    except LogError as e:
-        fail(str(e))
+    done = recover_log(file)
     state = f"damaged at {done.damaged_at}" if done.damaged_at else "the file ended cleanly"
     say(f"{done.output}: {done.messages} messages recovered ({state})")
 

@@ -13,6 +13,7 @@ import numpy as np
 from devices.base import DeviceError, DeviceInfo, NoticeBoard, Sample
 from devices.clock import Clock
 from devices.pacing import Ticker
+from ommdb_collect.errors import ClockError
 
 DEFAULT_MAX_OFFSET_S = 1e-3
 TRACKING_RATE_HZ = 0.2
@@ -33,10 +34,6 @@ class Tracking:
     @property
     def synchronised(self) -> bool:
         return self.leap_status != NOT_SYNCHRONISED and self.reference not in ("", "00000000")
-
-
-class ClockError(Exception):
-    """The clock cannot be trusted for a session; the message says why and what to do."""
 
 
 def parse_tracking(csv_line: str) -> Tracking:
@@ -110,7 +107,7 @@ class ChronyTracking:
         try:
             t = read_chrony()
         except ClockError as e:
-            raise DeviceError(f"tracking: {e}") from None
+            raise DeviceError(f"tracking: {e}") from e
         return DeviceInfo("chrony", t.reference)
 
     def read(self, stop: threading.Event) -> Sample[Tracking] | None:
@@ -120,7 +117,7 @@ class ChronyTracking:
         try:
             tracking = read_chrony()
         except ClockError as e:
-            raise DeviceError(str(e)) from None
+            raise DeviceError(str(e)) from e
         return Sample((before + self.clock.realtime_ns()) // 2, tracking)
 
     def close(self) -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import asdict, dataclass
 from typing import Any
 
+from ommdb_collect.log.rates import mean_rate_hz
 from ommdb_collect.log.reader import SessionLog
 
 
@@ -50,8 +51,7 @@ def inspect_log(log: SessionLog) -> dict[str, Any]:
     for topic, r in running.items():
         report = ChannelReport(topic, r.count, first_ns=r.first, last_ns=r.last)
         report.largest_gap_s = r.largest_gap / 1e9
-        if r.count > 1 and report.span_s > 0:
-            report.mean_rate_hz = (r.count - 1) / report.span_s
+        report.mean_rate_hz = mean_rate_hz(r.count, r.first, r.last)
         if r.min_seq is not None and r.max_seq is not None:
             report.sequence_gaps = (r.max_seq - r.min_seq + 1) - r.count
         channels.append(report)

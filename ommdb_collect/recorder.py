@@ -3,6 +3,11 @@
 A slow disk fills the queues instead of stalling a device; what a full queue drops is counted,
 shows as a gap in the channel's `sequence`, and is reported as a session event every flush.
 Cues, events and tracking never pass a bounded queue: they are few and must not be lost.
+
+Threads (docs/architecture.md): each `DeviceStats` is written only by its device's reader
+thread and read, possibly a sample stale, by the writer, the live view and the main thread;
+the log writer is used only by the writer thread until `stop()` has joined it; `failure` is
+set once, under a lock, by whichever thread fails first.
 """
 
 from __future__ import annotations
@@ -10,13 +15,16 @@ from __future__ import annotations
 import queue
 import threading
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Any
 
 from devices.base import DeviceError, NoticeBoard, SensorDevice
 from devices.clock import Clock, seconds_to_ns
-from ommdb_collect.log.channels import CUE, EVENT, encode_json, encode_sample
+from ommdb_collect.log.rates import mean_rate_hz
+from ommdb_collect.log.records import CueRecord, EventRecord
+from ommdb_collect.log.topics import CUE, EVENT
 from ommdb_collect.log.writer import SessionLogWriter
+from ommdb_collect.samples import cue_record, to_record
 from protocols.runner import Cue
 
 QUEUE_SIZE = 256
@@ -39,9 +47,7 @@ class DeviceStats:
     last_ns: int | None = None
 
     def rate_hz(self) -> float:
-        if self.first_ns is None or self.last_ns is None or self.received < 2:
-            return 0.0
-        return (self.received - 1) / max((self.last_ns - self.first_ns) / 1e9, 1e-9)
+        return mean_rate_hz(self.received, self.first_ns, self.last_ns)
 
 
 class Recorder:
@@ -82,24 +88,24 @@ class Recorder:
 
     # -- the sink the protocol runner and the CLI talk to -------------------------------------
     def cue(self, cue: Cue) -> None:
-        payload = asdict(cue) | {"phase": cue.phase.value}
-        self._post(CUE, payload, cue.actual_start_ns)
+        self._post(cue_record(cue), cue.actual_start_ns)
 
     def event(self, kind: str, message: str, **fields: Any) -> None:
-        self._post(EVENT, {"kind": kind, "message": message, "fields": fields}, None)
+        self._post(EventRecord(kind, message, fields), None)
 
-    def _post(self, topic: str, payload: dict[str, Any], publish_ns: int | None) -> None:
-        data = encode_json(payload)
+    def _post(self, record: CueRecord | EventRecord, publish_ns: int | None) -> None:
         with self._seq_lock:  # number, time and queue order agree
             now = self.clock.realtime_ns()
-            seq = self._event_seq[topic]
-            self._event_seq[topic] += 1
-            self._events.put((topic, seq, now, publish_ns or now, data))
+            seq = self._event_seq[record.topic]
+            self._event_seq[record.topic] += 1
+            data = record.encode(publish_ns or now)
+            self._events.put((record.topic, seq, now, publish_ns or now, data))
 
     def _fail(self, reason: str) -> None:
-        """A fault the session cannot survive: record why and stop the session."""
-        if self.failure is None:
-            self.failure = reason
+        """A fault the session cannot survive: record why (the first one) and stop."""
+        with self._seq_lock:
+            if self.failure is None:
+                self.failure = reason
         self.session_stop.set()
 
     # -- lifecycle ------------------------------------------------------------------------------
@@ -150,9 +156,10 @@ class Recorder:
             if sample is None:
                 break
             log_ns = self.clock.realtime_ns()
-            topic, data = encode_sample(sample.value, sample.taken_ns)
+            record = to_record(sample.value)
+            data = record.encode(sample.taken_ns)
             try:
-                q.put_nowait((topic, sequence, log_ns, sample.taken_ns, data))
+                q.put_nowait((record.topic, sequence, log_ns, sample.taken_ns, data))
             except queue.Full:
                 stats.dropped += 1
             else:

@@ -43,12 +43,9 @@ from devices.imu import Bno055Imu
 from devices.motor import DynamixelBodyMotor, MotorCalibration
 from devices.speaker import AplaySpeaker
 from ommdb_collect.clock_sync import ChronyTracking
+from ommdb_collect.errors import ProfileError
 from ommdb_collect.rig import Rig
 from protocols.runner import BODY_TRAVEL_MM
-
-
-class ProfileError(ValueError):
-    """A rig profile that cannot be used; the message names the file and the fix."""
 
 
 class Settings:
@@ -129,9 +126,9 @@ def load_rig(path: Path, clock: Clock) -> Rig:
     try:
         profile = tomllib.loads(path.read_text())
     except OSError as e:
-        raise ProfileError(f"{path}: cannot read the rig profile ({e.strerror})") from None
+        raise ProfileError(f"{path}: cannot read the rig profile ({e.strerror})") from e
     except tomllib.TOMLDecodeError as e:
-        raise ProfileError(f"{path}: not valid TOML ({e})") from None
+        raise ProfileError(f"{path}: not valid TOML ({e})") from e
     name = str(profile.pop("name", path.stem))
     unknown = sorted(set(profile) - set(SECTIONS))
     if unknown:
@@ -169,7 +166,7 @@ def _build(path: Path, section: str, options: Any, make: Callable[[Settings], An
     try:
         device = make(settings)
     except (TypeError, ValueError) as e:
-        raise ProfileError(f"{path}: [{section}] {e}") from None
+        raise ProfileError(f"{path}: [{section}] {e}") from e
     if settings.remaining:
         raise ProfileError(
             f"{path}: [{section}] has unknown setting {sorted(settings.remaining)[0]!r}"

@@ -4,7 +4,7 @@ happens (DESIGN.md 4-6)."""
 
 from __future__ import annotations
 
-import socket
+import json
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -14,18 +14,16 @@ from typing import BinaryIO
 from devices.base import DeviceError
 from devices.clock import Clock, seconds_to_ns
 from ommdb_collect import __version__
-from ommdb_collect.clock_sync import ClockError, check_tracking, read_chrony
-from ommdb_collect.log.metadata import SessionMetadata
+from ommdb_collect.clock_sync import check_tracking, read_chrony
+from ommdb_collect.errors import ClockError, SessionError
+from ommdb_collect.log.layout import SessionId
+from ommdb_collect.log.metadata import TRUTH_RECORD, SessionMetadata
 from ommdb_collect.log.writer import SessionLogWriter
+from ommdb_collect.log_files import create_host_log, create_log, host_name
 from ommdb_collect.recorder import Recorder
 from ommdb_collect.rig import Rig
-from ommdb_collect.session import SessionId, create_host_log, create_log, host_name
 from protocols.chimes import default_chimes
 from protocols.runner import ProtocolRunner, ProtocolSettings
-
-
-class SessionError(Exception):
-    """The session cannot run; one line naming the cause and the fix."""
 
 
 @dataclass
@@ -48,10 +46,20 @@ class SessionPlan:
     planned_duration_s: float
     protocol: dict
     synchronised: bool
+    host: str
     speed: float = 1.0
 
 
 Activity = Callable[[Recorder, RunResult], bool]  # True when it ran to its end
+
+
+def prepare_rig(rig: Rig, allow_unsynced: bool, max_offset_s: float) -> bool:
+    """Check the clock before a session (`collect run` and `collect record` alike): returns
+    whether it is synchronised and adds its warnings to the rig's, which the caller shows
+    and the log records; raises SessionError when the session must not start."""
+    synced, warnings = check_clock(rig, allow_unsynced, max_offset_s)
+    rig.warnings.extend(warnings)
+    return synced
 
 
 def check_clock(rig: Rig, allow_unsynced: bool, max_offset_s: float) -> tuple[bool, list[str]]:
@@ -94,6 +102,7 @@ def run_session(
         settings.duration_s,
         settings.as_dict(),
         synchronised,
+        host_name(),
         speed,
     )
 
@@ -106,7 +115,7 @@ def run_session(
             recorder,
             stop,
             chimes,
-            on_cadence_start=lambda t0: rig.start_cadence(t0, runner.schedule),
+            on_cadence_start=rig.start_cadence,
         )
         if on_start is not None:
             on_start(result, runner)
@@ -134,8 +143,9 @@ def record_session(
     host: str | None = None,
 ) -> RunResult:
     """Record a rig for `duration_s` with no protocol: a second host's share of a session."""
+    host = host or host_name()
     plan = SessionPlan(
-        session.participant, session.condition, session.cadence, duration_s, {}, synchronised
+        session.participant, session.condition, session.cadence, duration_s, {}, synchronised, host
     )
 
     def wait(_recorder: Recorder, _result: RunResult) -> bool:
@@ -145,7 +155,7 @@ def record_session(
         clock,
         rig,
         plan,
-        lambda: create_host_log(data_dir, session, host or host_name()),
+        lambda: create_host_log(data_dir, session, host),
         stop,
         stop_reason,
         wait,
@@ -169,13 +179,13 @@ def _session(
         session, path, stream = open_log()
     except FileExistsError as e:
         rig.close()
-        raise SessionError(f"{e.filename} exists; nothing is overwritten, use a new take") from None
+        raise SessionError(f"{e.filename} exists; nothing is overwritten, use a new take") from e
     except OSError as e:
         rig.close()
         raise SessionError(
             f"{e.filename or 'the data folder'}: cannot create the session log ({e.strerror}); "
             "choose a writable --data folder"
-        ) from None
+        ) from e
     meta = SessionMetadata(
         session_id=str(session),
         participant=plan.participant,
@@ -188,7 +198,7 @@ def _session(
         devices={
             n: {"model": i.model, "serial": i.serial, **i.details} for n, i in devices.items()
         },
-        host=socket.gethostname(),
+        host=plan.host,
         software_version=__version__,
         started_ns=clock.realtime_ns(),
         speed=plan.speed,
@@ -240,13 +250,16 @@ def _finish(
     meta.completed = result.completed
     meta.end_reason = result.end_reason
     meta.drops = {name: s.dropped for name, s in recorder.stats.items()}
+    truth = rig.truth()
     try:
+        if truth is not None:
+            log.write_record(TRUTH_RECORD, {"phases": json.dumps(truth)})
         log.write_metadata(meta)
         log.finish()
     except OSError as e:
         raise SessionError(
             f"{result.path}: cannot finish the log ({e.strerror or e}); free disk space and "
             f"run `collect recover {result.path}`"
-        ) from None
+        ) from e
     if close_error is not None:
         raise SessionError(f"{close_error}; the log {result.path} is complete")

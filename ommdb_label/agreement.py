@@ -4,9 +4,14 @@ matching and Cohen's kappa, for the 4 phases and the 3 classes (holds merged).""
 from __future__ import annotations
 
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
+from ommdb_collect.log.layout import SessionId
+from ommdb_collect.log.session import Session, load_session
+from ommdb_label.errors import LabelError
+from ommdb_label.label_store import AnnotatorLabels, session_labels
 from ommdb_label.phases import DEVIANCE, DEVIANT, PHASE3, PHASES3, PHASES4, UNLABELED, Region
 
 
@@ -76,3 +81,43 @@ def pair_agreement(
         cohen_kappa(a3, b3, 3),
         confusion(a4, b4, 4).tolist(),
     )
+
+
+MEASURES = ("percent4", "kappa4", "percent3", "kappa3")
+
+
+@dataclass
+class StudyAgreement:
+    pairs: list[PairAgreement]
+
+    @property
+    def mean(self) -> dict[str, float]:
+        """Each measure averaged over sessions; sessions where it is undefined are skipped."""
+        return {k: float(np.nanmean([getattr(p, k) for p in self.pairs])) for k in MEASURES}
+
+    @property
+    def confusion4(self) -> np.ndarray:
+        return np.sum([p.confusion4 for p in self.pairs], axis=0)
+
+
+def session_agreement(session: Session, labels: list[AnnotatorLabels]) -> PairAgreement:
+    """The first two annotators (by name) of a session, on its belt sample grid."""
+    first, second = labels[0], labels[1]
+    t_s = session.seconds(session.stream("belt").times_ns)
+    return pair_agreement(
+        str(session.id), (first.annotator, second.annotator), t_s, first.regions, second.regions
+    )
+
+
+def study_agreement(data_dir: Path) -> StudyAgreement:
+    """Every double-labeled session of the data folder."""
+    pairs = []
+    for name, labels in sorted(session_labels(data_dir).items()):
+        if len(labels) >= 2:
+            session = load_session(data_dir, SessionId.parse(name))
+            pairs.append(session_agreement(session, labels))
+    if not pairs:
+        raise LabelError(
+            f"{data_dir}: no session has labels from two annotators; run `label import` first"
+        )
+    return StudyAgreement(pairs)

@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from ommdb_label.cleaning import Cleaned, Issue
+from ommdb_label.errors import LabelFileError
 from ommdb_label.phases import Region
 
 
@@ -61,10 +62,6 @@ def write_labels(
     return path
 
 
-class LabelFileError(ValueError):
-    """A file under labels/ that `label import` did not write; one line naming it."""
-
-
 def read_labels(path: Path) -> AnnotatorLabels:
     try:
         raw: dict[str, Any] = json.loads(path.read_text())
@@ -80,7 +77,7 @@ def read_labels(path: Path) -> AnnotatorLabels:
         raise LabelFileError(
             f"{path}: not a label file of `label import` ({type(e).__name__}: {e}); "
             "move it out of labels/ or import again"
-        ) from None
+        ) from e
     if labels.session != path.parent.name:
         raise LabelFileError(f"{path}: holds labels of {labels.session!r}, not of its folder")
     return labels

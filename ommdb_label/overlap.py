@@ -8,7 +8,7 @@ from collections import defaultdict
 
 import numpy as np
 
-from ommdb_collect.session import SessionId
+from ommdb_collect.log.layout import SessionId
 
 
 def pick_overlap(sessions: list[SessionId], share: float, seed: int) -> list[str]:

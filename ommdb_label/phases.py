@@ -4,21 +4,21 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from protocols.cadence import PHASE_ORDER, Phase
+from ommdb_collect.log.vocabulary import NO_CUE, PHASES
 
 DEVIANCE = "deviance"
 STUDIO_LABELS: dict[str, str] = {  # Label Studio value -> phase name
-    "Inhale": Phase.INHALE.value,
-    "Top Hold": Phase.TOP_HOLD.value,
-    "Exhale": Phase.EXHALE.value,
-    "Bottom Hold": Phase.BOTTOM_HOLD.value,
+    "Inhale": "inhale",
+    "Top Hold": "top-hold",
+    "Exhale": "exhale",
+    "Bottom Hold": "bottom-hold",
     "Deviance": DEVIANCE,
 }
 STUDIO_NAMES = {phase: label for label, phase in STUDIO_LABELS.items()}
-PHASES4 = [p.value for p in PHASE_ORDER]  # codes 0..3 in this order
+PHASES4 = list(PHASES)  # codes 0..3 in this order
 PHASE3 = {"inhale": "inhale", "top-hold": "hold", "exhale": "exhale", "bottom-hold": "hold"}
 PHASES3 = ["inhale", "hold", "exhale"]
-UNLABELED = -1
+UNLABELED = NO_CUE  # -1: no phase (no label, or no cue)
 DEVIANT = -2
 
 

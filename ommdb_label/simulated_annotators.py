@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ommdb_label.belt_series import BeltSeries
+from ommdb_collect.log.session import Session
 from ommdb_label.phases import DEVIANCE, Region
 from ommdb_label.studio import call
 from ommdb_label.tasks import region_results
@@ -22,9 +22,9 @@ class SimulatedAnnotator:
     misses_deviance: float  # chance of not marking a deviant stretch
     seed: int
 
-    def label(self, series: BeltSeries) -> list[Region]:
-        rng = np.random.default_rng([self.seed, *series.session.encode()])
-        truth = true_regions(series)
+    def label(self, session: Session) -> list[Region]:
+        rng = np.random.default_rng([self.seed, *str(session.id).encode()])
+        truth = true_regions(session)
         phases = [r for r in truth if r.label != DEVIANCE]
         cuts = [phases[0].start_s] + [r.end_s for r in phases] if phases else []
         moved = [c + rng.normal(0, self.boundary_sd_s) for c in cuts]
@@ -46,7 +46,7 @@ PAIR = (
 )
 
 
-def annotate(client, url: str, tasks: list, series_for, users: dict[str, int]) -> int:
+def annotate(client, url: str, tasks: list, session_for, users: dict[str, int]) -> int:
     """The first simulated annotator labels every task, the second the overlap tasks."""
     made = 0
     for task in tasks:
@@ -55,14 +55,14 @@ def annotate(client, url: str, tasks: list, series_for, users: dict[str, int]) -
             if hasattr(task, "annotations")
             else set()
         )
-        series = series_for(task.data["session"])
+        session = session_for(task.data["session"])
         for i, annotator in enumerate(PAIR):
             if i == 1 and not task.data.get("overlap"):
                 continue
             uid = users[annotator.email]
             if uid in done_by:
                 continue
-            result = region_results(annotator.label(series))
+            result = region_results(annotator.label(session))
             call(
                 url,
                 lambda t=task, r=result, u=uid: client.annotations.create(

@@ -11,9 +11,7 @@ import httpx
 from label_studio_sdk import LabelStudio
 from label_studio_sdk.core.api_error import ApiError
 
-
-class StudioError(Exception):
-    """The server could not be used; one line naming the URL and the fix."""
+from ommdb_label.errors import StudioError
 
 
 def connect(url: str | None) -> tuple[LabelStudio, str]:
@@ -38,14 +36,14 @@ def call(url: str, action):
         if e.status_code in (401, 403):
             raise StudioError(
                 f"{url}: key refused (HTTP {e.status_code}); check LABEL_STUDIO_API_KEY"
-            ) from None
+            ) from e
         raise StudioError(
             f"{url}: request failed (HTTP {e.status_code}: {str(e.body)[:200]})"
-        ) from None
+        ) from e
     except (httpx.HTTPError, OSError) as e:
         raise StudioError(
             f"{url}: cannot reach Label Studio ({type(e).__name__}); is it running?"
-        ) from None
+        ) from e
 
 
 @dataclass
@@ -70,7 +68,9 @@ def project_tasks(client: LabelStudio, url: str, project: Project) -> list[Any]:
 
 
 def user_names(client: LabelStudio, url: str) -> dict[int, str]:
+    """User id -> the name labels are stored under: the email, else the user name."""
     return {
-        u.id: (u.email or u.username or f"user-{u.id}")
+        u.id: name
         for u in call(url, lambda: list(client.users.list()))
+        if (name := u.email or u.username)
     }

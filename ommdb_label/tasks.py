@@ -7,7 +7,8 @@ from typing import Any
 
 import numpy as np
 
-from ommdb_label.belt_series import BeltSeries
+from ommdb_collect.log.session import Session
+from ommdb_label.belt_series import belt_series
 from ommdb_label.phases import STUDIO_NAMES, UNLABELED, Region
 from ommdb_label.segmenter import segment
 from ommdb_label.studio_config import FROM_NAME, TO_NAME
@@ -33,7 +34,8 @@ def region_results(regions: list[Region]) -> list[dict[str, Any]]:
     ]
 
 
-def build_task(series: BeltSeries, overlap: bool) -> dict[str, Any]:
+def build_task(session: Session, overlap: bool) -> dict[str, Any]:
+    series = belt_series(session)
     m = series.metadata
     data = {
         "session": series.session,

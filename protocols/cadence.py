@@ -6,6 +6,8 @@ import math
 from dataclasses import dataclass
 from enum import StrEnum
 
+from protocols.errors import ProtocolError
+
 
 class Phase(StrEnum):
     INHALE = "inhale"
@@ -54,7 +56,9 @@ CADENCE_NAMES = ("323", "4444", "535")
 def parse_cadence(value: str, brief_hold_s: float = DEFAULT_BRIEF_HOLD_S) -> Cadence:
     """The cadence named `value`; the 'pause briefly' of 323 and 535 lasts `brief_hold_s`."""
     if not (math.isfinite(brief_hold_s) and 0 < brief_hold_s <= 10):
-        raise ValueError(f"--brief-hold must be more than 0 and at most 10 s, got {brief_hold_s}")
+        raise ProtocolError(
+            f"--brief-hold must be more than 0 and at most 10 s, got {brief_hold_s}"
+        )
     cadences = {
         "323": Cadence("323", 3.0, 2.0, 3.0, brief_hold_s),
         "4444": Cadence("4444", 4.0, 4.0, 4.0, 4.0),
@@ -63,4 +67,6 @@ def parse_cadence(value: str, brief_hold_s: float = DEFAULT_BRIEF_HOLD_S) -> Cad
     try:
         return cadences[value]
     except KeyError:
-        raise ValueError(f"unknown cadence {value!r}; valid: {', '.join(CADENCE_NAMES)}") from None
+        raise ProtocolError(
+            f"unknown cadence {value!r}; valid: {', '.join(CADENCE_NAMES)}"
+        ) from None

@@ -5,6 +5,8 @@ from __future__ import annotations
 from dataclasses import dataclass
 from enum import StrEnum
 
+from protocols.errors import ProtocolError
+
 
 class Placement(StrEnum):
     TABLE = "table"
@@ -34,4 +36,6 @@ def parse_condition(value: str) -> Condition:
     try:
         return CONDITIONS[value]
     except KeyError:
-        raise ValueError(f"unknown condition {value!r}; valid: {', '.join(CONDITIONS)}") from None
+        raise ProtocolError(
+            f"unknown condition {value!r}; valid: {', '.join(CONDITIONS)}"
+        ) from None

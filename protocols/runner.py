@@ -110,7 +110,7 @@ class ProtocolRunner:
         sink: CueSink,
         stop: threading.Event,
         chimes: ChimeSet | None = None,
-        on_cadence_start: Callable[[int], None] | None = None,
+        on_cadence_start: Callable[[int, list[PlannedPhase]], None] | None = None,
     ) -> None:
         self.clock = clock
         self.settings = settings
@@ -135,7 +135,7 @@ class ProtocolRunner:
             if not self._countdown(begin_mono):
                 return outcome
             if self.on_cadence_start is not None:
-                self.on_cadence_start(outcome.cadence_start_ns)
+                self.on_cadence_start(outcome.cadence_start_ns, self.schedule)
             self.state = RunnerState("starting", -1, t0_mono)
             for planned in self.schedule:
                 cue = self._cue(planned, t0_mono, to_real)

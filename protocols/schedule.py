@@ -5,8 +5,8 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-from devices.simulation.participant import Instruction
 from protocols.cadence import PHASE_ORDER, Cadence, Phase
+from protocols.errors import ProtocolError
 
 # Phases shorter than this at the end of a session are not cued: a chime that is cut off
 # before anyone can react to it only confuses the participant and the annotators.
@@ -29,7 +29,7 @@ class PlannedPhase:
 def build_schedule(cadence: Cadence, duration_s: float) -> list[PlannedPhase]:
     """Phases from 0 to `duration_s`; the last is cut to end exactly at `duration_s`."""
     if not math.isfinite(duration_s) or duration_s <= 0:
-        raise ValueError(f"duration must be a positive number of seconds, got {duration_s}")
+        raise ProtocolError(f"duration must be a positive number of seconds, got {duration_s}")
     schedule: list[PlannedPhase] = []
     start = 0.0
     index = 0
@@ -44,10 +44,3 @@ def build_schedule(cadence: Cadence, duration_s: float) -> list[PlannedPhase]:
         start += cadence.duration(phase)
         index += 1
     return schedule
-
-
-def breathing_instructions(schedule: list[PlannedPhase]) -> list[Instruction]:
-    """What the schedule asks of a (simulated) participant: full by the end of an inhale and
-    a top hold, empty by the end of an exhale and a bottom hold."""
-    full = (Phase.INHALE, Phase.TOP_HOLD)
-    return [Instruction(p.start_s, p.duration_s, 1.0 if p.phase in full else 0.0) for p in schedule]

@@ -16,7 +16,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-NS_PER_S = 1_000_000_000
+from devices.clock import NS_PER_S
+
 RESTING_LEVEL = 0.25
 RESTING_AMPLITUDE = 0.07
 
@@ -35,6 +36,14 @@ class Segment:
     level_from: float
     level_to: float
     deviant: bool = False
+
+
+@dataclass(frozen=True)
+class TruePhase:
+    start_ns: int
+    end_ns: int
+    phase: str  # inhale, top-hold, exhale or bottom-hold
+    deviant: bool
 
 
 @dataclass(frozen=True)
@@ -109,6 +118,24 @@ class SimulatedParticipant:
         if instructed < 0.5 and current >= 0.5:  # a breath out
             return float(np.clip(0.03 + rng.normal(0, 0.02), -0.05, 0.15))
         return current
+
+    def true_phases(self) -> list[TruePhase]:
+        """What was actually breathed, in realtime ns: each segment named by its levels, the
+        return to normal breathing after the session left out."""
+        if self._t0_ns is None:
+            return []
+        phases = []
+        for seg in self._segments[:-1]:
+            if seg.level_to > seg.level_from:
+                name = "inhale"
+            elif seg.level_to < seg.level_from:
+                name = "exhale"
+            else:
+                name = "top-hold" if seg.level_from >= 0.5 else "bottom-hold"
+            start = self._t0_ns + round(seg.start_s * NS_PER_S)
+            end = self._t0_ns + round(seg.end_s * NS_PER_S)
+            phases.append(TruePhase(start, end, name, seg.deviant))
+        return phases
 
     def chest(self, t_ns: int) -> float:
         """Chest expansion at realtime `t_ns`: about 0 emptied, 1 full."""

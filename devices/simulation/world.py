@@ -10,10 +10,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from devices.clock import NS_PER_S
 from devices.simulation.egomotion import LapMotion
 from devices.simulation.participant import SimulatedParticipant
 
-NS_PER_S = 1_000_000_000
 GRAVITY = 9.80665
 FOCAL_PX = 530.0  # Pi Camera v2 at 640 px wide: 62.2 degree horizontal field of view
 CHEST_RISE_PX = 7.0  # shoulders at full inhale, seen from the robot's head

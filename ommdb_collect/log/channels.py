@@ -1,29 +1,16 @@
-"""The channels of a session log and how each sample becomes a message."""
+"""The channels of a session log: topic, schema and message encoding of each."""
 
 from __future__ import annotations
 
 import json
-from collections.abc import Callable
-from dataclasses import asdict, dataclass
+from dataclasses import dataclass
 from typing import Any
 
 from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
-from google.protobuf.timestamp_pb2 import Timestamp
 from mcap_protobuf.schema import build_file_descriptor_set
 
-from devices.belt import BeltReading
-from devices.camera import Frame
-from devices.imu import ImuReading
-from devices.motor import MotorReading
-from ommdb_collect.clock_sync import Tracking
-
-CAMERA = "/camera/image"
-IMU = "/imu"
-MOTOR = "/motor/body"
-BELT = "/belt/force"
-CUE = "/protocol/cue"
-TRACKING = "/clock/tracking"
-EVENT = "/session/event"
+from ommdb_collect.log.topics import BELT, CAMERA, CUE, EVENT, IMU, MOTOR, TRACKING
+from ommdb_collect.log.vocabulary import PHASES
 
 
 @dataclass(frozen=True)
@@ -87,7 +74,7 @@ JSON_SCHEMAS: dict[str, tuple[str, dict[str, Any]]] = {
             {
                 "index": INT,
                 "cycle": INT,
-                "phase": {"enum": ["inhale", "top-hold", "exhale", "bottom-hold"]},
+                "phase": {"type": "string", "enum": list(PHASES)},
                 "planned_start_ns": INT,
                 "actual_start_ns": INT,
                 "planned_duration_s": NUM,
@@ -135,52 +122,3 @@ def channel_specs() -> list[ChannelSpec]:
     for topic, (name, schema) in JSON_SCHEMAS.items():
         specs.append(ChannelSpec(topic, name, "jsonschema", json.dumps(schema).encode(), "json"))
     return specs
-
-
-def encode_json(payload: dict[str, Any]) -> bytes:
-    return json.dumps(payload, separators=(",", ":")).encode()
-
-
-def _vector(v: tuple[float, float, float]) -> dict[str, float]:
-    return {"x": v[0], "y": v[1], "z": v[2]}
-
-
-def _frame(frame: Frame, taken_ns: int) -> bytes:
-    stamp = Timestamp(seconds=taken_ns // 1_000_000_000, nanos=taken_ns % 1_000_000_000)
-    return CompressedImage(
-        timestamp=stamp, frame_id="camera", data=frame.jpeg, format="jpeg"
-    ).SerializeToString()
-
-
-def _imu(r: ImuReading, _taken_ns: int) -> bytes:
-    return encode_json(
-        {
-            "linear_acceleration": _vector(r.linear_acceleration),
-            "angular_velocity": _vector(r.angular_velocity),
-            "calibration": asdict(r.calibration),
-        }
-    )
-
-
-def _fields(reading: Any, _taken_ns: int) -> bytes:
-    """Readings whose dataclass fields are the message's fields, one to one."""
-    return encode_json(asdict(reading))
-
-
-def _tracking(t: Tracking, _taken_ns: int) -> bytes:
-    return encode_json(asdict(t) | {"synchronised": t.synchronised})
-
-
-SAMPLE_ENCODERS: dict[type, tuple[str, Callable[[Any, int], bytes]]] = {
-    Frame: (CAMERA, _frame),
-    ImuReading: (IMU, _imu),
-    MotorReading: (MOTOR, _fields),
-    BeltReading: (BELT, _fields),
-    Tracking: (TRACKING, _tracking),
-}
-
-
-def encode_sample(value: Any, taken_ns: int) -> tuple[str, bytes]:
-    """(topic, message bytes) for a device reading."""
-    topic, encode = SAMPLE_ENCODERS[type(value)]
-    return topic, encode(value, taken_ns)

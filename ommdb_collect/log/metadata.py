@@ -12,6 +12,8 @@ from dataclasses import asdict, dataclass, field, fields
 from typing import Any
 
 RECORD_NAME = "session"
+# fake rig only: the simulated participant's true phases, JSON under the key "phases"
+TRUTH_RECORD = "simulated-truth"
 _JSON_FIELDS = ("protocol", "rig_profile", "devices", "drops")
 
 

@@ -16,11 +16,8 @@ from mcap.records import Schema
 from mcap_protobuf.decoder import DecoderFactory as ProtobufDecoderFactory
 from zstandard import ZstdError
 
+from ommdb_collect.log.errors import LogError
 from ommdb_collect.log.metadata import RECORD_NAME, SessionMetadata
-
-
-class LogError(Exception):
-    """A log that cannot be read; the message names the file and the fix."""
 
 
 @dataclass(frozen=True)
@@ -38,7 +35,7 @@ class SessionLog:
         try:
             self._file = self.path.open("rb")
         except OSError as e:
-            raise LogError(f"{self.path}: cannot open ({e.strerror}); check the path") from None
+            raise LogError(f"{self.path}: cannot open ({e.strerror}); check the path") from e
         self._decoders: dict[int, Any] = {}
         try:
             self._reader = SeekingReader(self._file)
@@ -47,7 +44,7 @@ class SessionLog:
             self.close()
             raise LogError(
                 f"{self.path}: not a complete MCAP log ({e}); run `collect recover {self.path}`"
-            ) from None
+            ) from e
         if self.summary is None:
             self.close()
             raise LogError(f"{self.path}: log has no summary; run `collect recover {self.path}`")
@@ -73,13 +70,24 @@ class SessionLog:
     @property
     def metadata(self) -> SessionMetadata | None:
         """The last `session` record: the final one, or the opening one if the log was cut."""
-        records = [m for m in self._reader.iter_metadata() if m.name == RECORD_NAME]
-        if not records:
+        record = self.metadata_record(RECORD_NAME)
+        if record is None:
             return None
         try:
-            return SessionMetadata.from_record(dict(records[-1].metadata))
+            return SessionMetadata.from_record(record)
         except (TypeError, ValueError) as e:
-            raise LogError(f"{self.path}: malformed session metadata ({e})") from None
+            raise LogError(f"{self.path}: malformed session metadata ({e})") from e
+
+    def metadata_record(self, name: str) -> dict[str, str] | None:
+        """The last metadata record called `name`, if any."""
+        try:
+            records = [m for m in self._reader.iter_metadata() if m.name == name]
+        except (McapError, ZstdError, EOFError, ValueError, struct.error) as e:
+            raise LogError(
+                f"{self.path}: corrupt metadata ({type(e).__name__}); "
+                f"run `collect recover {self.path}`"
+            ) from e
+        return dict(records[-1].metadata) if records else None
 
     def messages(
         self, topics: Iterable[str] | None = None, decode: bool = True
@@ -101,7 +109,7 @@ class SessionLog:
             raise LogError(
                 f"{self.path}: corrupt data in the log ({type(e).__name__}: {e}); "
                 f"run `collect recover {self.path}`"
-            ) from None
+            ) from e
 
     def _decode(self, schema: Schema | None, encoding: str, data: bytes) -> Any:
         if encoding == "json":

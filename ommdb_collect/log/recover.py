@@ -18,8 +18,9 @@ from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
 from zstandard import ZstdError
 
+from ommdb_collect.log.errors import LogError
+from ommdb_collect.log.layout import recovered_path
 from ommdb_collect.log.metadata import RECORD_NAME
-from ommdb_collect.log.reader import LogError
 from ommdb_collect.log.writer import PROFILE
 
 
@@ -29,14 +30,6 @@ class Recovery:
     output: Path
     messages: int
     damaged_at: str | None  # what stopped the reading, None if the file ended cleanly
-
-
-def recovered_path(path: Path) -> Path:
-    return path.with_name(f"{path.stem}.recovered{path.suffix}")
-
-
-def is_recovered(path: Path) -> bool:
-    return path.name.endswith(f".recovered{path.suffix}")
 
 
 def recover(path: Path) -> Recovery:
@@ -60,7 +53,7 @@ def recover(path: Path) -> Recovery:
                 elif isinstance(record, Metadata):
                     metadata.append(record)
     except OSError as e:
-        raise LogError(f"{path}: cannot read ({e.strerror}); check the path") from None
+        raise LogError(f"{path}: cannot read ({e.strerror}); check the path") from e
     except (McapError, ZstdError, EOFError, ValueError, struct.error) as e:
         damage = f"{type(e).__name__}: {e}" if str(e) else type(e).__name__
     if not channels:

@@ -40,7 +40,11 @@ class SessionLogWriter:
         self.message_count += 1
 
     def write_metadata(self, metadata: SessionMetadata) -> None:
-        self._mcap.add_metadata(RECORD_NAME, metadata.to_record())
+        self.write_record(RECORD_NAME, metadata.to_record())
+
+    def write_record(self, name: str, record: dict[str, str]) -> None:
+        """An MCAP metadata record, flushed at once."""
+        self._mcap.add_metadata(name, record)
         self.flush()
 
     def flush(self) -> None:

@@ -17,18 +17,19 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-from ommdb_collect.log.merge import MergedSession, session_files
-from ommdb_collect.log.reader import LogError
-from ommdb_collect.session import SessionId
-from ommdb_label.agreement import pair_agreement
-from ommdb_label.belt_series import list_sessions
+from ommdb_collect.log.errors import LogError, MissingStreamError, UnsynchronisedClockError
+from ommdb_collect.log.layout import SessionId, list_sessions
+from ommdb_collect.log.session import load_session
+from ommdb_label.agreement import session_agreement
+from ommdb_label.errors import InputError, JpegError
 from ommdb_label.label_store import AnnotatorLabels, session_labels
 from ommdb_label.release.card import card, datasheet, statistics
 from ommdb_label.release.croissant import croissant
-from ommdb_label.release.inputs import InputError, read_participants, read_release_toml
+from ommdb_label.release.inputs import read_participants, read_release_toml
 from ommdb_label.release.pseudonyms import age_band, pseudonym
-from ommdb_label.release.session_table import build_table, read_streams, video_frames
+from ommdb_label.release.session_table import build_table, grid, phase_codes, video_frames
 from ommdb_label.release.splits import SessionRow, condition_folds, participant_folds
+from ommdb_label.release.verify import verify_release
 
 MIN_ROWS = 100  # 10 s at 10 Hz
 
@@ -39,6 +40,7 @@ class BuildReport:
     included: list[str] = field(default_factory=list)
     excluded: list[tuple[str, str]] = field(default_factory=list)
     without_video: list[str] = field(default_factory=list)
+    problems: list[str] = field(default_factory=list)  # what verifying the output found
 
 
 @dataclass
@@ -52,6 +54,7 @@ class _Built:
     kappa: float | None
     double: pa.Table | None  # each annotator's phase4 on the grid, for double-labeled sessions
     video: list[bytes]  # empty without consent
+    hosts: list[str]  # the recording hosts, for the privacy scan
 
 
 def parquet_bytes(table: pa.Table) -> bytes:
@@ -75,37 +78,34 @@ def _one(
         return "no labels"
     if session.participant not in people:
         return "participant not in participants.tsv"
+    consent = people[session.participant].video_consent
     try:
-        with MergedSession(session_files(data_dir, session)) as merged:
-            if not merged.metadata[0].completed:
-                return f"incomplete ({merged.metadata[0].end_reason})"
-            streams = read_streams(merged)
-    except LogError as e:
-        return "clock unsynchronised" if "unsynchronised" in str(e) else f"unreadable log ({e})"
-    except ValueError as e:
+        loaded = load_session(data_dir, session, frames=consent)
+        if not loaded.metadata.completed:
+            return f"incomplete ({loaded.metadata.end_reason})"
+        grid_ns = grid(loaded)
+        primary = labels[0]  # see primary_first
+        table = build_table(loaded, grid_ns, primary.regions, primary.deviance)
+        video = video_frames(loaded, grid_ns) if consent else []
+    except UnsynchronisedClockError:
+        return "clock unsynchronised"
+    except MissingStreamError as e:
         return f"missing stream ({e})"
-    primary = labels[0]  # see primary_first
-    table = build_table(streams, primary.regions, primary.deviance)
+    except LogError as e:
+        return f"unreadable log ({e})"
+    except JpegError as e:
+        return f"unreadable camera frame ({e})"
     if table.num_rows < MIN_ROWS:
         return f"too short ({table.num_rows} rows at 10 Hz)"
     kappa, double = None, None
     if len(labels) > 1:
-        from ommdb_label.belt_series import load_belt_series
-
-        series = load_belt_series(data_dir, session)
-        kappa = pair_agreement(
-            str(session),
-            (labels[0].annotator, labels[1].annotator),
-            series.t_s,
-            labels[0].regions,
-            labels[1].regions,
-        ).kappa4
+        kappa = session_agreement(loaded, labels).kappa4
         double = pa.table(
             {
                 "t": table.column("t"),
                 **{
-                    f"annotator_{k + 1}_phase4": build_table(streams, a.regions, a.deviance).column(
-                        "phase4"
+                    f"annotator_{k + 1}_phase4": pa.array(
+                        phase_codes(loaded, grid_ns, [*a.regions, *a.deviance]), type=pa.int8()
                     )
                     for k, a in enumerate(labels[:2])
                 },
@@ -115,9 +115,17 @@ def _one(
     name = f"{pseudo}_{session.condition}_{session.cadence}" + (
         f"_r{session.take}" if session.take > 1 else ""
     )
-    video = video_frames(streams) if people[session.participant].video_consent else []
     return _Built(
-        name, pseudo, session.condition, session.cadence, table, len(labels), kappa, double, video
+        name,
+        pseudo,
+        session.condition,
+        session.cadence,
+        table,
+        len(labels),
+        kappa,
+        double,
+        video,
+        loaded.hosts_seen,
     )
 
 
@@ -166,6 +174,8 @@ def build_release(
         f"# Build report of {root.name}\n\nIncluded: {len(built)} sessions.\n\n"
         f"Left out:\n{left_out}\nVideo left out (no consent):\n{no_video}"
     )
+    hosts = {host for b in built for host in b.hosts}
+    report.problems = verify_release(root, data_dir, recording_hosts=hosts)
     return report
 
 

@@ -10,12 +10,11 @@ import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 
+from ommdb_label.errors import InputError
+from ommdb_label.release.pseudonyms import KEY_MIN_LENGTH
+
 KEY_ENV = "OMMDB_PSEUDONYM_KEY"
 REQUIRED = ("title", "version_note", "authors", "license", "ethics_approval", "citation", "contact")
-
-
-class InputError(ValueError):
-    """A release input that cannot be used; one line naming the file and the fix."""
 
 
 @dataclass(frozen=True)
@@ -32,7 +31,7 @@ def read_participants(path: Path) -> dict[str, Participant]:
     except OSError as e:
         raise InputError(
             f"{path}: cannot read ({e.strerror}); the operator keeps it in the data folder"
-        ) from None
+        ) from e
     need = {"participant", "age", "gender", "video_consent"}
     if not rows or not need <= set(rows[0]):
         raise InputError(f"{path}: want tab-separated columns {', '.join(sorted(need))}")
@@ -57,11 +56,9 @@ def read_release_toml(path: Path) -> dict:
     try:
         info = tomllib.loads(path.read_text())
     except OSError as e:
-        raise InputError(
-            f"{path}: cannot read ({e.strerror}); see docs/dataset-format.md"
-        ) from None
+        raise InputError(f"{path}: cannot read ({e.strerror}); see docs/dataset-format.md") from e
     except tomllib.TOMLDecodeError as e:
-        raise InputError(f"{path}: not valid TOML ({e})") from None
+        raise InputError(f"{path}: not valid TOML ({e})") from e
     missing = [k for k in REQUIRED if k not in info]
     if missing:
         raise InputError(f"{path}: missing {', '.join(missing)}")
@@ -70,9 +67,10 @@ def read_release_toml(path: Path) -> dict:
 
 def pseudonym_key() -> bytes:
     key = os.environ.get(KEY_ENV, "")
-    if len(key) < 32:
+    if len(key) < KEY_MIN_LENGTH:
         raise InputError(
-            f"set {KEY_ENV} to a secret of at least 32 characters (openssl rand -hex 32); "
+            f"set {KEY_ENV} to a secret of at least {KEY_MIN_LENGTH} characters "
+            "(openssl rand -hex 32); "
             "keep it outside the release"
         )
     return key.encode()

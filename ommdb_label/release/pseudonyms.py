@@ -10,15 +10,19 @@ import hashlib
 import hmac
 import math
 
+from ommdb_label.errors import InputError
+
+KEY_MIN_LENGTH = 32  # characters of OMMDB_PSEUDONYM_KEY, e.g. `openssl rand -hex 32`
 PREFIX = "P"
 HEX_CHARS = 8
 AGE_BAND_YEARS = 3  # the study recruited 18-28 year olds (paper 3.3)
 
 
 def pseudonym(participant: str, key: bytes) -> str:
-    if len(key) < 16:
-        raise ValueError(
-            "the pseudonym key must be at least 16 bytes; make one with `openssl rand -hex 32`"
+    if len(key) < KEY_MIN_LENGTH:
+        raise InputError(
+            f"the pseudonym key must be at least {KEY_MIN_LENGTH} characters; "
+            "make one with `openssl rand -hex 32`"
         )
     digest = hmac.new(key, participant.encode(), hashlib.sha256).hexdigest()
     return f"{PREFIX}{digest[:HEX_CHARS]}"

@@ -4,31 +4,22 @@ with the sample's age so users can see staleness. Vectorised with searchsorted."
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import Protocol
 
 import numpy as np
 
 STEP_NS = 100_000_000  # 10 Hz
 
 
-@dataclass(frozen=True)
-class Stream:
+class Series(Protocol):
+    """A non-empty stream with non-decreasing times, as `log.session.Stream` is."""
+
     name: str
-    times_ns: np.ndarray  # int64, non-decreasing
-    values: np.ndarray  # one row per sample (1-D or 2-D)
-
-    def __post_init__(self) -> None:
-        if len(self.times_ns) == 0:
-            raise ValueError(f"stream {self.name} is empty")
-        if len(self.times_ns) != len(self.values):
-            raise ValueError(
-                f"stream {self.name}: {len(self.times_ns)} times, {len(self.values)} values"
-            )
-        if np.any(np.diff(self.times_ns) < 0):
-            raise ValueError(f"stream {self.name}: times go backwards")
+    times_ns: np.ndarray
+    values: np.ndarray
 
 
-def common_grid(streams: list[Stream], step_ns: int = STEP_NS) -> np.ndarray:
+def common_grid(streams: list[Series], step_ns: int = STEP_NS) -> np.ndarray:
     """Grid times (ns) from the latest first sample to the earliest last sample, inclusive."""
     start = max(int(s.times_ns[0]) for s in streams)
     stop = min(int(s.times_ns[-1]) for s in streams)
@@ -37,7 +28,7 @@ def common_grid(streams: list[Stream], step_ns: int = STEP_NS) -> np.ndarray:
     return np.arange(start, stop + 1, step_ns, dtype=np.int64)
 
 
-def asof(stream: Stream, grid_ns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def asof(stream: Series, grid_ns: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """(values at the grid, age in ns of each value); the grid must lie inside the stream."""
     index = np.searchsorted(stream.times_ns, grid_ns, side="right") - 1
     if len(index) and index[0] < 0:

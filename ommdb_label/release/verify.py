@@ -13,16 +13,20 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 
+from ommdb_label.phases import DEVIANT, PHASES3, PHASES4, UNLABELED
 from ommdb_label.release.inputs import read_participants
 
 PSEUDONYM = re.compile(r"P[0-9a-f]{8}")
 ABSOLUTE_PATH = re.compile(r"(?<![\w.])/(?:home|Users|root|tmp|work|mnt|media|var)/[\w.-]+")
-PHASE4 = {-2, -1, 0, 1, 2, 3}
-PHASE3 = {-2, -1, 0, 1, 2}
+PHASE4 = {DEVIANT, UNLABELED, *range(len(PHASES4))}
+PHASE3 = {DEVIANT, UNLABELED, *range(len(PHASES3))}
 
 
-def verify_release(root: Path, data_dir: Path | None = None) -> list[str]:
-    """Every problem found, as lines naming the file; empty when the release is sound."""
+def verify_release(
+    root: Path, data_dir: Path | None = None, recording_hosts: set[str] | None = None
+) -> list[str]:
+    """Every problem found, as lines naming the file; empty when the release is sound.
+    `recording_hosts` (the builder knows them) saves reading every log's metadata again."""
     problems = _checksums(root)
     sessions = (
         pq.read_table(root / "sessions.parquet").to_pylist()
@@ -39,7 +43,7 @@ def verify_release(root: Path, data_dir: Path | None = None) -> list[str]:
     problems += _video(root, {r["session"]: r["n_rows"] for r in sessions})
     problems += _croissant(root, sum(r["n_rows"] for r in sessions), len(sessions))
     problems += _hugging_face(root, sum(r["n_rows"] for r in sessions))
-    problems += _privacy(root, data_dir)
+    problems += _privacy(root, data_dir, recording_hosts)
     return problems
 
 
@@ -150,7 +154,8 @@ def _card_counts(root: Path, sessions: list[dict]) -> list[str]:
 
 
 def _video(root: Path, rows: dict[str, int]) -> list[str]:
-    from ommdb_label.release.video import JpegError, strip_metadata
+    from ommdb_label.errors import JpegError
+    from ommdb_label.release.video import strip_metadata
 
     problems = []
     for folder in sorted(p for p in (root / "video").glob("*") if p.is_dir()):
@@ -207,7 +212,9 @@ def _texts(path: Path) -> list[str]:
 
 
 def _recording_hosts(data_dir: Path) -> set[str]:
-    from ommdb_collect.log.reader import LogError, SessionLog
+    """The host names the logs under DATA/raw were recorded on (their metadata only)."""
+    from ommdb_collect.log.errors import LogError
+    from ommdb_collect.log.reader import SessionLog
 
     hosts = set()
     for path in (data_dir / "raw").glob("*/*.mcap"):
@@ -221,15 +228,16 @@ def _recording_hosts(data_dir: Path) -> set[str]:
     return hosts
 
 
-def _privacy(root: Path, data_dir: Path | None) -> list[str]:
+def _privacy(root: Path, data_dir: Path | None, hosts: set[str] | None) -> list[str]:
     """No original participant id, host name, user name or absolute path, anywhere."""
     needles = {socket.gethostname(): "the host name", getpass.getuser(): "the user name"}
     if data_dir is not None and (data_dir / "participants.tsv").exists():
         for pid in read_participants(data_dir / "participants.tsv"):
             needles[pid] = f"the original participant id {pid}"
-    if data_dir is not None:  # the recording hosts' names, from the logs themselves
-        for host in _recording_hosts(data_dir):
-            needles.setdefault(host, f"the recording host name {host}")
+    if hosts is None and data_dir is not None:  # the recording hosts, from the logs themselves
+        hosts = _recording_hosts(data_dir)
+    for host in hosts or ():
+        needles.setdefault(host, f"the recording host name {host}")
     patterns = {
         what: re.compile(rf"(?<![A-Za-z0-9]){re.escape(needle)}(?![A-Za-z0-9])")
         for needle, what in needles.items()

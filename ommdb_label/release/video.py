@@ -5,13 +5,11 @@ from __future__ import annotations
 
 import struct
 
+from ommdb_label.errors import JpegError
+
 SOI, EOI, SOS = b"\xff\xd8", b"\xff\xd9", 0xDA
 FRAME_HEADERS = set(range(0xC0, 0xD0)) - {0xC4, 0xC8, 0xCC}  # SOF0..SOF15
 KEEP = FRAME_HEADERS | {0xC4, 0xDB, 0xDD}  # + Huffman tables, quantisation tables, restart interval
-
-
-class JpegError(ValueError):
-    pass
 
 
 def strip_metadata(jpeg: bytes) -> bytes:

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from devices.belt import FakeBelt
-from devices.camera import FakeCamera
 from devices.clock import NS_PER_S, ManualClock, ScaledClock
-from devices.imu import FakeImu
+from devices.fake.belt import FakeBelt
+from devices.fake.camera import FakeCamera
+from devices.fake.imu import FakeImu
 from devices.pacing import Ticker
 from devices.simulation.egomotion import LapMotion
 from devices.simulation.participant import Instruction, ParticipantTraits, SimulatedParticipant

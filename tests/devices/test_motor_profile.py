@@ -4,7 +4,8 @@ import threading
 import pytest
 
 from devices.clock import NS_PER_S, ManualClock
-from devices.motor import FakeBodyMotor, MotorCalibration, TimedMove, profile_times_ms
+from devices.fake.motor import FakeBodyMotor
+from devices.motor import MotorCalibration, TimedMove, profile_times_ms
 
 
 def brute_force_position(move: TimedMove, t_s: float, steps: int = 20000) -> float:

@@ -328,3 +328,17 @@ def test_inspect_bad_file_one_line_exit_1(tmp_path):
     assert len(done.stderr.strip().splitlines()) == 1 and "junk.mcap" in done.stderr
     missing = collect("inspect", str(tmp_path / "none.mcap"))
     assert missing.returncode == 1 and "none.mcap" in missing.stderr
+
+
+def test_debug_shows_the_cause_after_the_one_line(tmp_path):
+    junk = tmp_path / "junk.mcap"
+    junk.write_bytes(b"not an mcap file at all")
+    plain = collect("inspect", str(junk))
+    debug = collect("--debug", "inspect", str(junk))
+    assert plain.returncode == debug.returncode == 1
+    first = plain.stderr.strip().splitlines()
+    assert len(first) == 1 and first[0].startswith("error: ") and "Traceback" not in plain.stderr
+    lines = debug.stderr.strip().splitlines()
+    assert lines[0] == first[0] and lines[1] == "Traceback (most recent call last):"
+    assert "The above exception was the direct cause" in debug.stderr  # the cause is kept
+    assert lines[-1].startswith("ommdb_collect.log.errors.LogError: ")

@@ -1,4 +1,5 @@
-"""Ctrl+C or SIGTERM mid-session: stops within a second, the log is finished and readable."""
+"""Ctrl+C, SIGTERM or SIGHUP (a dropped ssh connection) mid-session: stops within a second,
+the log is finished and readable."""
 
 import signal
 import time
@@ -10,7 +11,7 @@ from tests.conftest import collect_popen
 from tests.ommdb_collect.mcap_read import read_raw
 
 
-@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM])
+@pytest.mark.parametrize("signum", [signal.SIGINT, signal.SIGTERM, signal.SIGHUP])
 def test_signal_finishes_an_incomplete_log(data_dir, signum):
     proc = collect_popen(
         "run",

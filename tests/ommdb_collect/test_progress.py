@@ -3,8 +3,8 @@ import threading
 from rich.console import Console
 
 from devices.clock import ManualClock
-from devices.motor import FakeBodyMotor
-from devices.speaker import FakeSpeaker
+from devices.fake.motor import FakeBodyMotor
+from devices.fake.speaker import FakeSpeaker
 from ommdb_collect.progress import progress_view
 from ommdb_collect.recorder import DeviceStats
 from protocols.cadence import parse_cadence

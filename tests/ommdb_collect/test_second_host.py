@@ -5,10 +5,11 @@ import sys
 
 import pytest
 
-from ommdb_collect.log.merge import MergedSession, session_files
-from ommdb_collect.log.reader import LogError
-from ommdb_collect.session import SessionId
+from ommdb_collect.log.errors import LogError
+from ommdb_collect.log.layout import SessionId, session_files
+from ommdb_collect.log.session import read_session
 from tests.conftest import collect, record_fake
+from tests.ommdb_collect.mcap_read import read_raw
 
 SESSION = "101_breathing-lap_4444"
 
@@ -38,17 +39,17 @@ def record_both(data_dir, env):
 def test_two_hosts_merge_into_one_timeline(data_dir, synced_env):
     paths = record_both(data_dir, synced_env)
     assert [p.name for p in paths] == [f"{SESSION}.mcap", f"{SESSION}.laptop.mcap"]
-    with MergedSession(paths) as merged:
-        assert all(m.clock_synchronised for m in merged.metadata)
-        assert merged.metadata[1].protocol == {} and merged.metadata[1].session_id == SESSION
-        belt = list(merged.messages(["/belt/force"]))
-    times = [hm.message.log_time_ns for hm in belt]
-    assert times == sorted(times)
-    per_file = {}
-    for hm in belt:
-        per_file[hm.message.sequence] = per_file.get(hm.message.sequence, 0) + 1
-    assert max(per_file.values()) == 2  # both hosts' belts are in the one timeline
-    assert len(belt) > 2 * 12 * 20 * 0.95
+    session = read_session(paths)
+    assert all(log.metadata.clock_synchronised for log in session.logs)
+    laptop = session.logs[1].metadata
+    assert laptop.protocol == {} and laptop.session_id == SESSION and laptop.host == "laptop"
+    # one host per stream: the one that recorded most of it, counted with the plain reader
+    counts = {log.host: len(read_raw(log.path)[0]["/belt/force"]) for log in session.logs}
+    belt = session.streams["belt"]
+    assert belt.host == max(counts, key=counts.get) and len(belt) == max(counts.values())
+    assert len(belt) > 12 * 20 * 0.95
+    assert list(belt.times_ns) == sorted(belt.times_ns)
+    assert session.origin_ns == session.logs[0].metadata.started_ns
 
 
 def test_a_host_file_is_never_overwritten(data_dir, synced_env):
@@ -78,9 +79,8 @@ def test_unsynchronised_logs_are_not_merged(data_dir, tmp_path):
     env = {**os.environ, "PATH": f"{os.path.dirname(sys.executable)}:/usr/bin:/bin"}
     paths = record_both(data_dir, env)
     with pytest.raises(LogError, match="unsynchronised clock"):
-        MergedSession(paths)
-    with MergedSession(paths[:1]) as one:  # a single host needs no agreement
-        assert len(list(one.messages(["/protocol/cue"]))) == 3
+        read_session(paths)
+    assert len(read_session(paths[:1]).cues) == 3  # a single host needs no agreement
 
 
 def test_a_bad_session_id_is_a_usage_error(data_dir):
@@ -106,5 +106,4 @@ def test_a_recovered_copy_stands_in_for_its_damaged_log(data_dir, synced_env):
     assert collect("recover", str(robot)).returncode == 0
     files = session_files(data_dir, SessionId.parse(SESSION))
     assert [p.name for p in files] == [f"{SESSION}.recovered.mcap", f"{SESSION}.laptop.mcap"]
-    with MergedSession(files) as merged:
-        assert len(list(merged.messages(["/belt/force"]))) > 12 * 20
+    assert len(read_session(files).streams["belt"]) > 12 * 20

@@ -1,4 +1,4 @@
-from ommdb_collect.session import SessionId
+from ommdb_collect.log.layout import SessionId
 from ommdb_label.overlap import pick_overlap
 from protocols.cadence import CADENCE_NAMES
 from protocols.conditions import CONDITIONS

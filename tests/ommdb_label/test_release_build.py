@@ -3,14 +3,15 @@
 import hashlib
 import subprocess
 
+import numpy as np
 import pyarrow.parquet as pq
 import pytest
 
-from ommdb_collect.session import SessionId
-from ommdb_label.belt_series import load_belt_series
+from ommdb_collect.log.layout import SessionId
+from ommdb_collect.log.session import load_session
 from ommdb_label.cleaning import Cleaned
 from ommdb_label.label_store import write_labels
-from ommdb_label.phases import DEVIANCE
+from ommdb_label.phases import DEVIANCE, PHASES4
 from ommdb_label.truth import true_regions
 from tests.conftest import record_fake
 from tests.ommdb_label.conftest import label
@@ -40,8 +41,7 @@ def data(tmp_path_factory):
     record_fake(folder, "103", "breathing-lap", "323", "--duration", "30")  # left unlabeled
     for participant, condition, cadence in CASES:
         session = f"{participant}_{condition}_{cadence}"
-        series = load_belt_series(folder, SessionId.parse(session))
-        truth = true_regions(series)
+        truth = true_regions(load_session(folder, SessionId.parse(session)))
         cleaned = Cleaned(
             [r for r in truth if r.label != DEVIANCE], [r for r in truth if r.label == DEVIANCE]
         )
@@ -164,3 +164,47 @@ def test_an_existing_release_is_never_overwritten(data, tmp_path):
     assert build(data, tmp_path / "out").returncode == 0
     again = build(data, tmp_path / "out")
     assert again.returncode == 1 and "exists; nothing is overwritten" in again.stderr
+
+
+def test_the_task_cue_channel_and_the_release_cue_phase_agree(data):
+    """Both come from the one cue timeline: at every 10 Hz grid time the release's cue equals
+    the task's cue at a belt sample within one belt period; after the last cue's planned end
+    both say no cue (-1), across the body's rest move."""
+    from ommdb_label.release.session_table import build_table, grid
+    from ommdb_label.tasks import build_task
+
+    for participant, condition, cadence in CASES:
+        session = load_session(data, SessionId.parse(f"{participant}_{condition}_{cadence}"))
+        belt = build_task(session, False)["data"]["belt"]
+        task_t, task_cue = np.array(belt["time"]), np.array(belt["cue"])
+        grid_ns = grid(session)
+        release_cue = build_table(session, grid_ns, [], []).column("cue_phase").to_numpy()
+        grid_t = session.seconds(grid_ns)
+        for g, code in zip(grid_t, release_cue, strict=True):
+            near = task_cue[np.abs(task_t - g) <= 0.05 + 1e-6]
+            assert code in near, f"{session.id} at {g:.2f} s: release {code}, task {near}"
+        last = session.cues[-1]
+        end = session.seconds(last.actual_start_ns) + last.planned_duration_s
+        assert grid_t[-1] > end + 1.0  # the rest move is inside the grid
+        assert set(release_cue[grid_t > end + 0.05]) == {-1}
+        assert set(task_cue[task_t > end + 0.05]) == {-1}
+        assert release_cue[np.abs(grid_t - (end - 0.5)) < 0.05][0] == PHASES4.index(last.phase)
+
+
+def test_a_build_opens_each_log_once(data, tmp_path, monkeypatch):
+    """The release, kappa and verify share one decoded session: one open per log file."""
+    from ommdb_collect.log import reader
+    from ommdb_label.release.build import build_release
+
+    opened = []
+    original = reader.SessionLog.__init__
+
+    def counting(self, path):
+        opened.append(path.name)
+        original(self, path)
+
+    monkeypatch.setattr(reader.SessionLog, "__init__", counting)
+    report = build_release(data, tmp_path / "out", "1.0.0", KEY.encode(), jobs=1)
+    assert report.problems == [] and len(report.included) == 4
+    labeled = sorted(f"{p}_{c}_{k}.mcap" for p, c, k in CASES)
+    assert sorted(opened) == labeled

@@ -17,7 +17,7 @@ def test_pseudonyms_are_keyed_stable_and_reveal_nothing():
     assert pseudonym("101", KEY) != pseudonym("101", KEY[::-1])
     assert re.fullmatch(r"P[0-9a-f]{8}", pseudonym("101", KEY))
     assert len({pseudonym(str(i), KEY) for i in range(1000)}) == 1000
-    with pytest.raises(ValueError, match="at least 16 bytes"):
+    with pytest.raises(ValueError, match="at least 32 characters"):
         pseudonym("101", b"short")
 
 

@@ -1,7 +1,13 @@
 import numpy as np
 import pytest
 
-from ommdb_label.release.resample import STEP_NS, Stream, asof, common_grid
+from ommdb_collect.log.session import Stream as SessionStream
+from ommdb_label.release.resample import STEP_NS, asof, common_grid
+
+
+def Stream(name, times, values):
+    values = np.asarray(values, dtype=float)
+    return SessionStream(name, "robot", ("v",), np.asarray(times), values.reshape(len(times), -1))
 
 
 def brute_force(times, values, t):
@@ -36,15 +42,13 @@ def test_asof_equals_a_brute_force_lookup_on_irregular_streams(seed):
             assert np.array_equal(values[k], want) and age[k] == want_age
 
 
-def test_grid_edges_and_bad_streams():
+def test_grid_edges_and_a_stream_that_starts_late():
     a = Stream("a", np.array([0, 100_000_000, 250_000_000]), np.array([1.0, 2.0, 3.0]))
     b = Stream("b", np.array([50_000_000, 400_000_000]), np.array([7.0, 8.0]))
     grid = common_grid([a, b])
     assert list(grid) == [50_000_000, 150_000_000, 250_000_000]
     values, age = asof(a, grid)
-    assert list(values) == [1.0, 2.0, 3.0] and list(age) == [50_000_000, 50_000_000, 0]
+    assert list(values[:, 0]) == [1.0, 2.0, 3.0] and list(age) == [50_000_000, 50_000_000, 0]
     assert len(common_grid([a, Stream("late", np.array([300_000_000]), np.array([0.0]))])) == 0
-    with pytest.raises(ValueError, match="backwards"):
-        Stream("x", np.array([2, 1]), np.array([0, 0]))
-    with pytest.raises(ValueError, match="empty"):
-        Stream("x", np.array([], dtype=np.int64), np.array([]))
+    with pytest.raises(ValueError, match="starts after the grid"):
+        asof(Stream("late", np.array([300_000_000]), np.array([0.0])), grid)

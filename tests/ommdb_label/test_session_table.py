@@ -3,11 +3,11 @@
 import numpy as np
 import pytest
 
-from ommdb_collect.log.merge import MergedSession, session_files
-from ommdb_collect.session import SessionId
+from ommdb_collect.log.layout import SessionId, session_files
+from ommdb_collect.log.session import load_session
 from ommdb_label.agreement import discretise
 from ommdb_label.phases import DEVIANT, Region
-from ommdb_label.release.session_table import build_table, read_streams
+from ommdb_label.release.session_table import build_table, grid
 from tests.conftest import record_fake
 from tests.ommdb_collect.mcap_read import json_payloads, read_raw
 
@@ -22,10 +22,9 @@ def log(tmp_path_factory):
 def test_rows_are_the_latest_samples_at_or_before_each_grid_time(log):
     data, session = log
     paths = session_files(data, session)
-    with MergedSession(paths) as merged:
-        streams = read_streams(merged)
+    loaded = load_session(data, session)
     labels = [Region(4.0, 8.0, "inhale"), Region(8.0, 12.0, "top-hold")]
-    table = build_table(streams, labels, [Region(9.0, 10.0, "deviance")])
+    table = build_table(loaded, grid(loaded), labels, [Region(9.0, 10.0, "deviance")])
     t = table.column("t").to_numpy()
     assert t[0] == 0 and np.allclose(np.diff(t), 0.1)
     # independently: the belt as written, read with the plain mcap reader
@@ -47,7 +46,7 @@ def test_rows_are_the_latest_samples_at_or_before_each_grid_time(log):
             (when - latest[0]) / 1e9, abs=1e-4
         )
     phase4 = table.column("phase4").to_numpy()
-    label_t = (grid0 - streams.origin_ns) / 1e9 + t
+    label_t = (grid0 - loaded.origin_ns) / 1e9 + t
     expected = discretise(label_t, [*labels, Region(9.0, 10.0, "deviance")])
     assert np.array_equal(phase4, expected)
     assert (phase4 == DEVIANT).sum() == pytest.approx(10, abs=1)

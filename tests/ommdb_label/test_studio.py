@@ -14,8 +14,9 @@ import pytest
 from label_studio_sdk import LabelStudio
 from sklearn.metrics import cohen_kappa_score
 
-from ommdb_collect.session import SessionId
-from ommdb_label.belt_series import load_belt_series
+from ommdb_collect.log.layout import SessionId
+from ommdb_collect.log.session import load_session
+from ommdb_label.belt_series import belt_series
 from tests.conftest import record_fake
 from tests.ommdb_label.conftest import free_port, label
 
@@ -91,7 +92,7 @@ def test_agreement_kappa_equals_scikit_learn(labeled):
     report = json.loads(outputs[4].stdout)
     assert len(report["sessions"]) == 2
     for pair in report["sessions"]:
-        series = load_belt_series(data, SessionId.parse(pair["session"]))
+        series = belt_series(load_session(data, SessionId.parse(pair["session"])))
         codes = []
         for annotator in pair["annotators"]:
             path = data / "labels" / pair["session"] / f"{annotator.replace('@', '_')}.json"

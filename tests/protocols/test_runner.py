@@ -3,8 +3,8 @@ import threading
 import pytest
 
 from devices.clock import NS_PER_S, ManualClock
-from devices.motor import FakeBodyMotor
-from devices.speaker import FakeSpeaker
+from devices.fake.motor import FakeBodyMotor
+from devices.fake.speaker import FakeSpeaker
 from protocols.cadence import Phase, parse_cadence
 from protocols.conditions import parse_condition
 from protocols.runner import ProtocolRunner, ProtocolSettings, placement_instruction

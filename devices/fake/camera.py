@@ -1,0 +1,62 @@
+"""The fake head camera: renders the simulated participant at 30 fps."""
+
+from __future__ import annotations
+
+import threading
+from collections.abc import Callable
+
+import numpy as np
+
+from devices.base import DeviceInfo, NoticeBoard, Sample
+from devices.camera import FPS, HEIGHT, WIDTH, Frame
+from devices.clock import Clock, realtime_offset_ns
+from devices.pacing import Ticker
+from devices.simulation.scene import SyntheticScene
+
+BUFFER_COUNT = 6  # picamera2's default for video configurations
+
+
+class FakeCamera:
+    """Renders the simulated participant at 30 fps into a ring of `buffer_count` frames;
+    a reader that falls further behind loses frames, as with a real sensor, and the gap shows
+    in the sensor timestamps. A rig on a faster clock gives it proportionally more buffers,
+    so host scheduling hiccups do not become drops that the real camera would not have."""
+
+    name = "camera"
+    nominal_rate_hz = FPS
+
+    def __init__(
+        self,
+        clock: Clock,
+        scene: SyntheticScene,
+        offsets_px: Callable[[int], tuple[float, float, float]],
+        seed: int = 0,
+        buffer_count: int = BUFFER_COUNT,
+        interrupt: threading.Event | None = None,
+    ) -> None:
+        self.interrupt = interrupt
+        self.clock = clock
+        self.notices = NoticeBoard()
+        self.scene = scene
+        self.offsets_px = offsets_px
+        self._ticker = Ticker(clock, FPS, buffer=buffer_count)
+        self._rng = np.random.default_rng(seed)
+
+    def open(self) -> DeviceInfo:
+        self.scene.prewarm(self.interrupt)
+        return DeviceInfo(
+            "fake imx219", "FAKE-CAM-0", {"width": WIDTH, "height": HEIGHT, "fps": FPS}
+        )
+
+    def read(self, stop: threading.Event) -> Sample[Frame] | None:
+        tick = self._ticker.wait(stop)
+        if tick is None:
+            return None
+        # Exposure jitter of a real sensor: a few microseconds around the nominal period.
+        sensor_ns = tick.monotonic_ns + int(self._rng.normal(0, 20_000))
+        taken_ns = sensor_ns + realtime_offset_ns(self.clock)
+        jpeg = self.scene.render(*self.offsets_px(taken_ns))
+        return Sample(taken_ns, Frame(jpeg, WIDTH, HEIGHT, sensor_ns))
+
+    def close(self) -> None:
+        pass

@@ -1,0 +1,121 @@
+"""The built-in fake robot: simulated devices around one simulated participant."""
+
+from __future__ import annotations
+
+import threading
+import zlib
+from dataclasses import asdict
+from typing import Any
+
+import numpy as np
+
+from devices.base import SensorDevice
+from devices.clock import Clock
+from devices.fake.belt import FakeBelt
+from devices.fake.camera import BUFFER_COUNT, FakeCamera
+from devices.fake.imu import FakeImu
+from devices.fake.motor import FakeBodyMotor
+from devices.fake.speaker import FakeSpeaker
+from devices.simulation.egomotion import LapMotion
+from devices.simulation.participant import Instruction, ParticipantTraits, SimulatedParticipant
+from devices.simulation.scene import SyntheticScene
+from devices.simulation.world import BeltFit, SimulatedWorld
+from ommdb_collect.clock_sync import ChronyTracking, ClockError, SimulatedTracking, read_chrony
+from ommdb_collect.rig import Rig
+from protocols.cadence import Phase
+from protocols.conditions import Condition, Placement
+from protocols.schedule import PlannedPhase
+
+LAP_SHAKE_PX = 3
+
+
+class SimulatedParticipantLink:
+    """The rig's side of the simulated participant: cue times in, true phases out. The
+    simulator gets plain breathing instructions and knows nothing of cadences."""
+
+    def __init__(self, participant: SimulatedParticipant) -> None:
+        self.participant = participant
+
+    def start_cadence(self, t0_ns: int, schedule: list[PlannedPhase]) -> None:
+        self.participant.begin(t0_ns, breathing_instructions(schedule))
+
+    def truth(self) -> list[dict[str, Any]]:
+        return [asdict(p) for p in self.participant.true_phases()]
+
+
+def breathing_instructions(schedule: list[PlannedPhase]) -> list[Instruction]:
+    """What the schedule asks of a participant: full by the end of an inhale and a top hold,
+    empty by the end of an exhale and a bottom hold."""
+    full = (Phase.INHALE, Phase.TOP_HOLD)
+    return [Instruction(p.start_s, p.duration_s, 1.0 if p.phase in full else 0.0) for p in schedule]
+
+
+def participant_seed(participant: str) -> int:
+    """One person's traits are the same in all their sessions."""
+    return zlib.crc32(participant.encode())
+
+
+def fake_rig(
+    clock: Clock,
+    condition: Condition,
+    participant: str,
+    session_seed: int,
+    interrupt: threading.Event | None = None,
+) -> Rig:
+    """The simulated robot; `interrupt` cuts short the camera's prewarm when set."""
+    person_seed = participant_seed(participant)
+    rng = np.random.default_rng(person_seed)
+    traits = ParticipantTraits.sample(rng)
+    fit = BeltFit(
+        baseline_n=float(rng.uniform(2.5, 6.0)),
+        gain_n=float(rng.uniform(4.0, 9.0)),
+        drift_n_per_min=float(rng.uniform(0.1, 0.5)),
+    )
+    person = SimulatedParticipant(traits, seed=session_seed)
+    motor = FakeBodyMotor(clock, seed=session_seed + 1)
+    lap = LapMotion(session_seed + 2) if condition.placement is Placement.LAP else None
+    world = SimulatedWorld(
+        person,
+        lap,
+        motor.position_mm_at_realtime,
+        motor.acceleration_mm_s2_at_realtime,
+        fit,
+        origin_ns=clock.realtime_ns(),
+    )
+    shake = LAP_SHAKE_PX if lap is not None else 0
+    scene = SyntheticScene(seed=person_seed, max_shake_px=shake)
+    sensors: list[SensorDevice] = [
+        FakeCamera(
+            clock,
+            scene,
+            world.camera_offsets_px,
+            session_seed + 3,
+            buffer_count=round(BUFFER_COUNT * max(1.0, getattr(clock, "speed", 1.0))),
+            interrupt=interrupt,
+        ),
+        FakeImu(clock, world.imu_motion, session_seed + 4),
+        motor,
+        FakeBelt(clock, world.belt_force_n, session_seed + 5),
+    ]
+    warnings = []
+    try:
+        read_chrony()
+        sensors.append(ChronyTracking(clock))
+    except ClockError as e:
+        sensors.append(SimulatedTracking(clock, session_seed + 6))
+        warnings.append(f"{e}: clock sync not checked, tracking is simulated")
+    return Rig(
+        name="fake",
+        sensors=sensors,
+        speaker=FakeSpeaker(clock),
+        body=motor,
+        requires_sync=False,
+        world=SimulatedParticipantLink(person),
+        warnings=warnings,
+        description={
+            "rig": "fake",
+            "participant_traits": traits.__dict__,
+            "belt_fit": fit.__dict__,
+            "session_seed": session_seed,
+        },
+    )

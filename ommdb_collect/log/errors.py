@@ -1,0 +1,23 @@
+"""The log format's one exception root."""
+
+from __future__ import annotations
+
+
+class LogError(Exception):
+    """A log or session that cannot be read; the message names the file and the fix."""
+
+    exit_code = 1
+
+
+class SessionIdError(LogError, ValueError):
+    """A malformed session id: a usage error where it was typed on a command line."""
+
+    exit_code = 2
+
+
+class UnsynchronisedClockError(LogError):
+    """Logs of several hosts, one recorded with an unsynchronised clock: they cannot merge."""
+
+
+class MissingStreamError(LogError):
+    """A stream a reader needs is missing from the session or empty."""

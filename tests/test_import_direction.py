@@ -1,0 +1,124 @@
+"""The arrows between packages point one way (DESIGN.md 2, docs/architecture.md). Every import
+of every module, lazy ones inside functions included, is checked against the rules."""
+
+from __future__ import annotations
+
+import ast
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[1]
+OURS = ("devices", "protocols", "ommdb_collect", "ommdb_label", "ommdb_model")
+
+
+def _inside(name: str, package: str) -> bool:
+    return name == package or name.startswith(package + ".")
+
+
+def allowed(importer: str, imported: str) -> bool:
+    """May module `importer` import module `imported` (both ours)?"""
+    if _inside(importer, "ommdb_collect.log"):
+        return _inside(imported, "ommdb_collect.log")
+    if _inside(importer, "devices.simulation"):
+        return _inside(imported, "devices.simulation") or imported == "devices.clock"
+    if _inside(importer, "devices.fake"):
+        return _inside(imported, "devices")
+    if _inside(importer, "devices"):  # a real driver never pulls in the simulator or a fake
+        return _inside(imported, "devices") and not any(
+            _inside(imported, p) for p in ("devices.simulation", "devices.fake")
+        )
+    if _inside(importer, "protocols"):
+        return _inside(imported, "protocols") or imported in ("devices.clock", "devices.base")
+    if _inside(importer, "ommdb_collect"):
+        return any(_inside(imported, p) for p in ("devices", "protocols", "ommdb_collect"))
+    if _inside(importer, "ommdb_label"):
+        return (
+            _inside(imported, "ommdb_label")
+            or _inside(imported, "ommdb_collect.log")
+            or imported == "ommdb_collect.console"
+        )
+    if _inside(importer, "ommdb_model"):
+        return _inside(imported, "ommdb_model")
+    return True
+
+
+def module_name(root: Path, path: Path) -> str:
+    parts = list(path.relative_to(root).with_suffix("").parts)
+    return ".".join(parts[:-1] if parts[-1] == "__init__" else parts)
+
+
+def _is_module(root: Path, name: str) -> bool:
+    base = root.joinpath(*name.split("."))
+    return base.with_suffix(".py").exists() or (base / "__init__.py").exists()
+
+
+def imports_of(root: Path, path: Path) -> list[tuple[int, str]]:
+    """(line, module) of every import of one of our packages in the file."""
+    me = module_name(root, path)
+    found = []
+    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+        if isinstance(node, ast.Import):
+            found += [(node.lineno, a.name) for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            base = node.module or ""
+            if node.level:
+                package = me.split(".")[: -node.level] if path.name != "__init__.py" else None
+                package = package if package is not None else me.split(".")[: 1 - node.level]
+                base = ".".join([*package, *([base] if base else [])])
+            for alias in node.names:
+                full = f"{base}.{alias.name}"
+                found.append((node.lineno, full if _is_module(root, full) else base))
+    return [(line, name) for line, name in found if name.split(".")[0] in OURS]
+
+
+def violations(root: Path) -> list[str]:
+    out = []
+    for package in OURS:
+        for path in sorted((root / package).rglob("*.py")):
+            importer = module_name(root, path)
+            for line, imported in imports_of(root, path):
+                if not allowed(importer, imported):
+                    out.append(f"{path.relative_to(root)}:{line}: {importer} -> {imported}")
+    return out
+
+
+def test_every_import_points_the_right_way():
+    assert violations(REPO) == []
+
+
+def test_a_planted_back_edge_is_found(tmp_path):
+    files = {
+        "devices/__init__.py": "",
+        "devices/base.py": "",
+        "devices/belt.py": "import devices.base\nfrom devices.simulation import world\n",
+        "devices/simulation/__init__.py": "",
+        "devices/simulation/world.py": "",
+        "protocols/__init__.py": "",
+        "protocols/schedule.py": "def f():\n    from devices.simulation.world import X\n",
+        "ommdb_collect/__init__.py": "",
+        "ommdb_collect/rig.py": "",
+        "ommdb_collect/log/__init__.py": "",
+        "ommdb_collect/log/channels.py": "from devices.belt import BeltReading\n",
+        "ommdb_collect/log/merge.py": "from ..rig import Rig\nfrom . import channels\n",
+        "ommdb_label/__init__.py": "",
+        "ommdb_label/cli.py": "from ommdb_collect.rig import Rig\nimport ommdb_collect.log\n",
+    }
+    for rel, text in files.items():
+        (tmp_path / rel).parent.mkdir(parents=True, exist_ok=True)
+        (tmp_path / rel).write_text(text)
+    assert violations(tmp_path) == [
+        "devices/belt.py:2: devices.belt -> devices.simulation.world",
+        "protocols/schedule.py:2: protocols.schedule -> devices.simulation.world",
+        "ommdb_collect/log/channels.py:1: ommdb_collect.log.channels -> devices.belt",
+        "ommdb_collect/log/merge.py:1: ommdb_collect.log.merge -> ommdb_collect.rig",
+        "ommdb_label/cli.py:1: ommdb_label.cli -> ommdb_collect.rig",
+    ]
+
+
+def test_the_log_vocabulary_agrees_with_the_protocol():
+    from ommdb_collect.log import vocabulary
+    from protocols.cadence import CADENCE_NAMES, PHASE_ORDER
+    from protocols.conditions import CONDITIONS
+
+    assert tuple(CONDITIONS) == vocabulary.CONDITIONS
+    assert vocabulary.CADENCES == CADENCE_NAMES
+    assert tuple(p.value for p in PHASE_ORDER) == vocabulary.PHASES
