@@ -10,8 +10,9 @@ import time
 
 import numpy as np
 
+from ommdb_collect.log.session import Stream
 from ommdb_label.agreement import discretise, pair_agreement
-from ommdb_label.release.resample import Stream, asof, common_grid
+from ommdb_label.release.resample import asof, common_grid
 from ommdb_label.segmenter import segment
 
 
@@ -20,7 +21,7 @@ def session_streams(rng: np.random.Generator) -> list[Stream]:
     for name, rate in (("belt", 20), ("imu", 24), ("motor", 21), ("camera", 30)):
         n = int(rate * 95)
         times = np.cumsum(rng.exponential(1e9 / rate, n).astype(np.int64) + 1)
-        streams.append(Stream(name, times, rng.normal(size=(n, 3))))
+        streams.append(Stream(name, "robot", ("a", "b", "c"), times, rng.normal(size=(n, 3))))
     return streams
 
 

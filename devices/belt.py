@@ -1,13 +1,14 @@
 """The Vernier Go Direct respiration belt: chest force in newtons at 20 Hz.
 
-godirect hands out values without timestamps, so every driver stamps sample i at
-start + i x period (DESIGN.md 4)."""
+godirect hands out values without timestamps; the real driver stamps them from their
+packets' arrival times, the fake one at start + i x period (DESIGN.md 4)."""
 
 from __future__ import annotations
 
 import threading
 from dataclasses import dataclass
 
+from devices.arrival_clock import ArrivalClock
 from devices.base import DeviceError, DeviceInfo, NoticeBoard, Sample
 from devices.clock import Clock
 
@@ -22,21 +23,27 @@ class BeltReading:
 
 FORCE_SENSOR = 1
 LATE_AFTER_S = 0.2  # a packet this late is reported
-MISSING_AFTER_S = 0.6  # past this, samples were lost, not late: the stamps are re-anchored
 READ_TIMEOUT_MS = 1000
 RECONNECT_EVERY_S = 2.0
+PERIOD_NS = PERIOD_MS * 1_000_000
+BEHIND_NS = PERIOD_NS // 5  # a packet this soon after the one before was queued behind it
+BLE_REFUSED = (
+    "belt: BLE is not supported: godirect 1.1.4 imports bleak.discover, which current bleak no "
+    "longer has, and runs asyncio.get_event_loop() in the calling thread, which fails in the "
+    "recorder's worker threads; use USB (docs/decisions.md)"
+)
 
 
 class GoDirectBelt:
-    """The Vernier Go Direct Respiration Belt (GDX-RB) through `godirect`, over USB or BLE.
+    """The Vernier Go Direct Respiration Belt (GDX-RB) through `godirect`, over USB.
 
     godirect's blocking `read()` appends each packet's values to the sensor's `values` list
-    and gives no timestamps. The belt samples on its own clock every 50 ms from `start()`, so
-    value i is stamped start + i x 50 ms. A packet that `read()` had to wait for, yet whose
-    values are much older than their stamps say, means packets were lost: the count is moved
-    forward so later stamps stay true, and the gap is logged. A backlog that piled up while
-    this thread was slow is only late. A read that times out is a dropout (BLE range, a pulled
-    cable): the driver reconnects, re-anchors the start and logs both.
+    and gives no timestamps. The belt samples on its own clock every 50 ms, so value i is
+    stamped from the packets' arrival times (`ArrivalClock`): the lower envelope of
+    arrival - i x period, which a late packet cannot move and a lost one moves the index past.
+    A read that times out, or that raises OSError as cython-hidapi does when the cable is
+    pulled, is a dropout: the driver reopens the belt (an open can fail with OSError while
+    udev applies the permissions, and is retried), starts the timing afresh and logs both.
     """
 
     name = "belt"
@@ -49,15 +56,18 @@ class GoDirectBelt:
         device_name: str | None = None,
         library: object | None = None,
     ) -> None:
-        if transport not in ("usb", "ble"):
-            raise ValueError(f"belt transport must be usb or ble, got {transport!r}")
+        if transport == "ble":
+            raise DeviceError(BLE_REFUSED)
+        if transport != "usb":
+            raise DeviceError(f"belt: transport must be usb, got {transport!r}")
         self.clock = clock
         self.notices = NoticeBoard()
         self.transport, self.device_name = transport, device_name
         self._library = library
         self._godirect = self._device = self._sensor = None
-        self._pending: list[float] = []
-        self._start_ns = 0
+        self._ready: list[tuple[int, float]] = []  # (sample index, value), to hand out
+        self._suspect: tuple[int, list[float]] | None = None  # a packet that came too late
+        self._timing = ArrivalClock(PERIOD_NS)
         self._index = 0
         self.missing = self.late = self.reconnects = 0
 
@@ -65,12 +75,13 @@ class GoDirectBelt:
         from devices.hardware import require
 
         library = self._library if self._library is not None else require("godirect", "belt")
-        self._godirect = library.GoDirect(
-            use_ble=self.transport == "ble", use_usb=self.transport == "usb"
-        )
-        device = self._connect()
+        self._godirect = library.GoDirect(use_ble=False, use_usb=True)
+        try:
+            device = self._connect()
+        except DeviceError:
+            device = self._connect()  # udev may still be applying the permissions: once more
         return DeviceInfo(
-            str(getattr(device, "name", "GDX-RB")),
+            f"{getattr(device, 'name', 'GDX-RB')} ({self.transport.upper()})",
             str(getattr(device, "serial_number", "") or getattr(device, "id", "")),
             {"transport": self.transport, "sensor": FORCE_SENSOR, "period_ms": PERIOD_MS},
         )
@@ -84,17 +95,24 @@ class GoDirectBelt:
         return None
 
     def _connect(self):
-        device = self._find()
+        try:
+            device = self._find()
+        except OSError as e:  # hid enumeration on a bus that is changing
+            raise DeviceError(f"belt: cannot list USB devices ({e})") from e
         what = f"Go Direct belt {self.device_name or ''}".strip()
         if device is None:
-            hint = (
-                "plug it in and check the udev rule for USB vendor 08f7 (docs/pi-setup.md)"
-                if self.transport == "usb"
-                else "switch it on and bring it within a few metres"
+            raise DeviceError(
+                f"belt: no {what} found over USB; plug it in and check the udev rule for USB "
+                "vendor 08f7 (docs/pi-setup.md)"
             )
-            raise DeviceError(f"belt: no {what} found over {self.transport.upper()}; {hint}")
-        if not device.open(auto_start=False):
-            raise DeviceError(f"belt: {device} did not open over {self.transport.upper()}")
+        try:
+            opened = device.open(auto_start=False)
+        except OSError as e:  # hidapi's open_path before udev has applied the permissions
+            raise DeviceError(
+                f"belt: {device} did not open ({e}); check the udev rule for 08f7"
+            ) from e
+        if not opened:
+            raise DeviceError(f"belt: {device} did not open over USB")
         device.enable_sensors([FORCE_SENSOR])
         sensors = device.get_enabled_sensors()
         if not sensors or getattr(sensors[0], "sensor_units", "N") != "N":
@@ -104,50 +122,90 @@ class GoDirectBelt:
             device.close()
             raise DeviceError(f"belt: {device} refused to start measuring at {PERIOD_MS} ms")
         self._device, self._sensor = device, sensors[0]
-        self._start_ns = self.clock.realtime_ns()
+        self._timing.reset()
         self._index = 0
-        self._pending = []
         return device
 
     def read(self, stop: threading.Event) -> Sample[BeltReading] | None:
-        while not self._pending:
+        while not self._ready:
             if stop.is_set():
-                return None
-            asked = self.clock.monotonic_ns()
-            if not self._device.read(timeout=READ_TIMEOUT_MS):
-                if not self._reconnect(stop):
+                if self._suspect is None:
                     return None
+                self._settle(lost=True)  # the last packet: no next one will say
+                break
+            packet = self._receive(stop)
+            if packet is None:
+                return None
+            self._place(*packet)
+        index, value = self._ready.pop(0)
+        return Sample(self._timing.stamp(index), BeltReading(round(float(value), 4)))
+
+    def _receive(self, stop: threading.Event) -> tuple[int, list[float], bool] | None:
+        """The next packet: (arrival, values, fresh); None once stopped. `fresh`: the read
+        blocked until the packet came, so it left the belt just now; a packet that was
+        already waiting (this thread was slow) says nothing of when it was sent."""
+        while True:
+            asked = self.clock.monotonic_ns()
+            try:
+                got = self._device.read(timeout=READ_TIMEOUT_MS)
+                why = f"no data for {READ_TIMEOUT_MS} ms"
+            except OSError as e:  # cython-hidapi: the device is gone (a pulled cable)
+                got, why = False, f"USB read failed ({e})"
+            if not got:
+                if self._suspect is not None:
+                    self._settle(lost=True)
+                if not self._reconnect(stop, why):
+                    return None
+                if self._ready:
+                    return self.clock.realtime_ns(), [], False
                 continue
-            waited_s = (self.clock.monotonic_ns() - asked) / 1e9
-            self._pending = list(self._sensor.values)
+            arrival = self.clock.realtime_ns()
+            fresh = self.clock.monotonic_ns() - asked >= PERIOD_NS // 2
+            values = list(self._sensor.values)
             self._sensor.clear()
-            self._check_arrival(len(self._pending), fresh=waited_s >= PERIOD_MS / 2000)
-        value = self._pending.pop(0)
-        taken = self._start_ns + self._index * PERIOD_MS * 1_000_000
-        self._index += 1
-        return Sample(taken, BeltReading(round(float(value), 4)))
+            return arrival, values, fresh
 
-    def _check_arrival(self, count: int, fresh: bool) -> None:
-        """`fresh`: the read blocked until this packet came, so it left the belt just now. A
-        packet that was already waiting (this thread was slow) is late, not a sign of loss."""
-        now = self.clock.realtime_ns()
-        newest = self._start_ns + (self._index + count - 1) * PERIOD_MS * 1_000_000
-        lag_s = (now - newest) / 1e9
-        if lag_s > MISSING_AFTER_S and fresh:
-            lost = int(lag_s * 1000 // PERIOD_MS)
-            self._index += lost
-            self.missing += lost
+    def _place(self, arrival_ns: int, values: list[float], fresh: bool) -> None:
+        """Give a packet's values their sample indices. A fresh packet a period or more later
+        than predicted waits for the next one: if that one comes right behind it (within
+        `BEHIND_NS`, so it was queued), the first was only late; if it comes about a period
+        later, samples were lost in between. Latency jitter under a period less `BEHIND_NS`
+        (40 ms at 20 Hz) keeps the two apart."""
+        if self._suspect is not None:  # queued behind it means it was only late
+            self._settle(lost=arrival_ns - self._suspect[0] >= BEHIND_NS)
+        if not values:
+            return
+        last = self._index + len(values) - 1
+        if fresh and self._timing.anchored and self._timing.lag_ns(arrival_ns, last) >= PERIOD_NS:
+            self._suspect = (arrival_ns, values)
+            return
+        self._accept(arrival_ns, values)
+
+    def _settle(self, lost: bool) -> None:
+        arrival_ns, values = self._suspect
+        self._suspect = None
+        lag_ns = self._timing.lag_ns(arrival_ns, self._index + len(values) - 1)
+        if lost:
+            missed = lag_ns // PERIOD_NS
+            self._index += missed
+            self.missing += missed
             self.notices.post(
-                "missing", f"about {lost} samples lost in transit; stamps re-anchored", lost=lost
+                "missing", f"{missed} samples lost in transit; stamps re-anchored", lost=missed
             )
-        elif lag_s > LATE_AFTER_S:
+        self._accept(arrival_ns, values)
+
+    def _accept(self, arrival_ns: int, values: list[float]) -> None:
+        last = self._index + len(values) - 1
+        lag_ns = self._timing.lag_ns(arrival_ns, last) if self._timing.anchored else 0
+        if lag_ns > LATE_AFTER_S * 1e9:
             self.late += 1
-            self.notices.post(
-                "late", f"packet {lag_s * 1000:.0f} ms late", lag_ms=round(lag_s * 1000)
-            )
+            self.notices.post("late", f"packet {lag_ns / 1e6:.0f} ms late", lag_ms=lag_ns // 10**6)
+        self._timing.observe(arrival_ns, last)
+        self._ready += [(self._index + k, v) for k, v in enumerate(values)]
+        self._index += len(values)
 
-    def _reconnect(self, stop: threading.Event) -> bool:
-        self.notices.post("dropout", f"no data for {READ_TIMEOUT_MS} ms; reconnecting")
+    def _reconnect(self, stop: threading.Event, why: str) -> bool:
+        self.notices.post("dropout", f"{why}; reconnecting")
         self._safe_close()
         while not stop.is_set():
             try:
@@ -169,7 +227,7 @@ class GoDirectBelt:
         try:
             self._device.stop()
             self._device.close()
-        except Exception as e:  # a vanished BLE device can fail in many ways while closing
+        except Exception as e:  # a vanished device can fail in many ways while closing
             self.notices.post("warning", f"closing after a dropout: {e}")
         self._device = None
 

@@ -31,8 +31,11 @@ class PiCamera:
 
     picamera2's encoder hands each frame to its outputs with a timestamp in microseconds since
     the first frame; a `pre_callback` sees every request's metadata with the absolute
-    `SensorTimestamp` (monotonic ns) and `FrameDuration`, so each frame gets its exact sensor
-    time back. Gaps between sensor timestamps longer than 1.5 frame durations are drops.
+    `SensorTimestamp` (monotonic ns, the start of readout), `FrameDuration` and
+    `ExposureTime`, so each frame gets its exact sensor time back. A frame is stamped at
+    mid-exposure, half its own exposure time before the readout starts, which is when the
+    picture shows the participant. Gaps between sensor timestamps longer than 1.5 frame
+    durations are drops.
     """
 
     name = "camera"
@@ -50,8 +53,8 @@ class PiCamera:
         self.notices = NoticeBoard()
         self.width, self.height, self.fps, self.camera_num = width, height, fps, camera_num
         self.nominal_rate_hz = fps
-        self._frames: queue.Queue[tuple[bytes, int, int | None]] = queue.Queue(QUEUE_FRAMES)
-        self._metadata: dict[int, tuple[int, int | None]] = {}
+        self._frames: queue.Queue[tuple[bytes, int, int | None, int]] = queue.Queue(QUEUE_FRAMES)
+        self._metadata: dict[int, tuple[int, int | None, int]] = {}
         self._lock = threading.Lock()
         self._camera = self._encoder = None
         self._last_sensor_ns: int | None = None
@@ -103,8 +106,13 @@ class PiCamera:
         """picamera2's thread, before encoding: remember each frame's exact sensor time."""
         metadata = request.get_metadata()
         sensor_ns = metadata["SensorTimestamp"]
+        exposure_us = int(metadata.get("ExposureTime", 0))
         with self._lock:
-            self._metadata[sensor_ns // 1000] = (sensor_ns, metadata.get("FrameDuration"))
+            self._metadata[sensor_ns // 1000] = (
+                sensor_ns,
+                metadata.get("FrameDuration"),
+                exposure_us,
+            )
             while len(self._metadata) > 2 * QUEUE_FRAMES:
                 self._metadata.pop(next(iter(self._metadata)))
 
@@ -112,24 +120,27 @@ class PiCamera:
         """The encoder's thread: a JPEG and its time in us since the first frame."""
         absolute_us = (self._encoder.firsttimestamp or 0) + timestamp_us
         with self._lock:
-            sensor_ns, duration_us = self._metadata.pop(absolute_us, (absolute_us * 1000, None))
+            sensor_ns, duration_us, exposure_us = self._metadata.pop(
+                absolute_us, (absolute_us * 1000, None, 0)
+            )
         try:
-            self._frames.put_nowait((jpeg, sensor_ns, duration_us))
+            self._frames.put_nowait((jpeg, sensor_ns, duration_us, exposure_us))
         except queue.Full:
             self.overflowed += 1
 
     def read(self, stop: threading.Event) -> Sample[Frame] | None:
         while not stop.is_set():
             try:
-                jpeg, sensor_ns, duration_us = self._frames.get(timeout=0.1)
+                jpeg, sensor_ns, duration_us, exposure_us = self._frames.get(timeout=0.1)
             except queue.Empty:
                 continue
             self._check_gap(sensor_ns, duration_us)
             now = self.clock.monotonic_ns()
             if now - self._offset_at >= OFFSET_EVERY_S * NS_PER_S:
                 self._offset_ns, self._offset_at = realtime_offset_ns(self.clock), now
+            mid_exposure_ns = sensor_ns - exposure_us * 1000 // 2
             return Sample(
-                sensor_ns + self._offset_ns, Frame(jpeg, self.width, self.height, sensor_ns)
+                mid_exposure_ns + self._offset_ns, Frame(jpeg, self.width, self.height, sensor_ns)
             )
         return None
 

@@ -3,8 +3,11 @@ fusion) and angular velocity (rad/s), with its calibration status."""
 
 from __future__ import annotations
 
+import math
+import struct
 import threading
 from dataclasses import dataclass
+from pathlib import Path
 
 from devices.base import DeviceError, DeviceInfo, NoticeBoard, Sample
 from devices.clock import Clock
@@ -33,14 +36,30 @@ class ImuReading:
 
 BNO055_ADDRESS = 0x28
 RETRIES = 3
+# One burst per sample: gyro 0x14, Euler 0x1A, quaternion 0x20, linear acceleration 0x28-0x2D.
+BURST_START, BURST_LENGTH = 0x14, 0x2E - 0x14
+GYRO_AT, LINEAR_AT = 0x14 - BURST_START, 0x28 - BURST_START
+# Once a second: calibration status 0x35 ... operation mode 0x3D (a reset sensor is in CONFIG).
+STATUS_START, STATUS_LENGTH = 0x35, 0x3E - 0x35
+CALIBRATION_AT, MODE_AT = 0, 0x3D - STATUS_START
+NDOF = 0x0C
+# Beyond these the BNO055 cannot measure in fusion modes: the accelerometer is fixed at 4 g
+# and the gyro at 2000 degrees/s. A value past them is a corrupted byte.
+MAX_LINEAR_MS2 = 4 * 9.80665
+MAX_GYRO_RAD_S = math.radians(2000)
+I2C_SPEED_FILE = Path("/sys/class/i2c-adapter/i2c-1/of_node/clock-frequency")
 
 
 class Bno055Imu:
     """The BNO055 through adafruit-circuitpython-bno055, on I2C or UART, in NDOF fusion mode.
 
-    The Pi's I2C controller does not support the clock stretching the BNO055 uses, so reads
-    fail now and then with OSError or RuntimeError: each read is retried a few times, and the
-    retries are counted rather than ending the session.
+    The library reads the mode register before every property, five bus transactions a
+    sample. This driver sets the sensor up with the library, then reads each sample in one
+    burst through the library's own bus device (with the library's scale factors) and the
+    status once a second. The Pi's I2C controller mishandles the BNO055's clock stretching:
+    reads fail now and then with OSError (retried and counted), and sometimes return a
+    corrupted byte without raising, which shows as a value the sensor cannot produce: such a
+    sample is read again, and counted as `implausible`.
     """
 
     name = "imu"
@@ -54,6 +73,7 @@ class Bno055Imu:
         uart_port: str = "/dev/serial0",
         bus: object | None = None,
         retries: int = RETRIES,
+        i2c_speed_file: Path = I2C_SPEED_FILE,
     ) -> None:
         if transport not in ("i2c", "uart"):
             raise ValueError(f"imu transport must be i2c or uart, got {transport!r}")
@@ -62,9 +82,14 @@ class Bno055Imu:
         self.transport, self.address, self.uart_port = transport, address, uart_port
         self._bus = bus
         self.retries = retries
+        self.i2c_speed_file = i2c_speed_file
         self.retried = 0
+        self.implausible = 0
         self._ticker = Ticker(clock, RATE_HZ)
         self._sensor = None
+        self._scales = (0.01, math.radians(1 / 16))
+        self._calibration = Calibration(0, 0, 0, 0)
+        self._samples = 0
 
     def _open_bus(self):
         from devices.hardware import require
@@ -92,33 +117,84 @@ class Bno055Imu:
                 "(docs/pi-setup.md)"
             ) from e
         self._sensor = sensor
-        return DeviceInfo("BNO055", where, {"mode": "NDOF", "transport": self.transport})
+        structs = vars(bno055.BNO055_I2C)  # the library's own LSB sizes, for both transports
+        self._scales = (structs["_linear_acceleration"].scale, structs["_gyro"].scale)
+        speed = self.i2c_speed_hz() if self.transport == "i2c" else None
+        bus_text = f"I2C at {speed / 1000:g} kHz" if speed else self.transport.upper()
+        return DeviceInfo(
+            f"BNO055 ({bus_text})",
+            where,
+            {"mode": "NDOF", "transport": self.transport, "i2c_hz": speed},
+        )
+
+    def i2c_speed_hz(self) -> int | None:
+        """The I2C bus clock the device tree set (dtparam=i2c_arm_baudrate), if it says."""
+        try:
+            return int.from_bytes(self.i2c_speed_file.read_bytes()[:4], "big")
+        except OSError:
+            return None
 
     def read(self, stop: threading.Event) -> Sample[ImuReading] | None:
         if self._ticker.wait(stop) is None:
             return None
         error: Exception | None = None
+        dropped = 0
         for _ in range(self.retries + 1):
             before = self.clock.realtime_ns()
             try:
+                if self._samples % round(RATE_HZ) == 0:
+                    self._check_status()
                 reading = self._read_once()
             except (OSError, RuntimeError) as e:
                 self.retried += 1
                 error = e
                 continue
+            if reading is None:
+                dropped += 1
+                error = RuntimeError("implausible values")
+                continue
+            self._samples += 1
+            self._report(dropped)
             return Sample((before + self.clock.realtime_ns()) // 2, reading)
+        self._report(dropped)
         raise DeviceError(f"imu: {self.retries + 1} reads in a row failed ({error})")
 
-    def _read_once(self) -> ImuReading:
+    def _report(self, dropped: int) -> None:
+        if dropped:
+            self.implausible += dropped
+            self.notices.post(
+                "implausible",
+                f"{dropped} sample(s) with values the BNO055 cannot produce dropped "
+                "(a corrupted I2C byte?)",
+                count=dropped,
+            )
+
+    def _burst(self, start: int, length: int) -> bytes:
         s = self._sensor
-        linear, gyro = s.linear_acceleration, s.gyro
-        if None in linear or None in gyro:
-            raise RuntimeError("BNO055 is not in a fusion mode")
-        return ImuReading(
-            tuple(float(v) for v in linear),  # type: ignore[arg-type]
-            tuple(float(v) for v in gyro),  # type: ignore[arg-type]
-            Calibration(*s.calibration_status),
-        )
+        if self.transport == "uart":
+            return bytes(s._read_register(start, length))
+        data = bytearray(length)
+        with s.i2c_device as i2c:
+            i2c.write_then_readinto(bytes([start]), data)
+        return bytes(data)
+
+    def _check_status(self) -> None:
+        status = self._burst(STATUS_START, STATUS_LENGTH)
+        c = status[CALIBRATION_AT]
+        self._calibration = Calibration((c >> 6) & 3, (c >> 4) & 3, (c >> 2) & 3, c & 3)
+        mode = status[MODE_AT] & 0x0F
+        if mode != NDOF:  # a brown-out resets the sensor into CONFIG mode
+            self._sensor.mode = NDOF
+            self.notices.post("warning", f"imu: found in mode {mode:#04x}; set back to NDOF")
+
+    def _read_once(self) -> ImuReading | None:
+        data = self._burst(BURST_START, BURST_LENGTH)
+        linear_scale, gyro_scale = self._scales
+        linear = tuple(v * linear_scale for v in struct.unpack_from("<hhh", data, LINEAR_AT))
+        gyro = tuple(v * gyro_scale for v in struct.unpack_from("<hhh", data, GYRO_AT))
+        if max(map(abs, linear)) > MAX_LINEAR_MS2 or max(map(abs, gyro)) > MAX_GYRO_RAD_S:
+            return None
+        return ImuReading(linear, gyro, self._calibration)  # type: ignore[arg-type]
 
     def close(self) -> None:
         self._sensor = None

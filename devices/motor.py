@@ -87,7 +87,10 @@ class TimedMove:
 
 
 # X-series control table (protocol 2.0): address, size in bytes
+FIRMWARE_VERSION = (6, 1)
 DRIVE_MODE = (10, 1)
+MAX_POSITION_LIMIT = (48, 4)
+MIN_POSITION_LIMIT = (52, 4)
 OPERATING_MODE = (11, 1)
 TORQUE_ENABLE = (64, 1)
 PROFILE_ACCELERATION = (108, 4)
@@ -95,7 +98,11 @@ PROFILE_VELOCITY = (112, 4)
 GOAL_POSITION = (116, 4)
 PRESENT_POSITION = (132, 4)
 TIME_BASED_PROFILE = 0x04  # drive mode bit 2
+REVERSE_MODE = 0x01  # drive mode bit 0: positive goals turn the other way
 POSITION_CONTROL = 3
+FIRST_TIME_BASED_FIRMWARE = 42  # older firmware ignores TIME_BASED_PROFILE
+MAX_PROFILE_MS = 32737  # Profile Velocity's range in time-based mode
+TICKS_RANGE = (0, 4095)  # one turn in position control mode
 
 
 class DynamixelBodyMotor:
@@ -117,12 +124,16 @@ class DynamixelBodyMotor:
         motor_id: int = 1,
         calibration: MotorCalibration | None = None,
         rest_move_s: float = 1.5,
+        reversed_mounting: bool = False,
     ) -> None:
         self.clock = clock
         self.notices = NoticeBoard()
         self.port_name, self.baud, self.motor_id = port, baud, motor_id
         self.calibration = calibration or MotorCalibration()
         self.rest_move_s = rest_move_s
+        self.reversed_mounting = reversed_mounting
+        self.firmware = 0
+        self.limits = TICKS_RANGE
         self._ticker = Ticker(clock, RATE_HZ)
         self._lock = threading.Lock()
         self._port = self._packet = None
@@ -134,8 +145,13 @@ class DynamixelBodyMotor:
 
         sdk = require("dynamixel_sdk", "motor")
         where = f"{self.port_name} at {self.baud} baud"
+        port = sdk.PortHandler(self.port_name)
+        if port.getCFlagBaud(self.baud) == -1:
+            raise DeviceError(
+                f"motor: {self.baud} baud is not a rate dynamixel-sdk supports; use one the "
+                "servo is set to, e.g. 57600 or 1000000 (Dynamixel Wizard shows it)"
+            )
         try:
-            port = sdk.PortHandler(self.port_name)
             if not port.openPort() or not port.setBaudRate(self.baud):
                 raise OSError("cannot open the port")
         except Exception as e:  # pyserial raises SerialException (an OSError) or ValueError
@@ -151,16 +167,51 @@ class DynamixelBodyMotor:
                 f"motor: no Dynamixel with id {self.motor_id} on {where} "
                 f"({self._packet.getTxRxResult(result)}); check the id, baud rate and power"
             )
+        try:
+            self._configure()
+        except DeviceError:
+            port.closePort()
+            self._port = None
+            raise
+        return DeviceInfo(
+            f"Dynamixel model {model}, firmware v{self.firmware}",
+            f"id {self.motor_id}",
+            {
+                "port": self.port_name,
+                "baud": self.baud,
+                "protocol": 2.0,
+                "firmware": self.firmware,
+                "reversed": self.reversed_mounting,
+                "limits_ticks": list(self.limits),
+            },
+        )
+
+    def _configure(self) -> None:
+        """Time-based position mode, checked by reading it back; torque off while the EEPROM
+        modes are written, and on only once everything is as it must be."""
+        self.firmware = self._read(FIRMWARE_VERSION)
+        if self.firmware < FIRST_TIME_BASED_FIRMWARE:
+            raise DeviceError(
+                f"motor: firmware v{self.firmware} ignores the time-based profile the body's "
+                f"breathing needs; update the servo to v{FIRST_TIME_BASED_FIRMWARE} or later "
+                "with Dynamixel Wizard 2.0"
+            )
         self._torque_found = self._read(TORQUE_ENABLE)
         self._write(TORQUE_ENABLE, 0)  # drive and operating modes are EEPROM: torque off
-        self._write(DRIVE_MODE, self._read(DRIVE_MODE) | TIME_BASED_PROFILE)
+        want = TIME_BASED_PROFILE | (REVERSE_MODE if self.reversed_mounting else 0)
+        mode = (self._read(DRIVE_MODE) & ~(TIME_BASED_PROFILE | REVERSE_MODE)) | want
+        self._write(DRIVE_MODE, mode)
+        found = self._read(DRIVE_MODE)
+        if found & (TIME_BASED_PROFILE | REVERSE_MODE) != want:
+            raise DeviceError(
+                f"motor: Drive Mode reads back {found:#04x}, want {want:#04x}; this servo does "
+                "not keep a time-based profile"
+            )
         self._write(OPERATING_MODE, POSITION_CONTROL)
+        low = max(TICKS_RANGE[0], self._read(MIN_POSITION_LIMIT))
+        high = min(TICKS_RANGE[1], self._read(MAX_POSITION_LIMIT))
+        self.limits = (low, high)
         self._write(TORQUE_ENABLE, 1)
-        return DeviceInfo(
-            f"Dynamixel model {model}",
-            f"id {self.motor_id}",
-            {"port": self.port_name, "baud": self.baud, "protocol": 2.0},
-        )
 
     def _transfer(self, what: str, call):
         with self._lock:
@@ -190,7 +241,18 @@ class DynamixelBodyMotor:
 
     def move_to_mm(self, position_mm: float, duration_s: float) -> None:
         goal = self.calibration.ticks(position_mm)
+        low, high = self.limits
+        if not low <= goal <= high:
+            raise DeviceError(
+                f"motor: goal {goal} ticks ({position_mm:g} mm) is outside the servo's position "
+                f"limits {low}-{high}; check rest_ticks and mm_per_tick in the rig profile"
+            )
         total_ms, accel_ms = profile_times_ms(duration_s)
+        if total_ms > MAX_PROFILE_MS:
+            raise DeviceError(
+                f"motor: a {duration_s:.1f} s move is longer than a time-based profile allows "
+                f"({MAX_PROFILE_MS / 1000:.3f} s)"
+            )
         self._write(PROFILE_ACCELERATION, accel_ms)
         self._write(PROFILE_VELOCITY, total_ms)
         self._write(GOAL_POSITION, goal)

@@ -3,6 +3,7 @@ with the expected ones, and check the clock."""
 
 from __future__ import annotations
 
+import math
 import threading
 from dataclasses import dataclass
 
@@ -53,7 +54,7 @@ def _check_clock(rig: Rig, max_offset_s: float) -> CheckRow:
         if rig.requires_sync:
             return CheckRow("clock", False, str(e))
         return CheckRow("clock", True, f"{e} (the fake rig simulates tracking)")
-    problem = check_tracking(tracking, max_offset_s)
+    problem = check_tracking(tracking, math.inf if rig.serves_time else max_offset_s)
     detail = problem or (
         f"synchronised to {tracking.reference}, offset {tracking.offset_s * 1e6:+.0f} us, "
         f"rms {tracking.rms_offset_s * 1e6:.0f} us"

@@ -29,6 +29,7 @@ class Rig:
     speaker: RigSpeaker | None
     body: Body | None
     requires_sync: bool
+    serves_time: bool = False  # this host is the lab's time server: no offset bound here
     world: SimulatedParticipantLink | None = None  # the fake rig's simulated participant
     warnings: list[str] = field(default_factory=list)
     description: dict[str, Any] = field(default_factory=dict)

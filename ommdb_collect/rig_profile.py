@@ -2,6 +2,7 @@
 
 ```toml
 name = "ommie-pi"
+serves_time = false # true on the host that serves time to the others (no offset bound there)
 [camera]            # picamera2
 width = 640
 height = 360
@@ -10,15 +11,16 @@ fps = 30
 transport = "i2c"   # or "uart"
 address = 0x28
 uart_port = "/dev/serial0"
-[motor]             # Dynamixel X-series, protocol 2.0
+[motor]             # Dynamixel X-series, protocol 2.0, firmware v42 or later
 port = "/dev/ttyUSB0"
 baud = 57600
 id = 1
+reversed = false    # Drive Mode bit 0, for a servo mounted the other way round
 rest_ticks = 2048
 mm_per_tick = 0.0125
 max_travel_mm = 20.0
 [belt]              # Vernier Go Direct
-transport = "usb"   # or "ble"
+transport = "usb"   # BLE is refused: see docs/decisions.md
 name = "GDX-RB"     # optional: the first device whose name starts with this
 [speaker]           # ALSA aplay
 device = "default"
@@ -35,7 +37,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from devices.base import SensorDevice
+from devices.base import DeviceError, SensorDevice
 from devices.belt import GoDirectBelt
 from devices.camera import PiCamera
 from devices.clock import Clock
@@ -61,6 +63,12 @@ class Settings:
         if isinstance(value, bool) or not isinstance(value, kind) or not low <= value <= high:
             what = "a whole number" if whole else "a number"
             raise ValueError(f"{key} = {value!r}: want {what} from {low:g} to {high:g}")
+        return value
+
+    def flag(self, key: str, default: bool) -> bool:
+        value = self.remaining.pop(key, default)
+        if not isinstance(value, bool):
+            raise ValueError(f"{key} = {value!r}: want true or false")
         return value
 
     def text(self, key: str, default: str | None, choices: tuple[str, ...] = ()) -> str | None:
@@ -99,14 +107,15 @@ def _motor(clock: Clock, o: Settings) -> DynamixelBodyMotor:
     return DynamixelBodyMotor(
         clock,
         o.text("port", "/dev/ttyUSB0"),
-        o.number("baud", 57600, 9600, 4_500_000, whole=True),
+        o.number("baud", 57600, 9600, 4_000_000, whole=True),  # the driver checks the SDK's list
         o.number("id", 1, 0, 252, whole=True),
         calibration,
+        reversed_mounting=o.flag("reversed", False),
     )
 
 
 def _belt(clock: Clock, o: Settings) -> GoDirectBelt:
-    return GoDirectBelt(clock, o.text("transport", "usb", ("usb", "ble")), o.text("name", None))
+    return GoDirectBelt(clock, o.text("transport", "usb"), o.text("name", None))
 
 
 def _speaker(_clock: Clock, o: Settings) -> AplaySpeaker:
@@ -130,10 +139,14 @@ def load_rig(path: Path, clock: Clock) -> Rig:
     except tomllib.TOMLDecodeError as e:
         raise ProfileError(f"{path}: not valid TOML ({e})") from e
     name = str(profile.pop("name", path.stem))
+    serves_time = profile.pop("serves_time", False)
+    if not isinstance(serves_time, bool):
+        raise ProfileError(f"{path}: serves_time = {serves_time!r}: want true or false")
     unknown = sorted(set(profile) - set(SECTIONS))
     if unknown:
         raise ProfileError(
-            f"{path}: unknown section {unknown[0]!r}; valid: {', '.join(SECTIONS)}, name"
+            f"{path}: unknown section {unknown[0]!r}; valid: {', '.join(SECTIONS)}, name, "
+            "serves_time"
         )
     sensors: list[SensorDevice] = []
     description: dict[str, Any] = {"rig": name}
@@ -155,7 +168,8 @@ def load_rig(path: Path, clock: Clock) -> Rig:
         speaker=speaker,
         body=body,
         requires_sync=True,
-        description=description,
+        serves_time=serves_time,
+        description=description | {"serves_time": serves_time},
     )
 
 
@@ -165,7 +179,7 @@ def _build(path: Path, section: str, options: Any, make: Callable[[Settings], An
     settings = Settings(options)
     try:
         device = make(settings)
-    except (TypeError, ValueError) as e:
+    except (TypeError, ValueError, DeviceError) as e:
         raise ProfileError(f"{path}: [{section}] {e}") from e
     if settings.remaining:
         raise ProfileError(

@@ -5,6 +5,7 @@ happens (DESIGN.md 4-6)."""
 from __future__ import annotations
 
 import json
+import math
 import threading
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -64,8 +65,9 @@ def prepare_rig(rig: Rig, allow_unsynced: bool, max_offset_s: float) -> bool:
 
 def check_clock(rig: Rig, allow_unsynced: bool, max_offset_s: float) -> tuple[bool, list[str]]:
     """(synchronised, warnings); raises SessionError when the session must not start."""
+    bound = math.inf if rig.serves_time else max_offset_s
     try:
-        problem = check_tracking(read_chrony(), max_offset_s)
+        problem = check_tracking(read_chrony(), bound)
     except ClockError as e:
         if not rig.requires_sync:
             return False, []  # the fake rig warned already and simulates tracking

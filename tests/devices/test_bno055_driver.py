@@ -25,7 +25,7 @@ def test_reads_linear_acceleration_and_gyro_in_si_units(transport):
     bus = FakeI2C(regs) if transport == "i2c" else FakeUart(regs)
     imu = Bno055Imu(ManualClock(), transport=transport, bus=bus)
     info = imu.open()
-    assert info.model == "BNO055"
+    assert info.model == f"BNO055 ({transport.upper()})"  # no I2C speed file here
     assert regs.mode == 0x0C  # NDOF
     assert (MODE, 0x0C) in regs.writes
     sample = imu.read(STOP)
@@ -52,7 +52,7 @@ def test_transient_bus_errors_are_retried_and_counted():
     bus.fail_every = 7
     samples = [imu.read(STOP) for _ in range(50)]
     assert all(s.value.linear_acceleration == pytest.approx(MOTION[0], abs=0.005) for s in samples)
-    assert bus.failures > 10 and imu.retried == bus.failures
+    assert bus.failures > 5 and imu.retried == bus.failures
 
 
 def test_a_dead_bus_fails_in_one_line():
@@ -68,3 +68,17 @@ def test_wrong_address_fails_before_the_session_in_one_line():
     imu = Bno055Imu(ManualClock(), address=0x29, bus=FakeI2C(registers()))
     with pytest.raises(DeviceError, match=r"imu: no BNO055 at I2C address 0x29 .*i2cdetect"):
         imu.open()
+
+
+def test_the_i2c_bus_speed_is_reported_and_a_reset_sensor_is_set_back_to_ndof(tmp_path):
+    speed = tmp_path / "clock-frequency"
+    speed.write_bytes((10_000).to_bytes(4, "big"))  # dtparam=i2c_arm_baudrate=10000
+    regs = registers()
+    imu = Bno055Imu(ManualClock(), bus=FakeI2C(regs), i2c_speed_file=speed)
+    assert imu.open().model == "BNO055 (I2C at 10 kHz)"
+    imu.read(STOP)
+    regs.pages[0][MODE] = 0x00  # a brown-out: back in CONFIG mode, all outputs zero
+    for _ in range(24):
+        imu.read(STOP)
+    assert regs.mode == 0x0C
+    assert [n.kind for n in imu.notices.drain()] == ["warning"]

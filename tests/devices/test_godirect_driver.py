@@ -25,7 +25,7 @@ def test_values_are_stamped_start_plus_i_periods():
     belt, _device, library = belt_with(clock, batch=3)
     info = belt.open()
     assert library.made == [{"use_ble": False, "use_usb": True}]
-    assert info.model == "GDX-RB 0K1012" and info.serial == "0K1012"
+    assert info.model == "GDX-RB 0K1012 (USB)" and info.serial == "0K1012"
     start = clock.realtime_ns()
     samples = [belt.read(STOP) for _ in range(60)]
     assert [s.taken_ns - start for s in samples] == [i * 50 * MS for i in range(60)]

@@ -49,8 +49,8 @@ def test_configures_640x360_at_30_fps_and_stamps_sensor_time(monkeypatch):
     assert {b - a for a, b in itertools.pairwise(sensor)} == {PERIOD_NS}
     assert sensor == cam.sent[:60]  # exact ns from SensorTimestamp, not the encoder's us stamp
     offset = clock.realtime_ns() - clock.monotonic_ns()
-    for f in frames:
-        assert abs(f.taken_ns - (f.value.sensor_timestamp_ns + offset)) < 2_000_000
+    for f, mid in zip(frames, cam.mid_exposure_ns, strict=False):
+        assert abs(f.taken_ns - (mid + offset)) < 2_000_000  # stamped at mid-exposure
         assert Image.open(io.BytesIO(f.value.jpeg)).size == (640, 360)
     assert camera.notices.drain() == [] and camera.dropped == 0
 

@@ -32,8 +32,9 @@ baud = 1000000
 id = 3
 rest_ticks = 1900
 mm_per_tick = 0.02
+reversed = true
 [belt]
-transport = "ble"
+transport = "usb"
 name = "GDX-RB 0K1"
 [speaker]
 device = "hw:1,0"
@@ -50,7 +51,8 @@ def test_a_profile_builds_each_device_with_its_settings(tmp_path):
     assert (imu.transport, imu.address) == ("i2c", 0x29)
     assert (motor.port_name, motor.baud, motor.motor_id) == ("/dev/ttyUSB1", 1_000_000, 3)
     assert motor.calibration.ticks(17.0) == 1900 + 850
-    assert (belt.transport, belt.device_name) == ("ble", "GDX-RB 0K1")
+    assert motor.reversed_mounting
+    assert (belt.transport, belt.device_name) == ("usb", "GDX-RB 0K1")
     assert rig.speaker.device == "hw:1,0" and rig.body is motor and rig.requires_sync
     assert rig.name == "ommie-pi"
 
@@ -58,7 +60,7 @@ def test_a_profile_builds_each_device_with_its_settings(tmp_path):
 @pytest.mark.parametrize(
     ("text", "message"),
     [
-        ("[camra]\n", "unknown section 'camra'; valid: camera, imu, motor, belt, speaker"),
+        ("[camra]\n", "unknown section 'camra'; valid: camera, imu, motor, belt, speaker, name"),
         ("[imu]\naddres = 0x28\n", "[imu] has unknown setting 'addres'"),
         ("[imu]\ntransport = 'spi'\n", "[imu] transport = 'spi': want one of i2c, uart"),
         ("[motor]\nbaud = 'fast'\n", "[motor] baud = 'fast': want a whole number"),
@@ -69,6 +71,8 @@ def test_a_profile_builds_each_device_with_its_settings(tmp_path):
         ("[camera]\nfps = 0\n", "[camera] fps = 0: want a number from 1"),
         ("name = 'x'\n", "names no devices"),
         ("[belt\n", "not valid TOML"),
+        ("[belt]\ntransport = 'ble'\n", "[belt] belt: BLE is not supported: godirect 1.1.4"),
+        ("[motor]\nreversed = 1\n", "[motor] reversed = 1: want true or false"),
     ],
 )
 def test_bad_profiles_name_the_file_and_the_key(tmp_path, text, message):
@@ -250,3 +254,29 @@ def test_check_gives_up_on_a_device_that_never_answers_and_reports_bugs():
     assert time.monotonic() - started < 3
     assert not rows["belt"].ok and "no samples" in rows["belt"].detail and silent.closed
     assert not rows["imu"].ok and rows["imu"].detail == "ZeroDivisionError: division by zero"
+
+
+OFF_BY_5_MS = (
+    "C0A80001,ntp.example,3,1765630000.123456789,-0.005000000,0.000010000,0.000051000,"
+    "-12.345,0.001,0.050,0.000300000,0.000200000,64.2,Normal"
+)
+
+
+def test_the_host_that_serves_time_has_no_offset_bound(tmp_path, monkeypatch):
+    """The laptop serves time to the robot: its own offset upstream is not the lab's."""
+    from ommdb_collect.errors import SessionError
+    from ommdb_collect.run import check_clock
+
+    env = fake_chronyc(tmp_path / "bin", OFF_BY_5_MS)
+    monkeypatch.setenv("PATH", env["PATH"])
+    profile = tmp_path / "laptop.toml"
+    profile.write_text('name = "laptop"\nserves_time = true\n[belt]\n')
+    server = load_rig(profile, ManualClock())
+    assert server.serves_time and check_clock(server, False, 1e-3) == (True, [])
+    profile.write_text('name = "robot"\n[belt]\n')
+    follower = load_rig(profile, ManualClock())
+    with pytest.raises(SessionError, match=r"clock offset -5.000 ms exceeds 1 ms"):
+        check_clock(follower, False, 1e-3)
+    profile.write_text('serves_time = "yes"\n[belt]\n')
+    with pytest.raises(ProfileError, match=r"serves_time = 'yes': want true or false"):
+        load_rig(profile, ManualClock())

@@ -66,12 +66,17 @@ class Bno055Registers:
 
 class FakeI2C:
     """busio.I2C's interface; `fail_every` N-th transfer raises EREMOTEIO like a Pi whose
-    I2C controller lost a clock-stretched byte."""
+    I2C controller lost a clock-stretched byte. `corrupt_every` N-th read returns with the
+    top bit of a data byte flipped and raises nothing, the Pi's other clock-stretching fault:
+    the high byte of the first axis read from the data registers, alternating in a long read
+    between the gyro's and the linear acceleration's."""
 
     def __init__(self, registers: Bno055Registers, address: int = 0x28, fail_every: int = 0):
         self.registers, self.address, self.fail_every = registers, address, fail_every
+        self.corrupt_every = 0
         self.transfers = 0
         self.failures = 0
+        self.corrupted = 0
         self._locked = False
 
     def try_lock(self) -> bool:
@@ -106,7 +111,13 @@ class FakeI2C:
         self._check(address)
         register = bytes(out[out_start:out_end])[0]
         end = len(in_) if in_end is None else in_end
-        in_[in_start:end] = self.registers.read(register, end - in_start)
+        data = bytearray(self.registers.read(register, end - in_start))
+        data_register = 0x08 <= register <= 0x33  # the sensor data block, not status
+        if self.corrupt_every and data_register and self.transfers % self.corrupt_every == 0:
+            self.corrupted += 1
+            byte = 21 if len(data) > 21 and self.corrupted % 2 else 1  # LIA x or GYR x, high
+            data[byte] ^= 0x80
+        in_[in_start:end] = data
 
 
 class FakeUart:

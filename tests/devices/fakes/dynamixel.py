@@ -4,6 +4,11 @@ the real dynamixel-sdk and the real driver run against it.
 Packets: FF FF FD 00 | id | length (2) | instruction | parameters | CRC-16 (poly 0x8005).
 Supported: PING (0x01), READ (0x02), WRITE (0x03). EEPROM addresses (< 64) refuse writes
 while torque is on, with the Access Error (0x07) a real servo returns.
+
+Like real X-series firmware: the version sits at address 6; firmware before v42 ignores Drive
+Mode's time-based-profile bit (it reads Profile Velocity as a velocity, and the fake horn then
+jumps to the goal); `drive_mode_mask` keeps only some Drive Mode bits, as a servo model that
+lacks a mode does; Max/Min Position Limit (48, 52) default to 4095/0.
 """
 
 from __future__ import annotations
@@ -51,6 +56,8 @@ class FakeServo:
     baud: int = 57600
     table: bytearray = field(default_factory=lambda: bytearray(256))
     writes: list[tuple[int, int]] = field(default_factory=list)
+    firmware: int = 45
+    drive_mode_mask: int = 0xFF
     _move: tuple[int, int, int, int, int] | None = None  # start ns, from, to, total ms, accel ms
 
     def __post_init__(self) -> None:
@@ -58,6 +65,11 @@ class FakeServo:
         self.table[7] = self.motor_id
         self._set4(132, 2048)
         self._set4(116, 2048)
+        self.set_limits(0, 4095)
+
+    def set_limits(self, low: int, high: int) -> None:
+        self._set4(48, high)
+        self._set4(52, low)
 
     def _set4(self, address: int, value: int) -> None:
         self.table[address : address + 4] = struct.pack("<i", value)
@@ -87,8 +99,9 @@ class FakeServo:
         return round(frm + (to - frm) * share)
 
     def handle(self, instruction: int, params: bytes) -> tuple[int, bytes]:
+        self.table[6] = self.firmware
         if instruction == PING:
-            return 0, self.table[0:2] + bytes([45])  # firmware 45
+            return 0, self.table[0:2] + bytes([self.firmware])
         if instruction == READ:
             address, length = struct.unpack("<HH", params[:4])
             self._set4(132, self.present())
@@ -99,6 +112,8 @@ class FakeServo:
                 return ACCESS_ERROR, b""
             if address == 116 and len(data) == 4:
                 self._start_move(struct.unpack("<i", data)[0])
+            if address == 10:
+                data = bytes([data[0] & self.drive_mode_mask])
             self.table[address : address + len(data)] = data
             self.writes.append((address, int.from_bytes(data, "little")))
             return 0, b""
@@ -109,7 +124,7 @@ class FakeServo:
         self._set4(132, here)
         if not self.table[64]:
             return  # no torque: the horn does not move
-        if self.table[10] & 0x04:  # time-based profile: velocity = total ms, acceleration = ms
+        if self.table[10] & 0x04 and self.firmware >= 42:  # time-based: total ms, accel ms
             self._move = (self.clock.monotonic_ns(), here, goal, self.get(112, 4), self.get(108, 4))
         else:  # velocity-based profiles are not simulated: the servo jumps, which tests catch
             self._move = (self.clock.monotonic_ns(), here, goal, 0, 0)

@@ -1,10 +1,15 @@
 """A fake `godirect` library: a GoDirect object and a GDX-RB device with the calls the belt
 driver makes, producing packets on an injected clock.
 
-Faults: `drop` packet indexes never arrive; `late_s` delays named packets; `dead_after` makes
-`read()` time out after that many packets (`dead_reads` times), as a BLE link out of range
-until the device is reopened; `batch` values per
-packet (BLE groups them).
+Faults: `drop` packet indexes never arrive; `late_s` delays named packets; `latency_s(j)` is
+each packet's link latency; `first_sample_s` is how long after `start()` the belt takes sample
+0; `dead_after` makes `read()` time out after that many packets (`dead_reads` times), as a
+link out of range until the device is reopened; `batch` values per packet (BLE groups them).
+
+`unplug_at = (packet, seconds)` pulls the USB cable as godirect over cython-hidapi sees it:
+`read()` raises OSError("read error"), the device is gone from `list_devices()` until the
+cable is back, and the first `open()` after that raises OSError("open failed"), as hidapi's
+`open_path` does while udev is still applying the permissions.
 """
 
 from __future__ import annotations
@@ -36,16 +41,33 @@ class FakeGdxRb:
     batch: int = 1
     drop: set[int] = field(default_factory=set)
     late_s: dict[int, float] = field(default_factory=dict)
+    latency_s: callable = lambda _j: 0.0
+    first_sample_s: float = 0.0
     dead_after: int | None = None
     dead_reads: int = 10**9  # how many reads time out once dead
+    unplug_at: tuple[int, float] | None = None
     opened: int = 0
     closed: int = 0
+    open_failures: int = 0
     sensor: FakeSensor = field(default_factory=FakeSensor)
+    starts_ns: list[int] = field(default_factory=list)  # monotonic time of each run's sample 0
     _period_ns: int = 0
     _start: int = 0
     _packet: int = 0
+    _unplugged_until: int | None = None
+    _needs_udev: bool = False
+
+    @property
+    def plugged_in(self) -> bool:
+        return self._unplugged_until is None or self.clock.monotonic_ns() >= self._unplugged_until
 
     def open(self, auto_start: bool = False) -> bool:
+        if not self.plugged_in:
+            raise OSError("open failed")
+        if self._needs_udev:  # the first try after replugging, before udev's permissions
+            self._needs_udev = False
+            self.open_failures += 1
+            raise OSError("open failed")
         self.opened += 1
         return True
 
@@ -58,12 +80,25 @@ class FakeGdxRb:
 
     def start(self, period: int | None = None) -> bool:
         self._period_ns = (period or 100) * 1_000_000
-        self._start = self.clock.monotonic_ns()
+        self._start = self.clock.monotonic_ns() + round(self.first_sample_s * NS_PER_S)
+        self.starts_ns.append(self._start)
         self._packet = 0
         self.sensor.clear()
         return True
 
+    def true_realtime_ns(self, run: int, index: int) -> int:
+        """When value `index` of run `run` (0 = the first start) was measured, in realtime."""
+        offset = self.clock.realtime_ns() - self.clock.monotonic_ns()
+        return self.starts_ns[run] + index * self._period_ns + offset
+
     def read(self, timeout: int = 5000) -> bool:
+        if not self.plugged_in:
+            raise OSError("read error")
+        if self.unplug_at is not None and self._packet == self.unplug_at[0]:
+            self._unplugged_until = self.clock.monotonic_ns() + round(self.unplug_at[1] * NS_PER_S)
+            self.unplug_at = None
+            self._needs_udev = True
+            raise OSError("read error")
         while True:
             if self.dead_after is not None and self._packet >= self.dead_after and self.dead_reads:
                 self.dead_reads -= 1
@@ -73,7 +108,8 @@ class FakeGdxRb:
             self._packet += 1
             # a packet leaves once its last value has been measured
             due = self._start + (index * self.batch + self.batch - 1) * self._period_ns
-            self.clock.sleep_until(due + round(self.late_s.get(index, 0.0) * NS_PER_S))
+            delay = self.late_s.get(index, 0.0) + self.latency_s(index)
+            self.clock.sleep_until(due + round(delay * NS_PER_S))
             if index in self.drop:
                 continue
             first = index * self.batch
@@ -104,10 +140,11 @@ class FakeGoDirectLibrary:
 
         class GoDirect:
             def list_devices(self):
-                return list(library.devices)
+                return [d for d in library.devices if d.plugged_in]
 
             def get_device(self, threshold=None):
-                return library.devices[0] if library.devices else None
+                present = self.list_devices()
+                return present[0] if present else None
 
             def quit(self):
                 library.quits += 1

@@ -94,6 +94,7 @@ class Picamera2:
         self.pre_callback = None
         self.config = None
         self.sent: list[int] = []  # sensor timestamps of the frames that left the sensor
+        self.mid_exposure_ns: list[int] = []  # when each sent frame was exposed, on average
         self.closed = False
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -119,13 +120,21 @@ class Picamera2:
         start = clock.monotonic_ns()
         index = 0
         while clock.sleep_until(start + index * frame_us * 1000, self._stop):
-            sensor_ns = start + index * frame_us * 1000 + 1234  # exposure starts just after
+            sensor_ns = start + index * frame_us * 1000 + 1234  # readout starts just after
+            exposure_us = 8000 + 1500 * (index % 7)  # auto exposure moves it frame by frame
             if index not in self.system.drop:
-                request = _Request({"SensorTimestamp": sensor_ns, "FrameDuration": frame_us})
+                request = _Request(
+                    {
+                        "SensorTimestamp": sensor_ns,
+                        "FrameDuration": frame_us,
+                        "ExposureTime": exposure_us,
+                    }
+                )
                 if self.pre_callback is not None:
                     self.pre_callback(request)
                 encoder.encode(request, jpeg)
                 self.sent.append(sensor_ns)
+                self.mid_exposure_ns.append(sensor_ns - exposure_us * 1000 // 2)
             index += 1
 
     def stop_recording(self):
