@@ -20,7 +20,7 @@ from devices.simulation.egomotion import LapMotion
 from devices.simulation.scene import SyntheticScene
 from ommdb_collect.log.records import encode_json
 from ommdb_collect.log.topics import BELT
-from ommdb_collect.log.writer import SessionLogWriter
+from ommdb_collect.log.writer import SessionLogWriter, durable
 
 
 def lap_offsets(n: int) -> list[tuple[float, float, float]]:
@@ -69,22 +69,29 @@ def bench_writer(n: int = 20 * 3600) -> None:
         w.finish()
         return time.perf_counter() - start
 
-    def ours() -> float:
-        buf = io.BytesIO()
-        w = SessionLogWriter(buf)
-        start = time.perf_counter()
-        for i, p in enumerate(payloads):
-            w.write(BELT, i, i, i, p)
-            if i % 20 == 19:
-                w.flush()
-        w.finish()
-        return time.perf_counter() - start
+    def ours(sync) -> float:
+        with tempfile.TemporaryFile() as f:
+            w = SessionLogWriter(f, sync=sync)
+            start = time.perf_counter()
+            for i, p in enumerate(payloads):
+                w.write(BELT, i, i, i, p)
+                if i % 20 == 19:
+                    w.flush()
+            w.finish()
+            return time.perf_counter() - start
 
-    base, mine = bare(), ours()
+    base, buffered, durable_s = bare(), ours(lambda f: f.flush()), ours(durable)
+    flushes = n // 20
     print(f"writer: bare mcap Writer    {n / base:9.0f} msg/s (baseline)")
     print(
-        f"writer: SessionLogWriter    {n / mine:9.0f} msg/s  takes {mine / base:.2f}x the"
-        " baseline's time, flushing every 20 messages (1 s of belt)"
+        f"writer: SessionLogWriter    {n / buffered:9.0f} msg/s  takes {buffered / base:.2f}x the"
+        " baseline's time, flushing every 20 messages (1 s of belt), no fsync"
+    )
+    per_sync_ms = (durable_s - buffered) / flushes * 1e3
+    print(
+        f"writer: with fsync          {n / durable_s:9.0f} msg/s  takes {durable_s / base:.2f}x;"
+        f" fsync costs {per_sync_ms:.3f} ms a flush: {per_sync_ms / 10:.4f}% of a"
+        " session's second"
     )
 
 

@@ -27,6 +27,7 @@ READ_TIMEOUT_MS = 1000
 RECONNECT_EVERY_S = 2.0
 PERIOD_NS = PERIOD_MS * 1_000_000
 BEHIND_NS = PERIOD_NS // 5  # a packet this soon after the one before was queued behind it
+HOLD_AT_MOST = 40  # packets of backlog held for a fresh one to time them (2 s)
 BLE_REFUSED = (
     "belt: BLE is not supported: godirect 1.1.4 imports bleak.discover, which current bleak no "
     "longer has, and runs asyncio.get_event_loop() in the calling thread, which fails in the "
@@ -67,6 +68,7 @@ class GoDirectBelt:
         self._godirect = self._device = self._sensor = None
         self._ready: list[tuple[int, float]] = []  # (sample index, value), to hand out
         self._suspect: tuple[int, list[float]] | None = None  # a packet that came too late
+        self._held: list[tuple[int, list[float]]] = []  # backlog waiting for a fresh packet
         self._timing = ArrivalClock(PERIOD_NS)
         self._index = 0
         self.missing = self.late = self.reconnects = 0
@@ -124,6 +126,7 @@ class GoDirectBelt:
         self._device, self._sensor = device, sensors[0]
         self._timing.reset()
         self._index = 0
+        self._held = []
         return device
 
     def read(self, stop: threading.Event) -> Sample[BeltReading] | None:
@@ -176,6 +179,9 @@ class GoDirectBelt:
         if not values:
             return
         last = self._index + len(values) - 1
+        if not self._timing.anchored and not fresh and len(self._held) < HOLD_AT_MOST:
+            self._held.append((arrival_ns, values))  # a backlog says nothing of send times
+            return
         if fresh and self._timing.anchored and self._timing.lag_ns(arrival_ns, last) >= PERIOD_NS:
             self._suspect = (arrival_ns, values)
             return
@@ -195,6 +201,10 @@ class GoDirectBelt:
         self._accept(arrival_ns, values)
 
     def _accept(self, arrival_ns: int, values: list[float]) -> None:
+        for _, held in self._held:  # the backlog before the first fresh packet comes first
+            self._ready += [(self._index + k, v) for k, v in enumerate(held)]
+            self._index += len(held)
+        self._held = []
         last = self._index + len(values) - 1
         lag_ns = self._timing.lag_ns(arrival_ns, last) if self._timing.anchored else 0
         if lag_ns > LATE_AFTER_S * 1e9:

@@ -40,6 +40,7 @@ class PiCamera:
 
     name = "camera"
     nominal_rate_hz = FPS
+    bytes_per_sample = 60_000  # a 640x360 MJPEG frame with room to spare, for the disk check
 
     def __init__(
         self,

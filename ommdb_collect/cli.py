@@ -22,15 +22,15 @@ from devices.clock import Clock, ScaledClock, SystemClock
 from ommdb_collect.check import check_rig
 from ommdb_collect.clock_sync import DEFAULT_MAX_OFFSET_S
 from ommdb_collect.console import DebugOpt, err, fail, new_app, out, run_app, say, set_debug
-from ommdb_collect.fake_rig import fake_rig
+from ommdb_collect.fake_rig import FakeSettings, fake_rig
 from ommdb_collect.inspect import inspect_log
 from ommdb_collect.log.layout import SessionId
 from ommdb_collect.log.reader import SessionLog
 from ommdb_collect.log.recover import recover as recover_log
-from ommdb_collect.log_files import check_participant
+from ommdb_collect.log_files import check_host, check_participant
 from ommdb_collect.progress import progress_view
 from ommdb_collect.rig import Rig
-from ommdb_collect.rig_profile import load_rig
+from ommdb_collect.rig_profile import fake_settings, load_rig
 from ommdb_collect.run import RunResult, prepare_rig, record_session, run_session
 from ommdb_collect.signals import stop_on_signals
 from protocols.cadence import DEFAULT_BRIEF_HOLD_S, parse_cadence
@@ -141,9 +141,19 @@ def run(
         )
 
 
+def _fake(rig: str) -> FakeSettings | None:
+    """The fake rig's settings for `fake` or a `[fake]` profile; None for a real rig."""
+    if rig == "fake":
+        return FakeSettings()
+    path = Path(rig)
+    if path.suffix != ".toml" and not path.exists():
+        usage(f"unknown rig {rig!r}; use 'fake' or a rig profile (.toml), see docs/pi-setup.md")
+    return fake_settings(path)
+
+
 def _clock(rig: str, speed: float) -> Clock:
-    if speed != 1 and rig != "fake":
-        usage("--speed works only with --rig fake")
+    if speed != 1 and _fake(rig) is None:
+        usage("--speed works only with a fake rig (--rig fake, or a profile with [fake])")
     return ScaledClock(speed) if speed != 1 else SystemClock()
 
 
@@ -155,13 +165,12 @@ def _rig(
     seed_text: str,
     stop: threading.Event,
 ) -> Rig:
-    """`fake` or a rig profile; a profile that cannot be used is a usage error."""
-    if rig == "fake":
-        return fake_rig(clock, condition, participant, zlib.crc32(seed_text.encode()), stop)
-    path = Path(rig)
-    if path.suffix != ".toml" and not path.exists():
-        usage(f"unknown rig {rig!r}; use 'fake' or a rig profile (.toml), see docs/pi-setup.md")
-    return load_rig(path, clock)
+    """`fake`, a fake profile or a rig profile; one that cannot be used is a usage error."""
+    settings = _fake(rig)
+    if settings is None:
+        return load_rig(Path(rig), clock)
+    seed = zlib.crc32(seed_text.encode())
+    return fake_rig(clock, condition, participant, seed, stop, settings)
 
 
 def _prepare(rig: Rig, allow_unsynced: bool, max_offset_ms: float) -> bool:
@@ -205,6 +214,10 @@ def inspect(
             f"{c['span_s']:.2f}",
         )
     say(table)
+    stalls = report["stalls"]
+    say(
+        "stalls: " + (", ".join(f"{s['device']} {s['duration_s']:.2f} s" for s in stalls) or "none")
+    )
     meta = report["metadata"]
     if meta is None:
         say("no session metadata")
@@ -267,6 +280,8 @@ def record(
 ) -> None:
     """Record a rig with no protocol for an existing session: a second host, e.g. the belt."""
     session = SessionId.parse(session_id)
+    if host is not None:
+        check_host(host)
     _in_range("--duration", duration, 0, MAX_DURATION_S, "seconds")
     _in_range("--speed", speed, 0, MAX_SPEED, "times real time")
     clock = _clock(rig, speed)

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import threading
 import zlib
-from dataclasses import asdict
+from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
@@ -55,14 +55,24 @@ def participant_seed(participant: str) -> int:
     return zlib.crc32(participant.encode())
 
 
+@dataclass(frozen=True)
+class FakeSettings:
+    """What a fake rig profile (`[fake]`, docs/fake-rig.md) changes in the simulated robot,
+    so every fault the toolkit must catch can be produced on demand."""
+
+    camera_stall_s: tuple[float, float] | None = None  # from, to: s after recording starts
+
+
 def fake_rig(
     clock: Clock,
     condition: Condition,
     participant: str,
     session_seed: int,
     interrupt: threading.Event | None = None,
+    settings: FakeSettings | None = None,
 ) -> Rig:
     """The simulated robot; `interrupt` cuts short the camera's prewarm when set."""
+    settings = settings or FakeSettings()
     person_seed = participant_seed(participant)
     rng = np.random.default_rng(person_seed)
     traits = ParticipantTraits.sample(rng)
@@ -92,6 +102,7 @@ def fake_rig(
             session_seed + 3,
             buffer_count=round(BUFFER_COUNT * max(1.0, getattr(clock, "speed", 1.0))),
             interrupt=interrupt,
+            stall_s=settings.camera_stall_s,
         ),
         FakeImu(clock, world.imu_motion, session_seed + 4),
         motor,
@@ -117,5 +128,6 @@ def fake_rig(
             "participant_traits": traits.__dict__,
             "belt_fit": fit.__dict__,
             "session_seed": session_seed,
+            "fake": asdict(settings),
         },
     )

@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import json
 from dataclasses import asdict, dataclass
 from typing import Any
 
 from ommdb_collect.log.rates import mean_rate_hz
 from ommdb_collect.log.reader import SessionLog
+from ommdb_collect.log.topics import EVENT
 
 
 @dataclass
@@ -38,7 +40,15 @@ class _Running:
 
 def inspect_log(log: SessionLog) -> dict[str, Any]:
     running = {topic: _Running() for topic in log.topics}
+    stalls = []
     for m in log.messages(decode=False):
+        if m.topic == EVENT:
+            event = json.loads(m.data)
+            if event.get("kind") == "stall":
+                fields = event.get("fields", {})
+                stalls.append(
+                    {"device": fields.get("device"), "duration_s": fields.get("duration_s")}
+                )
         r = running[m.topic]
         if r.last is not None:
             r.largest_gap = max(r.largest_gap, m.publish_time_ns - r.last)
@@ -59,5 +69,6 @@ def inspect_log(log: SessionLog) -> dict[str, Any]:
     return {
         "file": str(log.path),
         "channels": [asdict(c) | {"span_s": c.span_s} for c in channels],
+        "stalls": stalls,
         "metadata": asdict(metadata) if metadata else None,
     }

@@ -30,6 +30,12 @@ def check_participant(value: str) -> str:
     return value
 
 
+def check_host(host: str) -> str:
+    if not HOST_RE.fullmatch(host):
+        raise UsageError(f"malformed host name {host!r}; use letters, digits and '-'")
+    return host
+
+
 def host_name() -> str:
     """This host's name as it appears in file names and metadata."""
     return clean_host(socket.gethostname())
@@ -54,8 +60,7 @@ def create_host_log(
     data_dir: Path, session: SessionId, host: str
 ) -> tuple[SessionId, Path, BinaryIO]:
     """Open `<session>.<host>.mcap` for a second recording host; it must not exist yet."""
-    if not HOST_RE.fullmatch(host):
-        raise UsageError(f"malformed host name {host!r}; use letters, digits and '-'")
+    check_host(host)
     path = _folder(data_dir, session.participant) / log_name(session, host)
     return session, path, _create(path)
 

@@ -4,6 +4,12 @@ A slow disk fills the queues instead of stalling a device; what a full queue dro
 shows as a gap in the channel's `sequence`, and is reported as a session event every flush.
 Cues, events and tracking never pass a bounded queue: they are few and must not be lost.
 
+A stream whose samples are further apart than twice its period (at least 0.5 s) has
+**stalled**: a `stall` event gives the gap's start and end, and the end record counts them.
+Gaps are measured between sample times, not arrival times, so a reader that wakes late does
+not count as a stall of the data. After every flush, `space_check` may stop the session
+before the disk is full.
+
 Threads (docs/architecture.md): each `DeviceStats` is written only by its device's reader
 thread and read, possibly a sample stale, by the writer, the live view and the main thread;
 the log writer is used only by the writer thread until `stop()` has joined it; `failure` is
@@ -14,20 +20,21 @@ from __future__ import annotations
 
 import queue
 import threading
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from typing import Any
 
 from devices.base import DeviceError, NoticeBoard, SensorDevice
 from devices.clock import Clock, seconds_to_ns
 from ommdb_collect.log.rates import mean_rate_hz
-from ommdb_collect.log.records import CueRecord, EventRecord
+from ommdb_collect.log.records import CueRecord, EventRecord, time_json
 from ommdb_collect.log.topics import CUE, EVENT
 from ommdb_collect.log.writer import SessionLogWriter
 from ommdb_collect.samples import cue_record, to_record
 from protocols.runner import Cue
 
 QUEUE_SIZE = 256
+STALL_FLOOR_NS = 500_000_000
 FLUSH_INTERVAL_S = 1.0
 RETRY_AFTER_S = 0.5
 JOIN_TIMEOUT_S = 3.0
@@ -45,6 +52,13 @@ class DeviceStats:
     errors: int = 0
     first_ns: int | None = None
     last_ns: int | None = None
+    stalls: int = 0
+    longest_stall_s: float = 0.0
+    reading_since_ns: int | None = None  # when its reader began waiting for the first sample
+
+    @property
+    def stall_after_ns(self) -> int:
+        return max(round(2e9 / self.nominal_rate_hz), STALL_FLOOR_NS)
 
     def rate_hz(self) -> float:
         return mean_rate_hz(self.received, self.first_ns, self.last_ns)
@@ -60,8 +74,11 @@ class Recorder:
         flush_interval_s: float = FLUSH_INTERVAL_S,
         session_stop: threading.Event | None = None,
         other_notices: Sequence[tuple[str, NoticeBoard]] = (),
+        space_check: Callable[[], str | None] | None = None,
     ) -> None:
         self.clock = clock
+        self.space_check = space_check
+        self.started_ns = 0
         self.session_stop = session_stop or threading.Event()
         self.other_notices = list(other_notices)  # e.g. the speaker's, drained every flush
         self._started = False
@@ -111,6 +128,7 @@ class Recorder:
     # -- lifecycle ------------------------------------------------------------------------------
     def start(self) -> None:
         self._started = True
+        self.started_ns = self.clock.realtime_ns()
         self._writer.start()
         for t in self._readers:
             t.start()
@@ -124,6 +142,9 @@ class Recorder:
             t.join(JOIN_TIMEOUT_S)
             if t.is_alive():  # a read that ignores the stop request (a hung USB device)
                 self.event("warning", f"{t.name} did not stop within {JOIN_TIMEOUT_S:g} s")
+        now = self.clock.realtime_ns()
+        for stats in self.stats.values():  # a stream still silent at the end
+            self._check_gap(stats, now)
         self._stop_writer.set()
         self._wake.set()
         self._writer.join()
@@ -131,6 +152,7 @@ class Recorder:
     # -- threads --------------------------------------------------------------------------------
     def _read_loop(self, device: SensorDevice) -> None:
         stats, q, stop = self.stats[device.name], self._queues[device.name], self._stop_readers
+        stats.reading_since_ns = self.clock.realtime_ns()
         sequence = 0
         while not stop.is_set():
             try:
@@ -164,10 +186,31 @@ class Recorder:
                 stats.dropped += 1
             else:
                 self._wake.set()
+                self._check_gap(stats, sample.taken_ns)
                 stats.received += 1
                 stats.first_ns = stats.first_ns or sample.taken_ns
                 stats.last_ns = sample.taken_ns
             sequence += 1
+
+    def _check_gap(self, stats: DeviceStats, now_ns: int) -> None:
+        """A stall if nothing came from `stats`'s device between its last sample (or the
+        start) and `now_ns`: called by its reader thread, or by `stop()` once it has ended."""
+        since = stats.last_ns if stats.last_ns is not None else stats.reading_since_ns
+        if since is None:
+            return
+        gap_ns = now_ns - since
+        if gap_ns <= stats.stall_after_ns:
+            return
+        stats.stalls += 1
+        stats.longest_stall_s = max(stats.longest_stall_s, gap_ns / 1e9)
+        self.event(
+            "stall",
+            f"{stats.name}: no samples for {gap_ns / 1e9:.2f} s",
+            device=stats.name,
+            start=time_json(since),
+            end=time_json(now_ns),
+            duration_s=round(gap_ns / 1e9, 3),
+        )
 
     def _write_loop(self) -> None:
         try:
@@ -182,6 +225,9 @@ class Recorder:
                     self._drain()
                     self.log.flush()
                     last_flush = now
+                    problem = self.space_check() if self.space_check else None
+                    if problem is not None:
+                        self._fail(problem)
                 if finishing:
                     return
                 if not wrote:

@@ -46,6 +46,7 @@ from devices.motor import DynamixelBodyMotor, MotorCalibration
 from devices.speaker import AplaySpeaker
 from ommdb_collect.clock_sync import ChronyTracking
 from ommdb_collect.errors import ProfileError
+from ommdb_collect.fake_rig import FakeSettings
 from ommdb_collect.rig import Rig
 from protocols.runner import BODY_TRAVEL_MM
 
@@ -131,13 +132,42 @@ SENSORS: dict[str, Callable[[Clock, Settings], SensorDevice]] = {
 SECTIONS = (*SENSORS, "speaker")
 
 
-def load_rig(path: Path, clock: Clock) -> Rig:
+def _read(path: Path) -> dict[str, Any]:
     try:
-        profile = tomllib.loads(path.read_text())
+        return tomllib.loads(path.read_text())
     except OSError as e:
         raise ProfileError(f"{path}: cannot read the rig profile ({e.strerror})") from e
     except tomllib.TOMLDecodeError as e:
         raise ProfileError(f"{path}: not valid TOML ({e})") from e
+
+
+def fake_settings(path: Path) -> FakeSettings | None:
+    """The settings of a fake rig profile (a `[fake]` table), or None for a real rig."""
+    profile = _read(path)
+    if "fake" not in profile:
+        return None
+    extra = sorted(set(profile) - {"name", "fake"})
+    if extra:
+        raise ProfileError(f"{path}: a [fake] profile takes no device sections ({extra[0]!r})")
+
+    def make(o: Settings) -> FakeSettings:
+        stall = o.remaining.pop("camera_stall_s", None)
+        if stall is not None:
+            ok = (
+                isinstance(stall, list)
+                and len(stall) == 2
+                and all(isinstance(v, int | float) and not isinstance(v, bool) for v in stall)
+            )
+            if not ok or not 0 <= stall[0] < stall[1]:
+                raise ValueError(f"camera_stall_s = {stall!r}: want [from, to] in seconds")
+            stall = (float(stall[0]), float(stall[1]))
+        return FakeSettings(camera_stall_s=stall)
+
+    return _build(path, "fake", profile["fake"], make)
+
+
+def load_rig(path: Path, clock: Clock) -> Rig:
+    profile = _read(path)
     name = str(profile.pop("name", path.stem))
     serves_time = profile.pop("serves_time", False)
     if not isinstance(serves_time, bool):

@@ -16,6 +16,7 @@ from devices.base import DeviceError
 from devices.clock import Clock, seconds_to_ns
 from ommdb_collect import __version__
 from ommdb_collect.clock_sync import check_tracking, read_chrony
+from ommdb_collect.disk_space import SpaceWatch, check_before
 from ommdb_collect.errors import ClockError, SessionError
 from ommdb_collect.log.layout import SessionId
 from ommdb_collect.log.metadata import TRUTH_RECORD, SessionMetadata
@@ -51,6 +52,7 @@ class SessionPlan:
     speed: float = 1.0
 
 
+TAIL_S = 5.0  # opening and closing the devices, on top of the recorded time, for the disk check
 Activity = Callable[[Recorder, RunResult], bool]  # True when it ran to its end
 
 
@@ -130,7 +132,9 @@ def run_session(
     def open_log() -> tuple[SessionId, Path, BinaryIO]:
         return create_log(data_dir, participant, settings.condition.name, settings.cadence.name)
 
-    return _session(clock, rig, plan, open_log, stop, stop_reason, protocol)
+    seconds = settings.duration_s + settings.countdown_beats * settings.beat_s
+    check_before(data_dir, rig.sensors, seconds + settings.rest_move_s + TAIL_S)
+    return _session(clock, rig, plan, open_log, stop, stop_reason, protocol, data_dir)
 
 
 def record_session(
@@ -153,6 +157,7 @@ def record_session(
     def wait(_recorder: Recorder, _result: RunResult) -> bool:
         return clock.sleep_until(clock.monotonic_ns() + seconds_to_ns(duration_s), stop)
 
+    check_before(data_dir, rig.sensors, duration_s + TAIL_S)
     return _session(
         clock,
         rig,
@@ -161,6 +166,7 @@ def record_session(
         stop,
         stop_reason,
         wait,
+        data_dir,
     )
 
 
@@ -172,6 +178,7 @@ def _session(
     stop: threading.Event,
     stop_reason: Callable[[], str],
     activity: Activity,
+    data_dir: Path,
 ) -> RunResult:
     devices = rig.open()
     if stop.is_set():
@@ -206,27 +213,53 @@ def _session(
         speed=plan.speed,
         clock_synchronised=plan.synchronised,
     )
-    with stream:
+    try:
         log = SessionLogWriter(stream)
         log.write_metadata(meta)
-        boards = [(rig.speaker.name, rig.speaker.notices)] if rig.speaker else []
-        recorder = Recorder(clock, log, rig.sensors, session_stop=stop, other_notices=boards)
-        result = RunResult(session, path, False, "recording", recorder, list(rig.warnings))
+    except OSError as e:  # a disk that filled between the check and the first write
+        _close(stream, path, quietly=True)
+        rig.close()
+        raise SessionError(
+            f"{path}: cannot write the log ({e.strerror or e}); free disk space"
+        ) from e
+    boards = [(rig.speaker.name, rig.speaker.notices)] if rig.speaker else []
+    recorder = Recorder(
+        clock,
+        log,
+        rig.sensors,
+        session_stop=stop,
+        other_notices=boards,
+        space_check=SpaceWatch(data_dir),
+    )
+    result = RunResult(session, path, False, "recording", recorder, list(rig.warnings))
+    try:
+        for w in rig.warnings:
+            recorder.event("warning", w)
+        recorder.start()
+        ran_to_end = activity(recorder, result)
+        result.completed = ran_to_end and not stop.is_set() and recorder.failure is None
+        result.end_reason = "completed" if result.completed else (recorder.failure or stop_reason())
+    except BaseException as e:
+        result.end_reason = f"error: {type(e).__name__}: {e}"
+        raise
+    finally:
         try:
-            for w in rig.warnings:
-                recorder.event("warning", w)
-            recorder.start()
-            ran_to_end = activity(recorder, result)
-            result.completed = ran_to_end and not stop.is_set() and recorder.failure is None
-            result.end_reason = (
-                "completed" if result.completed else (recorder.failure or stop_reason())
-            )
-        except BaseException as e:
-            result.end_reason = f"error: {type(e).__name__}: {e}"
-            raise
-        finally:
             _finish(clock, rig, recorder, log, meta, result)
+        finally:
+            _close(stream, path)
     return result
+
+
+def _close(stream: BinaryIO, path: Path, quietly: bool = False) -> None:
+    """Close the log file; on a full disk that is one more line, never a traceback."""
+    try:
+        stream.close()
+    except OSError as e:
+        if not quietly:
+            raise SessionError(
+                f"{path}: cannot finish the log ({e.strerror or e}); what was flushed (all but "
+                f"about the last second) is on disk: free space, then `collect recover {path}`"
+            ) from e
 
 
 def _finish(
@@ -252,6 +285,11 @@ def _finish(
     meta.completed = result.completed
     meta.end_reason = result.end_reason
     meta.drops = {name: s.dropped for name, s in recorder.stats.items()}
+    meta.stalls = {
+        name: {"count": s.stalls, "longest_s": round(s.longest_stall_s, 3)}
+        for name, s in recorder.stats.items()
+        if s.stalls
+    }
     truth = rig.truth()
     try:
         if truth is not None:
@@ -260,8 +298,9 @@ def _finish(
         log.finish()
     except OSError as e:
         raise SessionError(
-            f"{result.path}: cannot finish the log ({e.strerror or e}); free disk space and "
-            f"run `collect recover {result.path}`"
+            f"{result.path}: cannot finish the log ({e.strerror or e}); what was flushed (all "
+            f"but about the last second) is on disk: free space, then "
+            f"`collect recover {result.path}`"
         ) from e
     if close_error is not None:
         raise SessionError(f"{close_error}; the log {result.path} is complete")

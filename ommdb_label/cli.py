@@ -210,6 +210,8 @@ def build(
     report = build_release(data, out_dir, version, pseudonym_key(), jobs)
     for session, why in report.excluded:
         say(f"left out {session}: {why}")
+    for stall in report.stalls:
+        say(f"kept, with a stall: {stall}")
     problems = report.problems
     for p in problems:
         say(f"problem: {p}", err)

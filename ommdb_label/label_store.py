@@ -6,6 +6,7 @@ annotation is ever lost."""
 from __future__ import annotations
 
 import json
+import os
 import re
 from dataclasses import asdict, dataclass
 from pathlib import Path
@@ -34,11 +35,28 @@ def slug(name: str) -> str:
     return re.sub(r"[^A-Za-z0-9._-]", "_", name)
 
 
+def _private_folder(folder: Path) -> Path:
+    """`folder` and the folders above it that this makes, 0700 whatever the umask."""
+    missing = [p for p in (folder, *folder.parents) if not p.exists()]
+    for p in reversed(missing):
+        p.mkdir(mode=0o700)
+        os.chmod(p, 0o700)
+    return folder
+
+
+def _write_private(path: Path, text: str) -> None:
+    """Write `path` whole (through a 0600 temporary file, then a rename)."""
+    tmp = path.with_name(path.name + ".tmp")
+    tmp.unlink(missing_ok=True)
+    with os.fdopen(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600), "w") as f:
+        f.write(text)
+    tmp.replace(path)
+
+
 def write_labels(
     data_dir: Path, session: str, annotator: str, task: int | None, cleaned: Cleaned
 ) -> Path:
-    folder = labels_dir(data_dir) / session
-    folder.mkdir(parents=True, exist_ok=True)
+    folder = _private_folder(labels_dir(data_dir) / session)
     path = folder / f"{slug(annotator)}.json"
     record = {
         "session": session,
@@ -56,9 +74,7 @@ def write_labels(
         while path.with_name(f"{path.name}.{n}").exists():
             n += 1
         path.rename(path.with_name(f"{path.name}.{n}"))
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
+    _write_private(path, text)
     return path
 
 
@@ -93,9 +109,6 @@ def session_labels(data_dir: Path) -> dict[str, list[AnnotatorLabels]]:
 
 
 def write_overlap(data_dir: Path, sessions: list[str], share: float, seed: int) -> Path:
-    path = labels_dir(data_dir) / "overlap.json"
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(
-        json.dumps({"share": share, "seed": seed, "sessions": sessions}, indent=1) + "\n"
-    )
+    path = _private_folder(labels_dir(data_dir)) / "overlap.json"
+    _write_private(path, json.dumps({"share": share, "seed": seed, "sessions": sessions}) + "\n")
     return path

@@ -5,6 +5,8 @@ from pathlib import Path
 
 import pytest
 
+REPO_RIGS = Path(__file__).resolve().parents[1] / "rigs"
+
 
 def collect(
     *args: str, timeout: float = 120, env: dict | None = None

@@ -20,10 +20,13 @@ class FakeCamera:
     """Renders the simulated participant at 30 fps into a ring of `buffer_count` frames;
     a reader that falls further behind loses frames, as with a real sensor, and the gap shows
     in the sensor timestamps. A rig on a faster clock gives it proportionally more buffers,
-    so host scheduling hiccups do not become drops that the real camera would not have."""
+    so host scheduling hiccups do not become drops that the real camera would not have.
+    `stall_s = (from, to)`, in seconds from the first frame, is a stretch in which the camera
+    delivers nothing, as a starved or wedged camera pipeline does."""
 
     name = "camera"
     nominal_rate_hz = FPS
+    bytes_per_sample = 5_000  # the synthetic picture compresses well
 
     def __init__(
         self,
@@ -33,8 +36,10 @@ class FakeCamera:
         seed: int = 0,
         buffer_count: int = BUFFER_COUNT,
         interrupt: threading.Event | None = None,
+        stall_s: tuple[float, float] | None = None,
     ) -> None:
         self.interrupt = interrupt
+        self.stall_s = stall_s
         self.clock = clock
         self.notices = NoticeBoard()
         self.scene = scene
@@ -50,6 +55,8 @@ class FakeCamera:
 
     def read(self, stop: threading.Event) -> Sample[Frame] | None:
         tick = self._ticker.wait(stop)
+        while tick is not None and self._stalled(tick.monotonic_ns):
+            tick = self._ticker.wait(stop)
         if tick is None:
             return None
         # Exposure jitter of a real sensor: a few microseconds around the nominal period.
@@ -57,6 +64,12 @@ class FakeCamera:
         taken_ns = sensor_ns + realtime_offset_ns(self.clock)
         jpeg = self.scene.render(*self.offsets_px(taken_ns))
         return Sample(taken_ns, Frame(jpeg, WIDTH, HEIGHT, sensor_ns))
+
+    def _stalled(self, monotonic_ns: int) -> bool:
+        if self.stall_s is None or self._ticker.start_ns is None:
+            return False
+        t = (monotonic_ns - self._ticker.start_ns) / 1e9
+        return self.stall_s[0] <= t < self.stall_s[1]
 
     def close(self) -> None:
         pass

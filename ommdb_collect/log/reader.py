@@ -38,7 +38,7 @@ class SessionLog:
             raise LogError(f"{self.path}: cannot open ({e.strerror}); check the path") from e
         self._decoders: dict[int, Any] = {}
         try:
-            self._reader = SeekingReader(self._file)
+            self._reader = SeekingReader(self._file, validate_crcs=True)
             self.summary = self._reader.get_summary()
         except (McapError, ValueError, EOFError) as e:
             self.close()

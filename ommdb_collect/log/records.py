@@ -22,6 +22,11 @@ def encode_json(payload: dict[str, Any]) -> bytes:
     return json.dumps(payload, separators=(",", ":")).encode()
 
 
+def time_json(ns: int) -> dict[str, int]:
+    """A time inside a JSON payload in Foxglove's form: no integer beyond 2^53."""
+    return {"sec": ns // NS_PER_S, "nsec": ns % NS_PER_S}
+
+
 def _xyz(v: Vector) -> dict[str, float]:
     return {"x": v[0], "y": v[1], "z": v[2]}
 

@@ -8,6 +8,7 @@ which is never changed.
 
 from __future__ import annotations
 
+import os
 import struct
 from dataclasses import dataclass
 from pathlib import Path
@@ -58,12 +59,19 @@ def recover(path: Path) -> Recovery:
         damage = f"{type(e).__name__}: {e}" if str(e) else type(e).__name__
     if not channels:
         raise LogError(f"{path}: nothing recoverable (no channel before the damage)")
-    _write(output, schemas, channels, messages, metadata, damage)
+    try:
+        _write(output, schemas, channels, messages, metadata, damage)
+    except OSError as e:  # a full disk, most likely: leave no half copy behind
+        output.unlink(missing_ok=True)
+        raise LogError(
+            f"{output}: cannot write the recovered copy ({e.strerror or e}); free disk space "
+            "and run `collect recover` again (the original is untouched)"
+        ) from e
     return Recovery(path, output, len(messages), damage)
 
 
 def _write(output, schemas, channels, messages, metadata, damage) -> None:
-    with output.open("xb") as f:
+    with os.fdopen(os.open(output, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600), "wb") as f:
         writer = Writer(f, compression=CompressionType.ZSTD)
         writer.start(profile=PROFILE, library="ommdb-toolkit recover")
         schema_ids = {

@@ -1,7 +1,10 @@
-"""Writes a session log: zstd-compressed chunks, flushed by the caller at least every second."""
+"""Writes a session log: zstd-compressed chunks, flushed by the caller at least every second,
+and each flush made durable with fsync, so a power cut loses at most about one second."""
 
 from __future__ import annotations
 
+import os
+from collections.abc import Callable
 from typing import BinaryIO
 
 from mcap.writer import CompressionType, Writer
@@ -14,9 +17,16 @@ PROFILE = "ommdb"
 CHUNK_SIZE = 8 * 1024 * 1024
 
 
+def durable(stream: BinaryIO) -> None:
+    """Push Python's buffer to the OS, and the OS's to the disk."""
+    stream.flush()
+    os.fsync(stream.fileno())
+
+
 class SessionLogWriter:
-    def __init__(self, stream: BinaryIO) -> None:
+    def __init__(self, stream: BinaryIO, sync: Callable[[BinaryIO], None] = durable) -> None:
         self._stream = stream
+        self._sync_stream = sync
         self._mcap = Writer(stream, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD)
         self._mcap.start(profile=PROFILE, library="ommdb-toolkit")
         self._channels: dict[str, int] = {}
@@ -48,9 +58,14 @@ class SessionLogWriter:
         self.flush()
 
     def flush(self) -> None:
-        """Close the open chunk and push it to the file, so a crash loses only what follows."""
+        """Close the open chunk, hand it to the OS and make it durable (fsync): a crash or a
+        power cut loses only what follows."""
         self._mcap.flush()
+        self._sync()
 
     def finish(self) -> None:
         self._mcap.finish()
-        self._stream.flush()
+        self._sync()
+
+    def _sync(self) -> None:
+        self._sync_stream(self._stream)

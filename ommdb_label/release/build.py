@@ -32,6 +32,7 @@ from ommdb_label.release.splits import SessionRow, condition_folds, participant_
 from ommdb_label.release.verify import verify_release
 
 MIN_ROWS = 100  # 10 s at 10 Hz
+STALL_REPORT_S = 1.0  # a stream silent this long is named in the build report
 
 
 @dataclass
@@ -40,6 +41,7 @@ class BuildReport:
     included: list[str] = field(default_factory=list)
     excluded: list[tuple[str, str]] = field(default_factory=list)
     without_video: list[str] = field(default_factory=list)
+    stalls: list[str] = field(default_factory=list)  # "session: device 2.3 s", kept in
     problems: list[str] = field(default_factory=list)  # what verifying the output found
 
 
@@ -55,6 +57,7 @@ class _Built:
     double: pa.Table | None  # each annotator's phase4 on the grid, for double-labeled sessions
     video: list[bytes]  # empty without consent
     hosts: list[str]  # the recording hosts, for the privacy scan
+    stalls: list[str]  # streams silent for over STALL_REPORT_S, "device 2.3 s"
 
 
 def parquet_bytes(table: pa.Table) -> bytes:
@@ -126,6 +129,11 @@ def _one(
         double,
         video,
         loaded.hosts_seen,
+        [
+            f"{e.event.fields.get('device')} {e.event.fields['duration_s']:.1f} s"
+            for e in loaded.events
+            if e.event.kind == "stall" and e.event.fields.get("duration_s", 0) > STALL_REPORT_S
+        ],
     )
 
 
@@ -150,6 +158,11 @@ def build_release(
                 sessions,
             )
         )
+    if not any(isinstance(r, _Built) for r in results):
+        raise InputError(
+            f"{data_dir}: no session can be released ({len(sessions)} recorded); record, "
+            "label (`label import`) and list participants in participants.tsv first"
+        )
     built = []
     for session, result in zip(sessions, results, strict=True):
         if isinstance(result, str):
@@ -159,6 +172,7 @@ def build_release(
             report.included.append(str(session))
             if not result.video:
                 report.without_video.append(str(session))
+            report.stalls += [f"{session}: {s}" for s in result.stalls]
     files = _files(built, people, key, info, version, report)
     root.mkdir(parents=True)
     for rel, content in sorted(files.items()):
@@ -170,9 +184,11 @@ def build_release(
     # for the maintainer, beside the release: it names sessions by their original ids
     left_out = "".join(f"- {s}: {why}\n" for s, why in report.excluded) or "- none\n"
     no_video = "".join(f"- {s}\n" for s in report.without_video) or "- none\n"
+    stalls = "".join(f"- {s}\n" for s in report.stalls) or "- none\n"
     report_path(root).write_text(
         f"# Build report of {root.name}\n\nIncluded: {len(built)} sessions.\n\n"
-        f"Left out:\n{left_out}\nVideo left out (no consent):\n{no_video}"
+        f"Left out:\n{left_out}\nVideo left out (no consent):\n{no_video}\n"
+        f"Included, with a stream silent for over {STALL_REPORT_S:g} s (check them):\n{stalls}"
     )
     hosts = {host for b in built for host in b.hosts}
     report.problems = verify_release(root, data_dir, recording_hosts=hosts)

@@ -15,6 +15,12 @@ from ommdb_label.release.pseudonyms import KEY_MIN_LENGTH
 
 KEY_ENV = "OMMDB_PSEUDONYM_KEY"
 REQUIRED = ("title", "version_note", "authors", "license", "ethics_approval", "citation", "contact")
+TYPES: dict[str, type] = {key: str for key in REQUIRED} | {
+    "authors": list,
+    "primary_annotators": list,
+    "license_text": str,
+    "description": str,
+}
 
 
 @dataclass(frozen=True)
@@ -37,14 +43,21 @@ def read_participants(path: Path) -> dict[str, Participant]:
         raise InputError(f"{path}: want tab-separated columns {', '.join(sorted(need))}")
     out = {}
     for i, row in enumerate(rows, start=2):
+        if None in row or None in row.values():
+            raise InputError(f"{path}:{i}: want {len(rows[0])} tab-separated values in each row")
         consent = row["video_consent"].strip().lower()
         if consent not in ("yes", "no", "true", "false"):
             raise InputError(f"{path}:{i}: video_consent {row['video_consent']!r}; use yes or no")
         age = row["age"].strip()
         if age and not age.isdigit():
             raise InputError(f"{path}:{i}: age {age!r} is not a whole number")
-        out[row["participant"].strip()] = Participant(
-            row["participant"].strip(),
+        pid = row["participant"].strip()
+        if pid in out:
+            raise InputError(f"{path}:{i}: participant {pid!r} is listed twice; keep one row")
+        if not pid:
+            raise InputError(f"{path}:{i}: no participant id")
+        out[pid] = Participant(
+            pid,
             int(age) if age else None,
             row["gender"].strip(),
             consent in ("yes", "true"),
@@ -62,6 +75,18 @@ def read_release_toml(path: Path) -> dict:
     missing = [k for k in REQUIRED if k not in info]
     if missing:
         raise InputError(f"{path}: missing {', '.join(missing)}")
+    for key, want in TYPES.items():
+        value = info.get(key)
+        if value is None:
+            continue
+        ok = (
+            isinstance(value, list) and all(isinstance(v, str) and v for v in value)
+            if want is list
+            else isinstance(value, str) and value.strip() != ""
+        )
+        if not ok:
+            what = "a list of names" if want is list else "a non-empty string"
+            raise InputError(f"{path}: {key} = {value!r}; want {what}")
     return info
 
 

@@ -81,8 +81,12 @@ def _hugging_face(root: Path, rows: int) -> list[str]:
     import datasets
 
     problems = []
+    try:
+        configs = datasets.get_dataset_config_names(str(root))
+    except Exception as e:  # datasets raises its own errors for a folder it cannot read
+        return [f"README.md: the card's configs cannot be read ({type(e).__name__}: {e})"]
     with tempfile.TemporaryDirectory() as cache:
-        for config in datasets.get_dataset_config_names(str(root)):
+        for config in configs:
             try:
                 loaded = datasets.load_dataset(str(root), config, split="train", cache_dir=cache)
             except Exception as e:

@@ -220,3 +220,18 @@ def test_a_numpy_abi_mismatch_names_the_cause_and_the_fix(monkeypatch, tmp_path)
     message = str(caught.value)
     assert "numpy" in message and "pip install 'numpy<2'" in message
     assert "apt install python3-picamera2" not in message
+
+
+def test_a_backlog_before_the_first_fresh_packet_is_timed_by_it():
+    """The belt starts at open; the recorder's first read comes 2 s later (other devices
+    were opening), so 40 packets wait in the buffer and arrive at once. They are stamped
+    from the first packet the reader had to wait for, not at their arrival."""
+    clock = ManualClock()
+    device = FakeGdxRb(clock, latency_s=lambda _j: 0.002)
+    belt = GoDirectBelt(clock, library=FakeGoDirectLibrary([device]))
+    belt.open()
+    clock.advance(2.0)
+    samples = [belt.read(STOP) for _ in range(60)]
+    truth = [device.true_realtime_ns(0, value_index(s.value.force_n)) for s in samples]
+    errors_ms = [abs(s.taken_ns - t) / MS for s, t in zip(samples, truth, strict=True)]
+    assert max(errors_ms) < 3.0

@@ -3,6 +3,7 @@
 import signal
 import time
 
+import numpy as np
 import pytest
 from mcap.reader import SeekingReader
 
@@ -61,36 +62,50 @@ def test_not_an_mcap_file(tmp_path):
     assert done.returncode == 1 and len(done.stderr.strip().splitlines()) == 1
 
 
-@pytest.mark.slow
-def test_a_killed_recorder_loses_about_a_second(tmp_path):
-    """SIGKILL at real speed: what was flushed survives, at most about 1 s is lost."""
-    data = tmp_path / "data"
+STREAMS = ("/camera/image", "/imu", "/motor/body", "/belt/force")
+
+
+def kill_and_recover(tmp_path, participant: str, after_s: float) -> dict[str, float]:
+    """SIGKILL a real-speed session `after_s` into recording; ms lost per stream on recovery."""
+    data = tmp_path / participant
     proc = collect_popen(
         "run",
         "--rig",
         "fake",
         "--yes",
         "--condition",
-        "not-breathing-lap",
+        "breathing-lap",
         "--cadence",
         "4444",
         "--participant",
-        "9",
+        participant,
         "--data",
         str(data),
     )
-    path = data / "raw" / "9" / "9_not-breathing-lap_4444.mcap"
+    path = data / "raw" / participant / f"{participant}_breathing-lap_4444.mcap"
+    deadline = time.monotonic() + 60
     while not path.exists():
-        time.sleep(0.05)
-    time.sleep(4.0)
+        assert time.monotonic() < deadline, "the session never started"
+        time.sleep(0.02)
+    time.sleep(after_s)
     killed_ns = time.time_ns()
     proc.send_signal(signal.SIGKILL)
-    proc.wait()
+    proc.communicate(timeout=30)
     assert collect("recover", str(path)).returncode == 0
-    recovered, metadata, _ = read_raw(
-        tmp_path / "data" / "raw" / "9" / "9_not-breathing-lap_4444.recovered.mcap"
-    )
-    last = max(r[1] for rows in recovered.values() for r in rows)
-    assert killed_ns - last < 1.5e9
+    recovered, metadata, _ = read_raw(path.with_name(path.stem + ".recovered.mcap"))
     assert metadata[-1]["completed"] == "false"
-    assert len(recovered["/belt/force"]) > 2 * 20  # 4 s recorded, about 1 s unflushed
+    return {topic: (killed_ns - max(r[1] for r in recovered[topic])) / 1e6 for topic in STREAMS}
+
+
+@pytest.mark.slow
+def test_ten_random_kills_lose_at_most_a_second_and_a_half(tmp_path):
+    """kill -9 at 10 random times at real speed: what was flushed (and fsynced) survives."""
+    times = np.random.default_rng(2026).uniform(2.0, 9.0, 10)
+    losses = [kill_and_recover(tmp_path, f"9{k}", t) for k, t in enumerate(times)]
+    lines = []
+    for topic in STREAMS:
+        per_kill = np.array([loss[topic] for loss in losses])
+        lines.append(f"{topic}: median {np.median(per_kill):.0f} ms, max {per_kill.max():.0f} ms")
+    print("\nloss on recovery after kill -9, 10 kills:\n" + "\n".join(lines))
+    worst = max(loss for kill in losses for loss in kill.values())
+    assert worst <= 1500, lines

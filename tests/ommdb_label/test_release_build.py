@@ -208,3 +208,33 @@ def test_a_build_opens_each_log_once(data, tmp_path, monkeypatch):
     assert report.problems == [] and len(report.included) == 4
     labeled = sorted(f"{p}_{c}_{k}.mcap" for p, c, k in CASES)
     assert sorted(opened) == labeled
+
+
+def test_a_session_with_a_stall_is_kept_and_named_in_the_build_report(tmp_path):
+    from tests.conftest import REPO_RIGS
+
+    folder = tmp_path / "data"
+    record_fake(
+        folder,
+        "104",
+        "breathing-table",
+        "4444",
+        "--duration",
+        "30",
+        "--rig",
+        str(REPO_RIGS / "fake-camera-stall.toml"),
+    )
+    session = "104_breathing-table_4444"
+    truth = true_regions(load_session(folder, SessionId.parse(session)))
+    write_labels(
+        folder, session, "annotator-a@lab", 1, Cleaned([r for r in truth if r.label != DEVIANCE])
+    )
+    (folder / "participants.tsv").write_text(
+        "participant\tage\tgender\tvideo_consent\n104\t24\tfemale\tno\n"
+    )
+    (folder / "release.toml").write_text(RELEASE_TOML)
+    done = build(folder, tmp_path / "out")
+    assert done.returncode == 0, done.stderr
+    assert f"kept, with a stall: {session}: camera 2.0 s" in done.stdout
+    report = (tmp_path / "out" / "ommdb-1.0.0.build-report.md").read_text()
+    assert f"- {session}: camera 2.0 s" in report

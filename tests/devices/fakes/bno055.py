@@ -74,6 +74,7 @@ class FakeI2C:
     def __init__(self, registers: Bno055Registers, address: int = 0x28, fail_every: int = 0):
         self.registers, self.address, self.fail_every = registers, address, fail_every
         self.corrupt_every = 0
+        self.failing = lambda: False  # while true, every transfer fails (a bus fault)
         self.transfers = 0
         self.failures = 0
         self.corrupted = 0
@@ -92,7 +93,7 @@ class FakeI2C:
         if address != self.address:
             raise OSError(errno.EREMOTEIO, "Remote I/O error")
         self.transfers += 1
-        if self.fail_every and self.transfers % self.fail_every == 0:
+        if self.failing() or (self.fail_every and self.transfers % self.fail_every == 0):
             self.failures += 1
             raise OSError(errno.EREMOTEIO, "Remote I/O error")
 
