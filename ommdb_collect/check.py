@@ -49,7 +49,7 @@ def check_rig(clock: Clock, rig: Rig, seconds: float, max_offset_s: float) -> li
 
 def _check_clock(rig: Rig, max_offset_s: float) -> CheckRow:
     try:
-        tracking = read_chrony()
+        tracking = rig.simulated_clock.sample() if rig.simulated_clock else read_chrony()
     except ClockError as e:
         if rig.requires_sync:
             return CheckRow("clock", False, str(e))

@@ -27,12 +27,17 @@ from ommdb_collect.inspect import inspect_log
 from ommdb_collect.log.layout import SessionId
 from ommdb_collect.log.reader import SessionLog
 from ommdb_collect.log.recover import recover as recover_log
+from ommdb_collect.log.session import read_session
 from ommdb_collect.log_files import check_host, check_participant
+from ommdb_collect.operator_keys import OperatorMarks
+from ommdb_collect.plan import next_session, parse_conditions, plan_for, plan_status
+from ommdb_collect.plots import plot_session
 from ommdb_collect.progress import progress_view
 from ommdb_collect.rig import Rig
 from ommdb_collect.rig_profile import fake_settings, load_rig
 from ommdb_collect.run import RunResult, prepare_rig, record_session, run_session
 from ommdb_collect.signals import stop_on_signals
+from ommdb_collect.status import study_status
 from protocols.cadence import DEFAULT_BRIEF_HOLD_S, parse_cadence
 from protocols.conditions import Condition, parse_condition
 from protocols.runner import ProtocolRunner, ProtocolSettings, placement_instruction
@@ -61,14 +66,20 @@ def _in_range(option: str, value: float, low: float, high: float, unit: str) -> 
 
 @app.command()
 def run(
+    participant: Annotated[str, typer.Option(help="participant id, e.g. 101")],
     condition: Annotated[
-        str,
+        str | None,
         typer.Option(
             help="not-breathing-table | not-breathing-lap | breathing-table | breathing-lap"
         ),
-    ],
-    cadence: Annotated[str, typer.Option(help="323 | 4444 | 535")],
-    participant: Annotated[str, typer.Option(help="participant id, e.g. 101")],
+    ] = None,
+    cadence: Annotated[str | None, typer.Option(help="323 | 4444 | 535")] = None,
+    next_: Annotated[
+        bool, typer.Option("--next", help="the participant's next planned session (collect plan)")
+    ] = False,
+    conditions: Annotated[
+        str | None, typer.Option(help="with --next: the plan's conditions, comma-separated")
+    ] = None,
     rig: Annotated[
         str, typer.Option(help="'fake' (the simulated robot) or a rig profile")
     ] = "fake",
@@ -91,9 +102,14 @@ def run(
     ] = DEFAULT_MAX_OFFSET_S * 1e3,
 ) -> None:
     """Run the protocol for one session and record every stream to an MCAP log."""
+    check_participant(participant)
+    if next_:
+        condition, cadence = _next_planned(data, participant, conditions)
+    for option, value in (("--condition", condition), ("--cadence", cadence)):
+        if value is None:
+            usage(f"Missing option '{option}' (or --next, the plan's next session)")
     cond = parse_condition(condition)
     cad = parse_cadence(cadence, brief_hold)
-    check_participant(participant)
     _in_range("--duration", duration, 0, MAX_DURATION_S, "seconds")
     _in_range("--speed", speed, 0, MAX_SPEED, "times real time")
     _in_range("--max-offset-ms", max_offset_ms, 0, 1000, "ms")
@@ -107,8 +123,10 @@ def run(
     say(f"opening the {the_rig.name} rig's devices", err)
     live: Live | None = None
 
+    marks: OperatorMarks | None = None
+
     def on_start(result: RunResult, runner: ProtocolRunner) -> None:
-        nonlocal live
+        nonlocal live, marks
         if out.is_terminal:
             live = Live(
                 get_renderable=lambda: progress_view(clock, runner, result.recorder),
@@ -116,6 +134,13 @@ def run(
                 refresh_per_second=4,
             )
             live.start()
+            started = clock.monotonic_ns()
+            marks = OperatorMarks(
+                result.recorder.event,
+                lambda: (clock.monotonic_ns() - started) / 1e9,
+                sys.stdin.fileno() if sys.stdin.isatty() else None,
+            )
+            marks.start()
 
     try:
         with stop_on_signals(stop) as stop_reason:
@@ -132,13 +157,104 @@ def run(
                 on_start,
             )
     finally:
+        if marks is not None:
+            marks.stop()
         if live is not None:
             live.stop()
     _summary(result)
+    if result.verdict is not None:
+        say(f"verdict: {result.verdict.line}")
     if not result.completed:
         fail(
             f"session {result.session} incomplete ({result.end_reason}); log kept at {result.path}"
         )
+
+
+def _next_planned(data: Path, participant: str, conditions: str | None) -> tuple[str, str]:
+    """The plan's next unfinished session; exit 0 with a line when there is none."""
+    plan = plan_for(data, participant, parse_conditions(conditions))
+    planned = next_session(plan_status(data, plan))
+    if planned is None:
+        say(f"participant {participant} is finished: all {len(plan.sessions)} sessions done")
+        raise typer.Exit(0)
+    s, takes = planned.session, len(planned.takes)
+    why = f" (take {takes + 1}: the last one was {planned.state})" if takes else ""
+    say(f"next for {participant}: {s.condition} {s.cadence}{why}", err)
+    return s.condition, s.cadence
+
+
+@app.command()
+def plan(
+    participant: Annotated[str, typer.Option(help="participant id, e.g. 101")],
+    conditions: Annotated[
+        str | None, typer.Option(help="a subset, comma-separated (e.g. the not-breathing phase)")
+    ] = None,
+    data: Annotated[Path, typer.Option(help="data folder")] = Path("data"),
+    as_json: Annotated[bool, typer.Option("--json", help="print one JSON document")] = False,
+) -> None:
+    """The participant's sessions in counterbalanced order, and what is done of them."""
+    check_participant(participant)
+    the_plan = plan_for(data, participant, parse_conditions(conditions))
+    status = plan_status(data, the_plan)
+    if as_json:
+        rows = [
+            {"order": i + 1, "session": str(p.session), "state": p.state, "takes": len(p.takes)}
+            for i, p in enumerate(status)
+        ]
+        print(json.dumps({"participant": participant, "row": the_plan.row, "sessions": rows}))
+        return
+    table = Table(title=f"plan for participant {participant} (Latin square row {the_plan.row})")
+    for col in ("#", "condition", "cadence", "state", "takes"):
+        table.add_column(col, justify="right" if col in ("#", "takes") else "left")
+    for i, p in enumerate(status):
+        style = None if p.finished else ("yellow" if p.takes else None)
+        table.add_row(
+            str(i + 1),
+            p.session.condition,
+            p.session.cadence,
+            p.state,
+            str(len(p.takes)),
+            style=style,
+        )
+    out.print(table)
+    left = sum(not p.finished for p in status)
+    say(f"{len(status) - left} done, {left} to go" + ("" if left else ": finished"))
+
+
+@app.command()
+def status(
+    data: Annotated[Path, typer.Option(help="data folder")] = Path("data"),
+    as_json: Annotated[bool, typer.Option("--json", help="print one JSON document")] = False,
+) -> None:
+    """The whole study at a glance: per participant, per condition and cadence, and what
+    would keep sessions out of the next release."""
+    report = study_status(data)
+    if as_json:
+        print(json.dumps(report.as_dict()))
+        return
+    table = Table(title=f"study in {data}")
+    for col in ("participant", "recorded", "usable", "incomplete", "retaken", "labeled", "x2"):
+        table.add_column(col, justify="left" if col == "participant" else "right")
+    for r in report.participants:
+        table.add_row(
+            r.participant,
+            str(r.recorded),
+            str(r.usable),
+            str(r.incomplete),
+            str(r.retaken),
+            str(r.labeled),
+            str(r.double_labeled),
+        )
+    out.print(table)
+    totals = Table(title="per condition and cadence")
+    for col in ("condition cadence", "recorded", "planned"):
+        totals.add_column(col, justify="left" if col.startswith("condition") else "right")
+    for key, counts in report.per_condition_cadence.items():
+        totals.add_row(key, str(counts["recorded"]), str(counts["planned"]))
+    out.print(totals)
+    say(f"missing from the next release: {len(report.missing_from_release) or 'none'}")
+    for line in report.missing_from_release:
+        say(f"  {line}")
 
 
 def _fake(rig: str) -> FakeSettings | None:
@@ -194,10 +310,17 @@ def _summary(result: RunResult) -> None:
 def inspect(
     file: Annotated[Path, typer.Argument(help="a session log (.mcap)")],
     as_json: Annotated[bool, typer.Option("--json", help="print one JSON document")] = False,
+    plot: Annotated[
+        Path | None, typer.Option("--plot", help="also draw the session to this PNG")
+    ] = None,
 ) -> None:
     """Per-channel counts, rates, gaps and the session metadata of a log."""
     with SessionLog(file) as log:
         report = inspect_log(log)
+    if plot is not None:
+        if plot.exists():
+            usage(f"{plot} exists; nothing is overwritten, choose another --plot")
+        plot_session(read_session([file]), plot)
     if as_json:
         print(json.dumps(report, indent=2))
         return

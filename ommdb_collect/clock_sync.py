@@ -125,14 +125,15 @@ class ChronyTracking:
 
 
 class SimulatedTracking:
-    """A well-synchronised chrony for the fake rig on machines without chrony."""
+    """The fake rig's chrony: well synchronised, or not at all when asked to be."""
 
     name = "tracking"
     nominal_rate_hz = TRACKING_RATE_HZ
 
-    def __init__(self, clock: Clock, seed: int = 0) -> None:
+    def __init__(self, clock: Clock, seed: int = 0, synchronised: bool = True) -> None:
         self.clock = clock
         self.notices = NoticeBoard()
+        self.synchronised = synchronised
         self._ticker = Ticker(clock, TRACKING_RATE_HZ)
         self._rng = np.random.default_rng(seed)
 
@@ -140,6 +141,8 @@ class SimulatedTracking:
         return DeviceInfo("simulated chrony", "FAKE")
 
     def sample(self) -> Tracking:
+        if not self.synchronised:
+            return Tracking("simulated", "", NOT_SYNCHRONISED, 0.0, 0.0, 1.0, 1.0, 0.0)
         return Tracking(
             source="simulated",
             reference="fake-laptop.local",

@@ -20,13 +20,14 @@ from devices.simulation.egomotion import LapMotion
 from devices.simulation.participant import Instruction, ParticipantTraits, SimulatedParticipant
 from devices.simulation.scene import SyntheticScene
 from devices.simulation.world import BeltFit, SimulatedWorld
-from ommdb_collect.clock_sync import ChronyTracking, ClockError, SimulatedTracking, read_chrony
+from ommdb_collect.clock_sync import ChronyTracking, SimulatedTracking
 from ommdb_collect.rig import Rig
 from protocols.cadence import Phase
 from protocols.conditions import Condition, Placement
 from protocols.schedule import PlannedPhase
 
 LAP_SHAKE_PX = 3
+UNWORN_BELT_N = 0.3  # a belt off the chest reads its own slack
 
 
 class SimulatedParticipantLink:
@@ -61,6 +62,10 @@ class FakeSettings:
     so every fault the toolkit must catch can be produced on demand."""
 
     camera_stall_s: tuple[float, float] | None = None  # from, to: s after recording starts
+    participant_in_frame: bool = True  # False: the camera sees the room, not the person
+    belt_worn: bool = True  # False: the belt lies on the table, flat
+    clock_synchronised: bool = True  # the simulated chrony's state
+    host_chrony: bool = False  # True: track and check this host's real chrony instead
 
 
 def fake_rig(
@@ -93,7 +98,10 @@ def fake_rig(
         origin_ns=clock.realtime_ns(),
     )
     shake = LAP_SHAKE_PX if lap is not None else 0
-    scene = SyntheticScene(seed=person_seed, max_shake_px=shake)
+    scene = SyntheticScene(
+        seed=person_seed, max_shake_px=shake, person_visible=settings.participant_in_frame
+    )
+    belt_force = world.belt_force_n if settings.belt_worn else (lambda _t: UNWORN_BELT_N)
     sensors: list[SensorDevice] = [
         FakeCamera(
             clock,
@@ -106,15 +114,14 @@ def fake_rig(
         ),
         FakeImu(clock, world.imu_motion, session_seed + 4),
         motor,
-        FakeBelt(clock, world.belt_force_n, session_seed + 5),
+        FakeBelt(clock, belt_force, session_seed + 5),
     ]
-    warnings = []
-    try:
-        read_chrony()
+    simulated = None
+    if settings.host_chrony:
         sensors.append(ChronyTracking(clock))
-    except ClockError as e:
-        sensors.append(SimulatedTracking(clock, session_seed + 6))
-        warnings.append(f"{e}: clock sync not checked, tracking is simulated")
+    else:
+        simulated = SimulatedTracking(clock, session_seed + 6, settings.clock_synchronised)
+        sensors.append(simulated)
     return Rig(
         name="fake",
         sensors=sensors,
@@ -122,7 +129,7 @@ def fake_rig(
         body=motor,
         requires_sync=False,
         world=SimulatedParticipantLink(person),
-        warnings=warnings,
+        simulated_clock=simulated,
         description={
             "rig": "fake",
             "participant_traits": traits.__dict__,

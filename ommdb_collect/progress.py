@@ -1,4 +1,7 @@
-"""The live progress display of `collect run`: protocol position and how each device keeps up."""
+"""The live view of `collect run`, readable at 80 columns: where the protocol is, how each
+stream keeps up right now (rate over the last 2 s, age of its last sample, drops, stalls),
+the clock's offset, and the belt's last 20 s above the cued phases, so the operator sees the
+breathing follow the chimes. A stale stream turns red before the mean rate would show it."""
 
 from __future__ import annotations
 
@@ -7,8 +10,12 @@ from rich.table import Table
 from rich.text import Text
 
 from devices.clock import Clock
-from ommdb_collect.recorder import Recorder
+from ommdb_collect.recorder import HISTORY_S, Recorder
 from protocols.runner import ProtocolRunner
+
+STRIP_COLUMNS = 60
+BLOCKS = " ▁▂▃▄▅▆▇█"
+CUE_MARKS = {"inhale": "i", "top-hold": "‾", "exhale": "e", "bottom-hold": "_"}
 
 
 def progress_view(clock: Clock, runner: ProtocolRunner, recorder: Recorder) -> Group:
@@ -25,17 +32,75 @@ def progress_view(clock: Clock, runner: ProtocolRunner, recorder: Recorder) -> G
         (f"{state.phase:<12}", "bold magenta"),
         f" {cycle:<9} {left:5.1f} s left",
     )
+    now = clock.realtime_ns()
+    keys = Text("press m to mark a moment (logged as an operator mark)", style="dim")
+    return Group(
+        head, _streams(recorder, now), _clock_line(recorder), *_belt_strip(recorder, now), keys
+    )
+
+
+def _streams(recorder: Recorder, now_ns: int) -> Table:
     table = Table(box=None, pad_edge=False)
-    for col in ("device", "samples", "rate Hz", "nominal", "dropped", "errors"):
-        table.add_column(col, justify="right" if col != "device" else "left")
+    for col in ("stream", "samples", "Hz 2 s", "nominal", "last", "drops", "stalls"):
+        table.add_column(col, justify="left" if col == "stream" else "right")
     for st in recorder.stats.values():
+        age = st.age_s(now_ns)
+        stale = age is None or age > max(2 / st.nominal_rate_hz, 0.5)
         table.add_row(
             st.name,
             str(st.received),
-            f"{st.rate_hz():.1f}",
+            f"{st.recent_rate_hz(now_ns) if st.nominal_rate_hz >= 1 else st.rate_hz():.1f}",
             f"{st.nominal_rate_hz:g}",
+            "none" if age is None else f"{age:.1f} s" + ("!" if stale else ""),
             str(st.dropped),
-            str(st.errors),
-            style="red" if st.dropped or st.errors else None,
+            str(st.stalls),
+            style="red" if stale or st.dropped or st.errors else None,
         )
-    return Group(head, table)
+    return table
+
+
+def _clock_line(recorder: Recorder) -> Text:
+    tracking = recorder.stats.get("tracking")
+    last = tracking.history[-1][1] if tracking is not None and tracking.history else None
+    if last is None:
+        return Text("clock: no tracking sample yet", style="yellow")
+    ok = getattr(last, "synchronised", False)
+    text = f"clock: offset {last.offset_s * 1e3:+.3f} ms to {last.reference or '?'}"
+    return Text(text + ("" if ok else ", NOT synchronised"), style=None if ok else "red")
+
+
+def _belt_strip(recorder: Recorder, now_ns: int) -> list[Text]:
+    """Two lines: the belt force over the last 20 s as bars, and the cued phase under it."""
+    belt = recorder.stats.get("belt")
+    if belt is None or not belt.history:
+        return [Text("belt: no samples yet", style="yellow")]
+    samples = list(belt.history)
+    span_ns = round(HISTORY_S * 1e9)
+    start = now_ns - span_ns
+    forces = [getattr(v, "force_n", 0.0) for _, v in samples]
+    low, high = min(forces), max(forces)
+    bars, cues = [], []
+    for col in range(STRIP_COLUMNS):
+        at = start + (col + 1) * span_ns // STRIP_COLUMNS
+        values = [f for (t, _), f in zip(samples, forces, strict=True) if t <= at]
+        if not values or at < samples[0][0]:
+            bars.append(" ")
+        else:
+            level = (values[-1] - low) / (high - low) if high > low else 0.0
+            bars.append(BLOCKS[1 + round(level * (len(BLOCKS) - 2))])
+        cues.append(_cue_mark(recorder, at))
+    return [
+        Text(f"belt {high:5.1f} N ") + Text("".join(bars), style="green"),
+        Text(f"cue  {low:5.1f} N ") + Text("".join(cues), style="magenta"),
+    ]
+
+
+def _cue_mark(recorder: Recorder, at_ns: int) -> str:
+    """The phase cued at `at_ns`: the last cue until the next, the last one for its length."""
+    cues = recorder.cues
+    current = next((c for c in reversed(cues) if c.actual_start_ns <= at_ns), None)
+    if current is None:
+        return " "
+    if current is cues[-1] and at_ns >= current.actual_start_ns + current.planned_duration_s * 1e9:
+        return " "
+    return CUE_MARKS[current.phase.value]

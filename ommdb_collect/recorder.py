@@ -20,8 +20,9 @@ from __future__ import annotations
 
 import queue
 import threading
+from collections import deque
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Any
 
 from devices.base import DeviceError, NoticeBoard, SensorDevice
@@ -35,6 +36,9 @@ from protocols.runner import Cue
 
 QUEUE_SIZE = 256
 STALL_FLOOR_NS = 500_000_000
+RECENT_S = 2.0  # the live view's rate window
+HISTORY_S = 20.0  # readings kept for the live view's strip (light devices only)
+HEAVY_BYTES = 1000  # a device whose samples are bigger keeps only their times
 FLUSH_INTERVAL_S = 1.0
 RETRY_AFTER_S = 0.5
 JOIN_TIMEOUT_S = 3.0
@@ -55,6 +59,23 @@ class DeviceStats:
     stalls: int = 0
     longest_stall_s: float = 0.0
     reading_since_ns: int | None = None  # when its reader began waiting for the first sample
+    recent: deque[int] = field(default_factory=lambda: deque(maxlen=1))  # last sample times
+    history: deque[tuple[int, Any]] = field(default_factory=lambda: deque(maxlen=1))
+
+    def __post_init__(self) -> None:
+        self.recent = deque(maxlen=max(4, round(self.nominal_rate_hz * RECENT_S) + 2))
+
+    def keep_history(self, seconds: float) -> None:
+        """Keep the readings (not only their times) of the last `seconds`, for the view."""
+        self.history = deque(maxlen=max(4, round(self.nominal_rate_hz * seconds)))
+
+    def recent_rate_hz(self, now_ns: int) -> float:
+        """Samples per second over the last RECENT_S, by sample time: a stall shows at once."""
+        start = now_ns - round(RECENT_S * 1e9)
+        return sum(1 for t in list(self.recent) if t > start) / RECENT_S
+
+    def age_s(self, now_ns: int) -> float | None:
+        return None if self.last_ns is None else (now_ns - self.last_ns) / 1e9
 
     @property
     def stall_after_ns(self) -> int:
@@ -87,6 +108,10 @@ class Recorder:
         self.devices = list(devices)
         self.flush_interval_ns = seconds_to_ns(flush_interval_s)
         self.stats = {d.name: DeviceStats(d.name, d.nominal_rate_hz) for d in self.devices}
+        for d in self.devices:
+            if getattr(d, "bytes_per_sample", 0) <= HEAVY_BYTES:
+                self.stats[d.name].keep_history(HISTORY_S)
+        self.cues: list[Cue] = []  # as the runner sent them, for the live view
         self._queues: dict[str, queue.Queue[Message]] = {
             d.name: queue.Queue(maxsize=queue_size) for d in self.devices
         }
@@ -105,6 +130,7 @@ class Recorder:
 
     # -- the sink the protocol runner and the CLI talk to -------------------------------------
     def cue(self, cue: Cue) -> None:
+        self.cues.append(cue)
         self._post(cue_record(cue), cue.actual_start_ns)
 
     def event(self, kind: str, message: str, **fields: Any) -> None:
@@ -190,6 +216,8 @@ class Recorder:
                 stats.received += 1
                 stats.first_ns = stats.first_ns or sample.taken_ns
                 stats.last_ns = sample.taken_ns
+                stats.recent.append(sample.taken_ns)
+                stats.history.append((sample.taken_ns, sample.value))
             sequence += 1
 
     def _check_gap(self, stats: DeviceStats, now_ns: int) -> None:

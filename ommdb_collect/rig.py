@@ -30,6 +30,7 @@ class Rig:
     body: Body | None
     requires_sync: bool
     serves_time: bool = False  # this host is the lab's time server: no offset bound here
+    simulated_clock: SimulatedClock | None = None  # the fake rig's chrony, instead of the host's
     world: SimulatedParticipantLink | None = None  # the fake rig's simulated participant
     warnings: list[str] = field(default_factory=list)
     description: dict[str, Any] = field(default_factory=dict)
@@ -68,6 +69,12 @@ class Rig:
     def truth(self) -> list[dict[str, Any]] | None:
         """The simulated participant's true phases for the log, or None on a real rig."""
         return self.world.truth() if self.world is not None else None
+
+
+class SimulatedClock(Protocol):
+    """A chrony the fake rig simulates, so fake sessions never depend on the host's."""
+
+    def sample(self) -> Any: ...
 
 
 class SimulatedParticipantLink(Protocol):

@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import tomllib
 from collections.abc import Callable
+from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
@@ -161,7 +162,12 @@ def fake_settings(path: Path) -> FakeSettings | None:
             if not ok or not 0 <= stall[0] < stall[1]:
                 raise ValueError(f"camera_stall_s = {stall!r}: want [from, to] in seconds")
             stall = (float(stall[0]), float(stall[1]))
-        return FakeSettings(camera_stall_s=stall)
+        flags = {
+            f.name: o.flag(f.name, f.default)
+            for f in fields(FakeSettings)
+            if isinstance(f.default, bool)
+        }
+        return FakeSettings(camera_stall_s=stall, **flags)
 
     return _build(path, "fake", profile["fake"], make)
 

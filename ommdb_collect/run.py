@@ -20,10 +20,12 @@ from ommdb_collect.disk_space import SpaceWatch, check_before
 from ommdb_collect.errors import ClockError, SessionError
 from ommdb_collect.log.layout import SessionId
 from ommdb_collect.log.metadata import TRUTH_RECORD, SessionMetadata
+from ommdb_collect.log.session import session_so_far
 from ommdb_collect.log.writer import SessionLogWriter
 from ommdb_collect.log_files import create_host_log, create_log, host_name
 from ommdb_collect.recorder import Recorder
 from ommdb_collect.rig import Rig
+from ommdb_collect.verdict import Verdict, judge
 from protocols.chimes import default_chimes
 from protocols.runner import ProtocolRunner, ProtocolSettings
 
@@ -36,6 +38,8 @@ class RunResult:
     end_reason: str
     recorder: Recorder
     warnings: list[str] = field(default_factory=list)
+    judge: bool = False  # a protocol session ends with a verdict
+    verdict: Verdict | None = None
 
 
 @dataclass(frozen=True)
@@ -69,7 +73,8 @@ def check_clock(rig: Rig, allow_unsynced: bool, max_offset_s: float) -> tuple[bo
     """(synchronised, warnings); raises SessionError when the session must not start."""
     bound = math.inf if rig.serves_time else max_offset_s
     try:
-        problem = check_tracking(read_chrony(), bound)
+        tracking = rig.simulated_clock.sample() if rig.simulated_clock else read_chrony()
+        problem = check_tracking(tracking, bound)
     except ClockError as e:
         if not rig.requires_sync:
             return False, []  # the fake rig warned already and simulates tracking
@@ -231,7 +236,9 @@ def _session(
         other_notices=boards,
         space_check=SpaceWatch(data_dir),
     )
-    result = RunResult(session, path, False, "recording", recorder, list(rig.warnings))
+    result = RunResult(
+        session, path, False, "recording", recorder, list(rig.warnings), judge=bool(plan.protocol)
+    )
     try:
         for w in rig.warnings:
             recorder.event("warning", w)
@@ -262,6 +269,23 @@ def _close(stream: BinaryIO, path: Path, quietly: bool = False) -> None:
             ) from e
 
 
+def _verdict(recorder: Recorder, result: RunResult, meta: SessionMetadata) -> Verdict:
+    """Judge the session from what its log holds so far (flushed when the recorder
+    stopped). The verdict only advises: if it cannot be made, the log is still finished."""
+    try:
+        session = session_so_far(result.path, meta, frames_every=3)
+        nominal = {name: s.nominal_rate_hz for name, s in recorder.stats.items()}
+        verdict = judge(
+            session, nominal, (recorder.started_ns, meta.ended_ns), meta.clock_synchronised
+        )
+    except Exception as e:  # the log must be finished whatever the analysis meets
+        return Verdict(False, [f"no verdict ({type(e).__name__}: {e}); check the log by eye"])
+    if not result.completed:
+        verdict.usable = False
+        verdict.reasons.insert(0, f"incomplete ({result.end_reason})")
+    return verdict
+
+
 def _finish(
     clock: Clock,
     rig: Rig,
@@ -282,6 +306,9 @@ def _finish(
         except DeviceError as e:  # an unpowered servo, a vanished belt: still finish the log
             close_error = e
     meta.ended_ns = clock.realtime_ns()
+    if result.judge:
+        result.verdict = _verdict(recorder, result, meta)
+        meta.verdict = result.verdict.as_dict()
     meta.completed = result.completed
     meta.end_reason = result.end_reason
     meta.drops = {name: s.dropped for name, s in recorder.stats.items()}

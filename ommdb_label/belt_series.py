@@ -9,6 +9,7 @@ import numpy as np
 
 from ommdb_collect.log.metadata import SessionMetadata
 from ommdb_collect.log.session import Session
+from ommdb_collect.log.signals import smooth
 
 SMOOTHING_S = 0.5
 
@@ -26,16 +27,6 @@ class BeltSeries:
     @property
     def period_s(self) -> float:
         return float(np.median(np.diff(self.t_s))) if len(self.t_s) > 1 else 0.05
-
-
-def smooth(values: np.ndarray, window: int) -> np.ndarray:
-    """Centred moving average; the ends use the samples they have."""
-    if window <= 1 or len(values) == 0:
-        return values.astype(float)
-    kernel = np.ones(window)
-    total = np.convolve(values, kernel, mode="same")
-    counts = np.convolve(np.ones(len(values)), kernel, mode="same")
-    return total / counts
 
 
 def belt_series(session: Session) -> BeltSeries:

@@ -241,6 +241,25 @@ def verify(
     say(f"{release}: verified")
 
 
+@app.command()
+def preview(
+    session: Annotated[str, typer.Argument(help="a session id, e.g. 101_breathing-lap_4444")],
+    plot: Annotated[Path, typer.Option("--plot", help="the PNG to write")],
+    data: DataOpt = Path("data"),
+) -> None:
+    """Draw a session's belt with each annotator's phases and the pre-annotation."""
+    from ommdb_collect.log.session import load_session
+    from ommdb_label.label_store import session_labels
+    from ommdb_label.preview import plot_preview
+
+    sid = SessionId.parse(session)
+    if plot.exists():
+        fail(f"{plot} exists; nothing is overwritten, choose another --plot", 2)
+    labels = session_labels(data).get(str(sid), [])
+    rows = plot_preview(load_session(data, sid), labels, plot)
+    say(f"wrote {plot}: {', '.join(rows)}")
+
+
 @app.command("simulate-annotators")
 def simulate_annotators(
     data: DataOpt = Path("data"), url: UrlOpt = None, project: ProjectOpt = None

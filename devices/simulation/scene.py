@@ -31,6 +31,7 @@ class SyntheticScene:
         quality: int = 85,
         person_range_px: tuple[int, int] = (-8, 6),
         max_shake_px: int = 0,
+        person_visible: bool = True,
     ):
         low, high = person_range_px
         if not (-MARGIN < low <= high < MARGIN and 0 <= max_shake_px < MARGIN):
@@ -69,7 +70,7 @@ class SyntheticScene:
         hair = head & (py < 0.27 * ph)
         person[hair] = (50, 35, 25)
         self._person = np.clip(person, 0, 255).astype(np.uint8)
-        self._mask = (torso | neck | head)[..., None]
+        self._mask = (torso | neck | head)[..., None] & person_visible
         self._cache: dict[tuple[int, int, int], bytes] = {}
         self._views: dict[int, np.ndarray] = {}
         self._lock = threading.Lock()

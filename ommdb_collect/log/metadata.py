@@ -14,7 +14,7 @@ from typing import Any
 RECORD_NAME = "session"
 # fake rig only: the simulated participant's true phases, JSON under the key "phases"
 TRUTH_RECORD = "simulated-truth"
-_JSON_FIELDS = ("protocol", "rig_profile", "devices", "drops", "stalls")
+_JSON_FIELDS = ("protocol", "rig_profile", "devices", "drops", "stalls", "verdict")
 
 
 @dataclass
@@ -38,6 +38,7 @@ class SessionMetadata:
     clock_synchronised: bool = False
     drops: dict[str, int] = field(default_factory=dict)
     stalls: dict[str, dict[str, float]] = field(default_factory=dict)  # device: count, longest_s
+    verdict: dict[str, Any] = field(default_factory=dict)  # usable, reasons, measures
 
     def to_record(self) -> dict[str, str]:
         out: dict[str, str] = {}

@@ -12,7 +12,8 @@ from typing import Any
 
 from mcap.exceptions import McapError
 from mcap.reader import SeekingReader
-from mcap.records import Schema
+from mcap.records import Channel, Message, Schema
+from mcap.stream_reader import StreamReader
 from mcap_protobuf.decoder import DecoderFactory as ProtobufDecoderFactory
 from zstandard import ZstdError
 
@@ -121,3 +122,24 @@ class SessionLog:
                 raise LogError(f"{self.path}: no decoder for {encoding!r} messages")
             self._decoders[key] = decoder
         return self._decoders[key](data)
+
+
+def stream_messages(path: Path) -> Iterator[LogMessage]:
+    """The messages of a log read front to back, up to where it ends or is damaged: for a
+    log still being written, or one cut off, where the seeking reader needs the summary."""
+    channels: dict[int, Channel] = {}
+    with Path(path).open("rb") as f:
+        try:
+            for record in StreamReader(f, validate_crcs=True).records:
+                if isinstance(record, Channel):
+                    channels[record.id] = record
+                elif isinstance(record, Message) and record.channel_id in channels:
+                    yield LogMessage(
+                        channels[record.channel_id].topic,
+                        record.sequence,
+                        record.log_time,
+                        record.publish_time,
+                        record.data,
+                    )
+        except (McapError, ZstdError, EOFError, ValueError, struct.error):
+            return  # the end of what was written

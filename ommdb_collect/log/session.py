@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 from collections import Counter
+from collections.abc import Iterable
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -30,7 +31,7 @@ from ommdb_collect.log import topics
 from ommdb_collect.log.errors import LogError, MissingStreamError, UnsynchronisedClockError
 from ommdb_collect.log.layout import SessionId, session_files
 from ommdb_collect.log.metadata import TRUTH_RECORD, SessionMetadata
-from ommdb_collect.log.reader import SessionLog
+from ommdb_collect.log.reader import LogMessage, SessionLog, stream_messages
 from ommdb_collect.log.records import CueRecord, EventRecord
 from ommdb_collect.log.vocabulary import NO_CUE, PHASES
 
@@ -124,7 +125,7 @@ class Session:
     streams: dict[str, Stream]
     cues: list[CueRecord]
     events: list[TimedEvent]
-    frames: list[bytes] | None = None  # camera JPEGs in stream order, when asked for
+    frames: list[bytes | None] | None = None  # camera JPEGs in stream order, when asked for
     truth: list[dict] | None = None  # the fake participant's phases (fake rig only)
     hosts_seen: list[str] = field(default_factory=list)
 
@@ -160,13 +161,61 @@ def load_session(data_dir: Path, session: SessionId, frames: bool = False) -> Se
     return read_session(paths, frames)
 
 
+class _Collected:
+    """What the messages of a session's logs hold, gathered by host as they are read."""
+
+    def __init__(self, frames: bool, frames_every: int = 1) -> None:
+        self.frames = frames
+        self.frames_every = frames_every  # keep every n-th JPEG, None for the others
+        self.samples: dict[tuple[str, str], tuple[list[int], list[list[float]]]] = {}
+        self.jpegs: dict[str, list[tuple[int, bytes]]] = {}
+        self.cues: list[CueRecord] = []
+        self.events: list[TimedEvent] = []
+
+    def add(self, path: Path, host: str, messages: Iterable[LogMessage]) -> None:
+        for m in messages:
+            if m.topic == topics.CAMERA:
+                times, _ = self.samples.setdefault((host, "camera"), ([], []))
+                times.append(m.publish_time_ns)
+                if self.frames:
+                    kept = self.jpegs.setdefault(host, [])
+                    jpeg = None
+                    if len(kept) % self.frames_every == 0:
+                        jpeg = bytes(CompressedImage.FromString(m.data).data)
+                    kept.append((m.publish_time_ns, jpeg))
+                continue
+            data = _json(path, m.data)
+            if m.topic == topics.CUE:
+                self.cues.append(CueRecord.from_payload(data))
+            elif m.topic == topics.EVENT:
+                self.events.append(TimedEvent(m.log_time_ns, host, EventRecord(**data)))
+            elif m.topic in _TOPIC_STREAM:
+                times, values = self.samples.setdefault((host, _TOPIC_STREAM[m.topic]), ([], []))
+                times.append(m.publish_time_ns)
+                values.append(_values(m.topic, data))
+
+    def session(self, logs: list[HostLog], truth: list[dict] | None) -> Session:
+        streams = _streams(logs, self.samples)
+        kept = None
+        if self.frames and "camera" in streams:
+            chosen = sorted(self.jpegs.get(streams["camera"].host, []), key=lambda f: f[0])
+            kept = [jpeg for _, jpeg in chosen]
+        return Session(
+            SessionId.parse(logs[0].metadata.session_id),
+            logs,
+            streams,
+            sorted(self.cues, key=lambda c: c.actual_start_ns),
+            sorted(self.events, key=lambda e: e.time_ns),
+            kept,
+            truth,
+            [log.host for log in logs],
+        )
+
+
 def read_session(paths: list[Path], frames: bool = False) -> Session:
     """The session recorded in `paths` (the robot's log first); `frames` keeps the JPEGs."""
     logs: list[HostLog] = []
-    samples: dict[tuple[str, str], tuple[list[int], list[list[float]]]] = {}
-    jpegs: dict[str, list[tuple[int, bytes]]] = {}
-    cues: list[CueRecord] = []
-    events: list[TimedEvent] = []
+    collected = _Collected(frames)
     truth = None
     for path in paths:
         with SessionLog(path) as log:
@@ -176,41 +225,17 @@ def read_session(paths: list[Path], frames: bool = False) -> Session:
             logs.append(HostLog(Path(path), meta))
             _check(logs)
             truth = truth if truth is not None else _truth(log)
-            for m in log.messages(decode=False):
-                if m.topic == topics.CAMERA:
-                    times, _ = samples.setdefault((meta.host, "camera"), ([], []))
-                    times.append(m.publish_time_ns)
-                    if frames:
-                        jpeg = bytes(CompressedImage.FromString(m.data).data)
-                        jpegs.setdefault(meta.host, []).append((m.publish_time_ns, jpeg))
-                    continue
-                data = _json(path, m.data)
-                if m.topic == topics.CUE:
-                    cues.append(CueRecord.from_payload(data))
-                elif m.topic == topics.EVENT:
-                    events.append(TimedEvent(m.log_time_ns, meta.host, EventRecord(**data)))
-                elif m.topic in _TOPIC_STREAM:
-                    times, values = samples.setdefault(
-                        (meta.host, _TOPIC_STREAM[m.topic]), ([], [])
-                    )
-                    times.append(m.publish_time_ns)
-                    values.append(_values(m.topic, data))
-    streams = _streams(logs, samples)
-    kept = None
-    if frames and "camera" in streams:
-        chosen = sorted(jpegs.get(streams["camera"].host, []), key=lambda f: f[0])
-        kept = [jpeg for _, jpeg in chosen]
-    events.sort(key=lambda e: e.time_ns)
-    return Session(
-        SessionId.parse(logs[0].metadata.session_id),
-        logs,
-        streams,
-        sorted(cues, key=lambda c: c.actual_start_ns),
-        events,
-        kept,
-        truth,
-        [log.host for log in logs],
-    )
+            collected.add(path, meta.host, log.messages(decode=False))
+    return collected.session(logs, truth)
+
+
+def session_so_far(path: Path, metadata: SessionMetadata, frames_every: int = 0) -> Session:
+    """A log still being written, before it is finished: what its flushed chunks hold. The
+    verdict reads the session this way, before the end record is written. With
+    `frames_every` = n, every n-th camera frame is kept (the others are None)."""
+    collected = _Collected(frames_every > 0, max(1, frames_every))
+    collected.add(path, metadata.host, stream_messages(path))
+    return collected.session([HostLog(Path(path), metadata)], None)
 
 
 def _json(path: Path, data: bytes) -> dict:

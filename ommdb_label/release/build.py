@@ -19,13 +19,14 @@ import pyarrow.parquet as pq
 
 from ommdb_collect.log.errors import LogError, MissingStreamError, UnsynchronisedClockError
 from ommdb_collect.log.layout import SessionId, list_sessions
+from ommdb_collect.log.participants import read_participants
 from ommdb_collect.log.session import load_session
 from ommdb_label.agreement import session_agreement
 from ommdb_label.errors import InputError, JpegError
 from ommdb_label.label_store import AnnotatorLabels, session_labels
 from ommdb_label.release.card import card, datasheet, statistics
 from ommdb_label.release.croissant import croissant
-from ommdb_label.release.inputs import read_participants, read_release_toml
+from ommdb_label.release.inputs import read_release_toml
 from ommdb_label.release.pseudonyms import age_band, pseudonym
 from ommdb_label.release.session_table import build_table, grid, phase_codes, video_frames
 from ommdb_label.release.splits import SessionRow, condition_folds, participant_folds

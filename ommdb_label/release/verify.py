@@ -13,8 +13,8 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 
+from ommdb_collect.log.participants import read_participants
 from ommdb_label.phases import DEVIANT, PHASES3, PHASES4, UNLABELED
-from ommdb_label.release.inputs import read_participants
 
 PSEUDONYM = re.compile(r"P[0-9a-f]{8}")
 ABSOLUTE_PATH = re.compile(r"(?<![\w.])/(?:home|Users|root|tmp|work|mnt|media|var)/[\w.-]+")

@@ -17,7 +17,7 @@ from ommdb_collect.clock_sync import ChronyTracking
 from ommdb_collect.rig_profile import ProfileError, load_rig
 from protocols.cadence import Phase
 from protocols.chimes import phase_chime
-from tests.conftest import UNSYNCED, collect, fake_chronyc
+from tests.conftest import REPO_RIGS, UNSYNCED, collect, fake_chronyc
 
 PROFILE = """
 name = "ommie-pi"
@@ -93,7 +93,8 @@ def test_check_fake_rig_passes(tmp_path):
 
 def test_check_with_an_unsynchronised_chrony_fails_the_clock(tmp_path):
     env = fake_chronyc(tmp_path / "bin", UNSYNCED)
-    done = collect("check", "--rig", "fake", "--seconds", "1", env=env)
+    rig = str(REPO_RIGS / "fake-host-chrony.toml")
+    done = collect("check", "--rig", rig, "--seconds", "1", env=env)
     assert done.returncode == 1
     clock_row = next(line for line in done.stdout.splitlines() if "clock" in line)
     assert "FAILED" in clock_row and "clock not synchronised" in clock_row

@@ -274,7 +274,7 @@ def test_a_missing_option_is_one_line_exit_2(data_dir):
     )
     assert done.returncode == 2
     assert done.stderr.strip().splitlines() == [
-        "error: Missing option '--condition'. (see `python -m ommdb_collect run --help`)"
+        "error: Missing option '--condition' (or --next, the plan's next session)"
     ]
 
 

@@ -1,25 +1,26 @@
 """`collect record` on a second host, and the reader merging both logs on realtime."""
 
-import os
-import sys
-
 import pytest
 
 from ommdb_collect.log.errors import LogError
 from ommdb_collect.log.layout import SessionId, session_files
 from ommdb_collect.log.session import read_session
-from tests.conftest import collect, record_fake
+from tests.conftest import REPO_RIGS, collect, record_fake
 from tests.ommdb_collect.mcap_read import read_raw
 
 SESSION = "101_breathing-lap_4444"
 
 
-def record_both(data_dir, env):
-    record_fake(data_dir, "101", "breathing-lap", "4444", "--duration", "12", env=env)
+def record_both(data_dir, env, rig="fake-host-chrony.toml", *extra):
+    rig = str(REPO_RIGS / rig)
+    record_fake(
+        data_dir, "101", "breathing-lap", "4444", "--duration", "12", "--rig", rig, *extra, env=env
+    )
     laptop = collect(
         "record",
         "--rig",
-        "fake",
+        rig,
+        *extra,
         "--speed",
         "50",
         "--session-id",
@@ -75,9 +76,7 @@ def test_a_host_file_is_never_overwritten(data_dir, synced_env):
 
 
 def test_unsynchronised_logs_are_not_merged(data_dir, tmp_path):
-    # no chronyc on this PATH: the fake rig records with clock_synchronised = false
-    env = {**os.environ, "PATH": f"{os.path.dirname(sys.executable)}:/usr/bin:/bin"}
-    paths = record_both(data_dir, env)
+    paths = record_both(data_dir, None, "fake-unsynced.toml", "--allow-unsynced")
     with pytest.raises(LogError, match="unsynchronised clock"):
         read_session(paths)
     assert len(read_session(paths[:1]).cues) == 3  # a single host needs no agreement

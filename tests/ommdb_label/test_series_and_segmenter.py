@@ -8,8 +8,9 @@ import pytest
 
 from ommdb_collect.log.layout import SessionId, list_sessions
 from ommdb_collect.log.session import load_session
+from ommdb_collect.log.signals import smooth
 from ommdb_label.agreement import discretise
-from ommdb_label.belt_series import belt_series, smooth
+from ommdb_label.belt_series import belt_series
 from ommdb_label.phases import DEVIANCE, PHASES4, UNLABELED
 from ommdb_label.segmenter import segment
 from ommdb_label.truth import true_regions

@@ -1,0 +1,111 @@
+"""`collect status`: the whole study at a glance, from the data folder alone. Per participant:
+sessions recorded, usable, incomplete and retaken, and how many are labeled once or twice.
+Totals per condition and cadence against the plans. And what would keep a session out of
+the next release: no labels, no row in participants.tsv, an unsynchronised clock."""
+
+from __future__ import annotations
+
+import json
+from collections import Counter
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+from ommdb_collect.log.errors import LogError
+from ommdb_collect.log.layout import SessionId, list_sessions
+from ommdb_collect.log.participants import PARTICIPANTS_FILE, read_participants
+from ommdb_collect.log.reader import SessionLog
+from ommdb_collect.plan import takes_of
+
+
+@dataclass
+class ParticipantRow:
+    participant: str
+    recorded: int = 0  # sessions with a complete take
+    usable: int = 0  # ... whose last complete take's verdict is usable (or has none)
+    incomplete: int = 0  # sessions with takes but none complete
+    retaken: int = 0  # sessions with more than one take
+    labeled: int = 0
+    double_labeled: int = 0
+
+
+@dataclass
+class StudyStatus:
+    participants: list[ParticipantRow] = field(default_factory=list)
+    per_condition_cadence: dict[str, dict[str, int]] = field(default_factory=dict)
+    missing_from_release: list[str] = field(default_factory=list)
+
+    def as_dict(self) -> dict:
+        return asdict(self)
+
+
+def _annotators(data_dir: Path, session: SessionId) -> int:
+    folder = data_dir / "labels" / str(session)
+    return len(list(folder.glob("*.json"))) if folder.is_dir() else 0
+
+
+def study_status(data_dir: Path) -> StudyStatus:
+    status = StudyStatus()
+    consent = _participants(data_dir)
+    base_sessions = sorted(
+        {SessionId(s.participant, s.condition, s.cadence) for s in list_sessions(data_dir)},
+        key=str,
+    )
+    rows: dict[str, ParticipantRow] = {}
+    recorded: Counter[str] = Counter()
+    for base in base_sessions:
+        row = rows.setdefault(base.participant, ParticipantRow(base.participant))
+        takes = takes_of(data_dir, base)
+        complete = [t for t in takes if t.completed]
+        row.retaken += len(takes) > 1
+        if not complete:
+            row.incomplete += 1
+            continue
+        row.recorded += 1
+        recorded[f"{base.condition} {base.cadence}"] += 1
+        row.usable += complete[-1].usable is not False
+        kept = SessionId(base.participant, base.condition, base.cadence, len(takes))
+        labels = max(
+            _annotators(data_dir, SessionId(base.participant, base.condition, base.cadence, k))
+            for k in range(1, len(takes) + 1)
+        )
+        row.labeled += labels >= 1
+        row.double_labeled += labels >= 2
+        if labels == 0:
+            status.missing_from_release.append(f"{kept}: no labels")
+        if not _synchronised(complete[-1].path):
+            status.missing_from_release.append(f"{kept}: recorded with an unsynchronised clock")
+    if consent is None and rows:
+        status.missing_from_release.append(f"{data_dir / PARTICIPANTS_FILE}: missing")
+    for participant in sorted(rows):
+        if consent is not None and participant not in consent:
+            status.missing_from_release.append(
+                f"participant {participant}: no row in {PARTICIPANTS_FILE}"
+            )
+    status.participants = [rows[p] for p in sorted(rows)]
+    planned = _planned(data_dir)
+    for key in sorted(set(planned) | set(recorded)):
+        status.per_condition_cadence[key] = {"recorded": recorded[key], "planned": planned[key]}
+    return status
+
+
+def _participants(data_dir: Path) -> set[str] | None:
+    path = data_dir / PARTICIPANTS_FILE
+    return set(read_participants(path)) if path.exists() else None
+
+
+def _synchronised(path: Path) -> bool:
+    try:
+        with SessionLog(path) as log:
+            meta = log.metadata
+    except LogError:
+        return False
+    return bool(meta and meta.clock_synchronised)
+
+
+def _planned(data_dir: Path) -> Counter[str]:
+    planned: Counter[str] = Counter()
+    for path in sorted((data_dir / "plans").glob("*.json")):
+        for text in json.loads(path.read_text())["sessions"]:
+            s = SessionId.parse(text)
+            planned[f"{s.condition} {s.cadence}"] += 1
+    return planned
