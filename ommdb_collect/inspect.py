@@ -8,6 +8,7 @@ from typing import Any
 
 from ommdb_collect.log.rates import mean_rate_hz
 from ommdb_collect.log.reader import SessionLog
+from ommdb_collect.log.records import EventRecord
 from ommdb_collect.log.topics import EVENT
 
 
@@ -43,11 +44,13 @@ def inspect_log(log: SessionLog) -> dict[str, Any]:
     stalls = []
     for m in log.messages(decode=False):
         if m.topic == EVENT:
-            event = json.loads(m.data)
-            if event.get("kind") == "stall":
-                fields = event.get("fields", {})
+            event = EventRecord.from_payload(json.loads(m.data))
+            if event.kind == "stall":
                 stalls.append(
-                    {"device": fields.get("device"), "duration_s": fields.get("duration_s")}
+                    {
+                        "device": event.fields.get("device"),
+                        "duration_s": event.fields.get("duration_s"),
+                    }
                 )
         r = running[m.topic]
         if r.last is not None:

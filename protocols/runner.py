@@ -12,7 +12,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
-from devices.clock import Clock, realtime_offset_ns, seconds_to_ns
+from devices.clock import NS_PER_S, Clock, realtime_offset_ns, seconds_to_ns
 from protocols.cadence import Cadence, Phase
 from protocols.chimes import Chime, ChimeSet, default_chimes
 from protocols.conditions import Condition, Placement
@@ -146,7 +146,10 @@ class ProtocolRunner:
             if not self.clock.sleep_until(end_mono, self.stop):
                 return outcome
             self.speaker.play(self.chimes.end)
-            self.sink.event("end", "end chime", planned_ns=end_mono + to_real)
+            planned = end_mono + to_real  # as Foxglove's time: no JSON integer beyond 2^53
+            self.sink.event(
+                "end", "end chime", planned={"sec": planned // NS_PER_S, "nsec": planned % NS_PER_S}
+            )
             self.state = RunnerState("finished", -1, t0_mono)
             outcome.completed = True
             return outcome

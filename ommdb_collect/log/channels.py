@@ -43,6 +43,15 @@ def _object(title: str, properties: dict[str, Any], required: list[str] | None =
 
 
 INT, NUM, STR, BOOL = ({"type": t} for t in ("integer", "number", "string", "boolean"))
+TIME = {  # Foxglove's time: no JSON integer beyond 2^53
+    "title": "time",
+    "type": "object",
+    "properties": {
+        "sec": {"type": "integer", "minimum": 0},
+        "nsec": {"type": "integer", "minimum": 0},
+    },
+    "required": ["sec", "nsec"],
+}
 
 JSON_SCHEMAS: dict[str, tuple[str, dict[str, Any]]] = {
     IMU: (
@@ -75,8 +84,8 @@ JSON_SCHEMAS: dict[str, tuple[str, dict[str, Any]]] = {
                 "index": INT,
                 "cycle": INT,
                 "phase": {"type": "string", "enum": list(PHASES)},
-                "planned_start_ns": INT,
-                "actual_start_ns": INT,
+                "planned_start": TIME,
+                "actual_start": TIME,
                 "planned_duration_s": NUM,
             },
         ),
@@ -98,12 +107,29 @@ JSON_SCHEMAS: dict[str, tuple[str, dict[str, Any]]] = {
             },
         ),
     ),
+    # Foxglove's Log schema (its Log panel shows these), with the event's fields as key-value
+    # pairs whose values are JSON text, so every property has a type.
     EVENT: (
-        "ommdb.SessionEvent",
+        "foxglove.Log",
         _object(
-            "session event",
-            {"kind": STR, "message": STR, "fields": {"type": "object"}},
-            ["kind", "message"],
+            "session event, as a foxglove.Log",
+            {
+                "timestamp": TIME,
+                "level": {"type": "integer", "minimum": 0, "maximum": 5},
+                "message": STR,
+                "name": STR,
+                "file": STR,
+                "line": {"type": "integer", "minimum": 0},
+                "fields": {
+                    "type": "array",
+                    "items": {
+                        "title": "foxglove.KeyValuePair",
+                        "type": "object",
+                        "properties": {"key": STR, "value": STR},
+                        "required": ["key", "value"],
+                    },
+                },
+            },
         ),
     ),
 }

@@ -97,8 +97,12 @@ class TrackingRecord(_Flat):
     frequency_ppm: float
 
 
+def time_ns(t: dict[str, int]) -> int:
+    return t["sec"] * NS_PER_S + t["nsec"]
+
+
 @dataclass(frozen=True)
-class CueRecord(_Flat):
+class CueRecord:
     topic: ClassVar[str] = topics.CUE
     index: int
     cycle: int
@@ -107,17 +111,75 @@ class CueRecord(_Flat):
     actual_start_ns: int
     planned_duration_s: float
 
+    def encode(self, _taken_ns: int) -> bytes:
+        return encode_json(
+            {
+                "index": self.index,
+                "cycle": self.cycle,
+                "phase": self.phase,
+                "planned_start": time_json(self.planned_start_ns),
+                "actual_start": time_json(self.actual_start_ns),
+                "planned_duration_s": self.planned_duration_s,
+            }
+        )
+
     @classmethod
     def from_payload(cls, data: dict[str, Any]) -> CueRecord:
-        return cls(**{k: data[k] for k in cls.__dataclass_fields__ if k != "topic"})
+        """Both forms: times as {sec, nsec}, or as the `*_ns` integers of log format 1."""
+        if "actual_start_ns" in data:
+            planned, actual = data["planned_start_ns"], data["actual_start_ns"]
+        else:
+            planned, actual = time_ns(data["planned_start"]), time_ns(data["actual_start"])
+        return cls(
+            data["index"], data["cycle"], data["phase"], planned, actual, data["planned_duration_s"]
+        )
+
+
+# foxglove.Log levels
+INFO, WARNING, ERROR = 2, 3, 4
+WARNING_KINDS = {"warning", "stall", "dropout", "drop", "missing", "late", "implausible", "retry"}
+ERROR_KINDS = {"error"}
 
 
 @dataclass(frozen=True)
-class EventRecord(_Flat):
+class EventRecord:
+    """A session event, written as a foxglove.Log: `name` is the kind, and the fields are
+    key-value pairs with JSON values."""
+
     topic: ClassVar[str] = topics.EVENT
     kind: str
     message: str
     fields: dict[str, Any] = field(default_factory=dict)
+
+    @property
+    def level(self) -> int:
+        if self.kind in ERROR_KINDS:
+            return ERROR
+        return WARNING if self.kind in WARNING_KINDS else INFO
+
+    def encode(self, taken_ns: int) -> bytes:
+        return encode_json(
+            {
+                "timestamp": time_json(taken_ns),
+                "level": self.level,
+                "message": self.message,
+                "name": self.kind,
+                "file": "",
+                "line": 0,
+                "fields": [
+                    {"key": k, "value": json.dumps(v, separators=(",", ":"))}
+                    for k, v in self.fields.items()
+                ],
+            }
+        )
+
+    @classmethod
+    def from_payload(cls, data: dict[str, Any]) -> EventRecord:
+        """Both forms: a foxglove.Log, or log format 1's {kind, message, fields: {}}."""
+        if "kind" in data:
+            return cls(data["kind"], data["message"], dict(data.get("fields") or {}))
+        fields = {kv["key"]: json.loads(kv["value"]) for kv in data.get("fields") or []}
+        return cls(data["name"], data["message"], fields)
 
 
 Record = (

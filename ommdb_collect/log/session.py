@@ -188,7 +188,7 @@ class _Collected:
             if m.topic == topics.CUE:
                 self.cues.append(CueRecord.from_payload(data))
             elif m.topic == topics.EVENT:
-                self.events.append(TimedEvent(m.log_time_ns, host, EventRecord(**data)))
+                self.events.append(TimedEvent(m.log_time_ns, host, EventRecord.from_payload(data)))
             elif m.topic in _TOPIC_STREAM:
                 times, values = self.samples.setdefault((host, _TOPIC_STREAM[m.topic]), ([], []))
                 times.append(m.publish_time_ns)

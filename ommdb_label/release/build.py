@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import hashlib
 import io
+import json
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -207,8 +208,9 @@ def _files(
     for b in built:  # both annotators, by number only: their names stay in the lab
         if b.double is not None:
             files[f"labels/{b.name}.parquet"] = parquet_bytes(b.double)
-    for b in built:  # the gated tier: one JPEG per 10 Hz row, row i is frame i
-        files.update({f"video/{b.name}/{i:05d}.jpg": jpeg for i, jpeg in enumerate(b.video)})
+    for b in built:  # the gated tier: one file per session, row i is the data's row i
+        if b.video:
+            files[f"video/{b.name}.parquet"] = parquet_bytes(video_table(b.table, b.video))
     files["sessions.parquet"] = parquet_bytes(
         pa.table(
             {
@@ -219,6 +221,7 @@ def _files(
                 "n_rows": pa.array([b.table.num_rows for b in built], type=pa.int32()),
                 "annotators": pa.array([b.annotators for b in built], type=pa.int8()),
                 "kappa": pa.array([b.kappa for b in built], type=pa.float64()),
+                "video": pa.array([bool(b.video) for b in built], type=pa.bool_()),
             }
         )
     )
@@ -252,6 +255,7 @@ def _files(
         for b in built
     ]
     stats = statistics(session_rows, phase3.astype(int))
+    stats["video_sessions"] = sum(1 for b in built if b.video)
     files["README.md"] = card(info, version, stats).encode()
     files["DATASHEET.md"] = datasheet(info, version, stats).encode()
     files["LICENSE"] = (info.get("license_text") or f"{info['license']}\n").encode()
@@ -259,6 +263,24 @@ def _files(
     files["CHANGES"] = f"{version}: {info['version_note']}\n".encode()
     files["croissant.json"] = croissant(info, version, files)
     return files
+
+
+def video_table(table: pa.Table, frames: list[bytes]) -> pa.Table:
+    """`t` and `frame` in the `datasets` Image form ({bytes, path}), which `datasets` and the
+    Hugging Face viewer decode to pictures; path stays empty (no file names leave the lab)."""
+    frame = pa.array(
+        [{"bytes": jpeg, "path": None} for jpeg in frames],
+        type=pa.struct([("bytes", pa.binary()), ("path", pa.string())]),
+    )
+    features = {
+        "t": {"dtype": "float64", "_type": "Value"},
+        "frame": {"_type": "Image"},
+    }
+    schema = pa.schema(
+        [pa.field("t", pa.float64()), pa.field("frame", frame.type)],
+        metadata={"huggingface": json.dumps({"info": {"features": features}})},
+    )
+    return pa.Table.from_arrays([table.column("t"), frame], schema=schema)
 
 
 def _citation(info: dict, version: str) -> str:

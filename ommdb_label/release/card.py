@@ -53,6 +53,55 @@ def statistics(sessions: list[dict], phase3: np.ndarray) -> dict:
     }
 
 
+# release.toml's license -> the Hugging Face Hub's identifier; anything else is `other`
+HUB_LICENSES = {
+    "CC-BY-4.0": "cc-by-4.0",
+    "CC-BY-SA-4.0": "cc-by-sa-4.0",
+    "CC-BY-NC-4.0": "cc-by-nc-4.0",
+    "CC-BY-NC-SA-4.0": "cc-by-nc-sa-4.0",
+    "CC-BY-NC-ND-4.0": "cc-by-nc-nd-4.0",
+    "CC0-1.0": "cc0-1.0",
+    "ODC-BY-1.0": "odc-by",
+    "ODBL-1.0": "odbl",
+    "CDLA-PERMISSIVE-2.0": "cdla-permissive-2.0",
+    "MIT": "mit",
+    "APACHE-2.0": "apache-2.0",
+}
+
+
+def license_yaml(info: dict) -> str:
+    hub = HUB_LICENSES.get(str(info["license"]).upper())
+    if hub:
+        return f"license: {hub}\n"
+    link = info.get("license_link", "LICENSE")
+    return f"license: other\nlicense_name: {info['license']}\nlicense_link: {link}\n"
+
+
+def size_category(rows: int) -> str:
+    for bound, name in ((1_000, "n<1K"), (10_000, "1K<n<10K"), (100_000, "10K<n<100K")):
+        if rows < bound:
+            return name
+    return "100K<n<1M" if rows < 1_000_000 else "1M<n<10M"
+
+
+def plural(n: int, word: str) -> str:
+    return f"{n} {word}" + ("" if n == 1 else "s")
+
+
+def bibtex(info: dict, version: str) -> str:
+    authors = " and ".join(info["authors"])
+    return (
+        f"@misc{{ommdb_{version.replace('.', '_')},\n  title = {{{info['title']}}},\n"
+        f"  author = {{{authors}}},\n  version = {{{version}}},\n"
+        f"  note = {{{info['citation']}}}\n}}"
+    )
+
+
+VIDEO_CONFIG = """- config_name: video
+  data_files: "video/*.parquet"
+"""
+
+
 def card(info: dict, version: str, stats: dict) -> str:
     cadences = sorted({k for _, k in stats["by_condition_cadence"]})
     conditions = sorted({c for c, _ in stats["by_condition_cadence"]})
@@ -64,38 +113,89 @@ def card(info: dict, version: str, stats: dict) -> str:
         for c in conditions
     )
     s, b = stats["shares"], stats["baselines"]
+    video = stats.get("video_sessions", 0)
     return f"""---
-license: other
-pretty_name: {info["title"]}
+{license_yaml(info)}pretty_name: {info["title"]}
+task_categories:
+- video-classification
+- tabular-classification
+tags:
+- robotics
+- breathing
+- human-robot-interaction
+size_categories:
+- {size_category(stats["rows"])}
 configs:
-- config_name: default
+- config_name: samples
   data_files: "data/*.parquet"
----
+  default: true
+{VIDEO_CONFIG if video else ""}---
 # {info["title"]} {version}
 
-{stats["sessions"]} sessions of {stats["participants"]} participants, {stats["rows"]} rows at 10 Hz.
+{plural(stats["sessions"], "session")} of {plural(stats["participants"], "participant")}, \
+{stats["rows"]} rows at 10 Hz. Each session is one participant breathing to chimes for 90 s
+with the Ommie robot, on a table or in their lap, with the robot's body breathing or still.
+
+## Dataset structure
 
 Sessions per condition and cadence:
 
 {header}{rows}
+- `data/<session>.parquet`, one row per 10 Hz step: `t` (s), `belt_force_n` (the respiration
+  belt, N), `acc_x..z` (m/s^2) and `gyro_x..z` (rad/s) from the robot's IMU, `motor_mm` (the
+  robot body's position), `cue_phase` (what the chimes asked for), `phase4` (0 inhale, 1 top
+  hold, 2 exhale, 3 bottom hold, -2 deviance, -1 unlabeled), `phase3` (0 inhale, 1 hold,
+  2 exhale, -2, -1) and `age_*_s`, the age of each stream's sample.
+- `video/<session>.parquet` (gated: {plural(video, "session")}, only with consent): `t` and
+  `frame`, the robot camera's picture at each row (a JPEG with its metadata removed), row for
+  row with the session's data file.
+- `sessions.parquet`: one row per session, with its participant's pseudonym, condition,
+  cadence, rows, annotators, Cohen's kappa where two annotators labeled it, and `video`.
+- `participants.tsv`: pseudonym, age band, gender.
+- `splits/participant_folds.tsv` (5 participant-disjoint folds, paper 4.4) and
+  `splits/condition_folds.tsv` (per condition: 20% test, 10% validation).
+- `labels/<session>.parquet`: both annotators' phases where a session was labeled twice.
+
 Label distribution (phase3, labeled rows): inhale {s["inhale"]:.1%}, hold {s["hold"]:.1%},
 exhale {s["exhale"]:.1%} (the paper's data: 28%, 41%, 31%). Deviance rows:
 {stats["deviance_rows"]}; unlabeled rows: {stats["unlabeled_rows"]}.
 
-Naive baselines on these labels (macro F1 over inhale, hold, exhale): always hold
-{b["always_hold"]:.2f}, random by the class distribution {b["random_by_distribution"]:.2f}
-(the paper reports 0.15 and 0.34 on the real data).
+## Loading
 
-Columns of `data/*.parquet`: `t`, `belt_force_n`, `acc_x..z`, `gyro_x..z`, `motor_mm`,
-`cue_phase`, `phase4` (0 inhale, 1 top hold, 2 exhale, 3 bottom hold, -2 deviance,
--1 unlabeled), `phase3` (0 inhale, 1 hold, 2 exhale, -2, -1) and `age_*_s`.
-Load with `datasets.load_dataset("parquet", data_files="data/*.parquet")` or with the
-Croissant description `croissant.json`. The video tier (`video/`) is gated.
+```python
+import datasets
+samples = datasets.load_dataset("path/to/this/folder", "samples", split="train")
+video = datasets.load_dataset("path/to/this/folder", "video", split="train")  # frames as images
 
-Splits: `splits/participant_folds.tsv` (5 participant-disjoint folds, paper 4.4) and
-`splits/condition_folds.tsv` (per condition: 20% test, 10% validation).
+import mlcroissant
+release = mlcroissant.Dataset("path/to/this/folder/croissant.json")
+rows = release.records(record_set="samples")
 
-Ethics: {info["ethics_approval"]}. Contact: {info["contact"]}. Cite: {info["citation"]}
+import pyarrow.parquet as pq
+one = pq.read_table("data/<session>.parquet").to_pandas()
+```
+
+## Uses
+
+Training and evaluating models that tell breathing phases from a social robot's own camera
+and motion sensors, on participant-disjoint folds. Naive baselines on these labels (macro F1
+over inhale, hold, exhale): always hold {b["always_hold"]:.2f}, random by the class
+distribution {b["random_by_distribution"]:.2f} (the paper reports 0.15 and 0.34 on its data).
+
+## Limitations
+
+Young adults (18-28) from one university, in a lab. The belt is the only ground truth, so
+labels carry its placement and the annotators' judgement (two annotators agree on a share of
+sessions; see `sessions.parquet`). Participants are pseudonymous, but the video tier shows
+faces: it is gated, and only sessions with consent carry it.
+
+## Citation
+
+Ethics: {info["ethics_approval"]}. Contact: {info["contact"]}.
+
+```bibtex
+{bibtex(info, version)}
+```
 """
 
 

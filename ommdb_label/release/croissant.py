@@ -78,6 +78,7 @@ SESSION_FIELDS = {
     "cadence": "sc:Text",
     "n_rows": "sc:Integer",
     "annotators": "sc:Integer",
+    "video": "sc:Boolean",
 }
 
 
@@ -97,8 +98,6 @@ def _fields(record_set: str, source: dict, fields: dict[str, str]) -> list[dict]
 def croissant(info: dict, version: str, files: dict[str, bytes]) -> bytes:
     distribution = []
     for rel in sorted(files):
-        if rel.startswith("video/"):
-            continue  # the gated tier is described by a file set below
         distribution.append(
             {
                 "@type": "cr:FileObject",
@@ -116,15 +115,6 @@ def croissant(info: dict, version: str, files: dict[str, bytes]) -> bytes:
             "name": "session-files",
             "encodingFormat": PARQUET,
             "includes": "data/*.parquet",
-        }
-    )
-    distribution.append(
-        {
-            "@type": "cr:FileSet",
-            "@id": "video-frames",
-            "name": "video-frames",
-            "encodingFormat": "image/jpeg",
-            "includes": "video/*/*.jpg",
         }
     )
     record_sets = [

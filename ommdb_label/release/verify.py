@@ -40,9 +40,12 @@ def verify_release(
         problems.append("sessions.parquet: does not list exactly the files in data/")
     problems += _folds(root, {r["participant"] for r in sessions})
     problems += _card_counts(root, sessions)
-    problems += _video(root, {r["session"]: r["n_rows"] for r in sessions})
+    problems += _video(root, sessions)
+    if data_dir is not None:
+        problems += _consent(root, sessions, data_dir)
     problems += _croissant(root, sum(r["n_rows"] for r in sessions), len(sessions))
-    problems += _hugging_face(root, sum(r["n_rows"] for r in sessions))
+    video_rows = sum(r["n_rows"] for r in sessions if r.get("video"))
+    problems += _hugging_face(root, sum(r["n_rows"] for r in sessions), video_rows)
     problems += _privacy(root, data_dir, recording_hosts)
     return problems
 
@@ -72,13 +75,16 @@ def _croissant(root: Path, rows: int, sessions: int) -> list[str]:
     return problems
 
 
-def _hugging_face(root: Path, rows: int) -> list[str]:
+def _hugging_face(root: Path, rows: int, video_rows: int) -> list[str]:
     """Every config in the card's YAML loads offline with `datasets` (cache in a temp dir)."""
     import os
 
     os.environ["HF_DATASETS_OFFLINE"] = "1"
     os.environ["HF_HUB_OFFLINE"] = "1"
     import datasets
+
+    datasets.disable_progress_bars()  # verify's own output stays its own
+    datasets.logging.set_verbosity_error()
 
     problems = []
     try:
@@ -94,10 +100,13 @@ def _hugging_face(root: Path, rows: int) -> list[str]:
                     f"README.md: config {config} does not load ({type(e).__name__}: {e})"
                 )
                 continue
-            if config == "default" and loaded.num_rows != rows:
+            want = rows if config == "samples" else video_rows
+            if loaded.num_rows != want:
                 problems.append(
-                    f"README.md: config default loads {loaded.num_rows} rows, want {rows}"
+                    f"README.md: config {config} loads {loaded.num_rows} rows, want {want}"
                 )
+            if config == "video" and loaded.num_rows and not hasattr(loaded[0]["frame"], "size"):
+                problems.append("README.md: config video does not decode frames to images")
     return problems
 
 
@@ -143,7 +152,7 @@ def _session_file(path: Path, row: dict) -> list[str]:
 
 def _card_counts(root: Path, sessions: list[dict]) -> list[str]:
     card = (root / "README.md").read_text() if (root / "README.md").exists() else ""
-    m = re.search(r"(\d+) sessions of (\d+) participants, (\d+) rows", card)
+    m = re.search(r"(\d+) sessions? of (\d+) participants?, (\d+) rows", card)
     want = (
         len(sessions),
         len({s["participant"] for s in sessions}),
@@ -157,31 +166,54 @@ def _card_counts(root: Path, sessions: list[dict]) -> list[str]:
     return []
 
 
-def _video(root: Path, rows: dict[str, int]) -> list[str]:
+def _video(root: Path, sessions: list[dict]) -> list[str]:
+    """One video/<session>.parquet for each session flagged `video`, row for row with its
+    data file, every frame a JPEG with no metadata segment left."""
     from ommdb_label.errors import JpegError
     from ommdb_label.release.video import strip_metadata
 
     problems = []
-    for folder in sorted(p for p in (root / "video").glob("*") if p.is_dir()):
-        frames = sorted(folder.glob("*.jpg"))
-        if folder.name not in rows:
-            problems.append(f"video/{folder.name}: no such session in sessions.parquet")
-        elif len(frames) != rows[folder.name]:
-            problems.append(
-                f"video/{folder.name}: {len(frames)} frames for {rows[folder.name]} rows"
-            )
-        for frame in frames:
-            blob = frame.read_bytes()
+    flagged = {r["session"]: r for r in sessions if r.get("video")}
+    files = {p.stem: p for p in sorted((root / "video").glob("*.parquet"))}
+    for name in sorted(set(files) - set(flagged)):
+        problems.append(f"video/{name}.parquet: video of a session without consent or not listed")
+    for name in sorted(set(flagged) - set(files)):
+        problems.append(f"video/{name}.parquet: missing for a session flagged video")
+    for name in sorted(set(files) & set(flagged)):
+        table = pq.read_table(files[name])
+        data_t = pq.read_table(root / "data" / f"{name}.parquet", columns=["t"]).column("t")
+        if table.num_rows != flagged[name]["n_rows"] or not table.column("t").equals(data_t):
+            problems.append(f"video/{name}.parquet: rows do not match data/{name}.parquet")
+        for i, frame in enumerate(table.column("frame").to_pylist()):
             try:
-                clean = strip_metadata(blob) == blob
+                clean = strip_metadata(frame["bytes"]) == frame["bytes"] and not frame["path"]
             except JpegError:
                 clean = False
             if not clean:
-                problems.append(
-                    f"{frame.relative_to(root)}: carries JPEG metadata (EXIF, comments)"
-                )
+                problems.append(f"video/{name}.parquet: frame {i} carries metadata (EXIF, a path)")
                 break
     return problems
+
+
+def _consent(root: Path, sessions: list[dict], data_dir: Path) -> list[str]:
+    """With the data folder and the pseudonym key: video only for participants who consented."""
+    import os
+
+    from ommdb_label.release.inputs import KEY_ENV
+    from ommdb_label.release.pseudonyms import pseudonym
+
+    people = data_dir / "participants.tsv"
+    key = os.environ.get(KEY_ENV, "")
+    if not people.exists() or not key:
+        return []
+    consent = {
+        pseudonym(p, key.encode()): v.video_consent for p, v in read_participants(people).items()
+    }
+    return [
+        f"video/{r['session']}.parquet: participant {r['participant']} gave no video consent"
+        for r in sessions
+        if r.get("video") and not consent.get(r["participant"], False)
+    ]
 
 
 def _folds(root: Path, participants: set[str]) -> list[str]:
@@ -201,15 +233,14 @@ def _folds(root: Path, participants: set[str]) -> list[str]:
 def _texts(path: Path) -> list[str]:
     """What a person could read in a file: a Parquet file's column names, string values and
     key-value metadata; any other file's text."""
-    if path.suffix == ".jpg":
-        return []  # pixels only: `_video` checks that no metadata segment is left
     if path.suffix != ".parquet":
         return [path.read_bytes().decode("utf-8", errors="replace")]
-    table = pq.read_table(path)
-    texts = list(table.column_names)
-    for name in table.column_names:
-        if table.schema.field(name).type == "string":
-            texts += [v for v in table.column(name).to_pylist() if v]
+    schema = pq.read_schema(path)  # frames are pixels: `_video` checks them for metadata
+    strings = [f.name for f in schema if f.type == "string"]
+    texts = list(schema.names)
+    table = pq.read_table(path, columns=strings)
+    for name in strings:
+        texts += [v for v in table.column(name).to_pylist() if v]
     meta = pq.read_metadata(path).metadata or {}
     texts += [b.decode("utf-8", errors="replace") for kv in meta.items() for b in kv]
     return texts

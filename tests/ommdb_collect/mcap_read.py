@@ -25,3 +25,22 @@ def read_raw(path: Path):
 
 def json_payloads(rows):
     return [json.loads(r[3]) for r in rows]
+
+
+def ns(t: dict) -> int:
+    """A time in a JSON payload, Foxglove's {sec, nsec}, as ns."""
+    return t["sec"] * 1_000_000_000 + t["nsec"]
+
+
+def cue_ns(cue: dict) -> tuple[int, int]:
+    """(planned, actual) start of a cue payload, in ns."""
+    return ns(cue["planned_start"]), ns(cue["actual_start"])
+
+
+def events(rows) -> list[dict]:
+    """/session/event payloads (foxglove.Log) as {kind, message, fields: {key: value}}."""
+    out = []
+    for log in json_payloads(rows):
+        fields = {kv["key"]: json.loads(kv["value"]) for kv in log["fields"]}
+        out.append({"kind": log["name"], "message": log["message"], "fields": fields})
+    return out

@@ -14,7 +14,8 @@ from PIL import Image
 from protocols.cadence import parse_cadence
 from protocols.schedule import build_schedule
 from tests.conftest import collect
-from tests.ommdb_collect.mcap_read import json_payloads, read_raw
+from tests.ommdb_collect.mcap_read import cue_ns, json_payloads, read_raw
+from tests.ommdb_collect.mcap_read import events as events_of
 
 ALL_TOPICS = {
     "/camera/image",
@@ -77,7 +78,7 @@ def session(tmp_path_factory):
 
 def cadence_window(topics):
     cues = json_payloads(topics["/protocol/cue"])
-    t0 = cues[0]["planned_start_ns"]
+    t0, _ = cue_ns(cues[0])
     return t0, t0 + 90 * 10**9
 
 
@@ -133,15 +134,16 @@ def test_belt_timestamps_are_start_plus_i_periods(session):
 def test_cues_are_exactly_the_4444_schedule(session):
     cues = json_payloads(sorted(session["topics"]["/protocol/cue"]))
     planned = build_schedule(parse_cadence("4444"), 90.0)
-    t0 = cues[0]["planned_start_ns"]
+    t0, _ = cue_ns(cues[0])
     assert [(c["index"], c["cycle"], c["phase"]) for c in cues] == [
         (p.index, p.cycle, p.phase.value) for p in planned
     ]
     for c, p in zip(cues, planned, strict=False):
-        assert c["planned_start_ns"] == t0 + round(p.start_s * 1e9)
+        planned, actual = cue_ns(c)
+        assert planned == t0 + round(p.start_s * 1e9)
         assert c["planned_duration_s"] == p.duration_s
         # never early; late only by host scheduling (under 50 ms of host time at 50x)
-        assert 0 <= c["actual_start_ns"] - c["planned_start_ns"] < 2.5e9
+        assert 0 <= actual - planned < 2.5e9
 
 
 def test_session_metadata_complete(session):
@@ -164,7 +166,7 @@ def test_session_metadata_complete(session):
     )
     assert float(final["planned_duration_s"]) == 90.0
     assert int(final["ended_ns"]) - int(final["started_ns"]) > 90e9
-    events = json_payloads(sorted(session["topics"]["/session/event"], key=lambda r: r[1]))
+    events = events_of(sorted(session["topics"]["/session/event"], key=lambda r: r[1]))
     countdown = next(
         r
         for r, e in zip(
@@ -192,7 +194,7 @@ def test_motor_follows_the_cadence(session):
     t = np.array([r[2] for r in motor])
     pos = np.array([p["position_mm"] for p in json_payloads(motor)])
     for cue in json_payloads(topics["/protocol/cue"]):
-        end = cue["planned_start_ns"] + cue["planned_duration_s"] * 1e9
+        end = cue_ns(cue)[0] + cue["planned_duration_s"] * 1e9
         if cue["planned_duration_s"] < 4:
             continue
         at_end = pos[np.searchsorted(t, end - 0.15e9)]

@@ -10,6 +10,7 @@ import os
 import stat
 import subprocess
 import time
+from dataclasses import asdict
 from pathlib import Path
 
 import pytest
@@ -21,6 +22,7 @@ from devices.fake.motor import FakeBodyMotor
 from devices.imu import Bno055Imu
 from devices.simulation.scene import SyntheticScene
 from ommdb_collect.log.reader import SessionLog
+from ommdb_collect.log.records import EventRecord
 from ommdb_collect.log.writer import SessionLogWriter, durable
 from ommdb_collect.recorder import Recorder
 from tests.conftest import collect, collect_popen, record_fake
@@ -207,7 +209,9 @@ def test_stalls_and_dropouts_leave_the_other_streams_recording(tmp_path):
         recorder.stop()
         log.finish()
     with SessionLog(path) as read:
-        events = [m.data for m in read.messages(["/session/event"])]
+        events = [
+            asdict(EventRecord.from_payload(m.data)) for m in read.messages(["/session/event"])
+        ]
         counts = read.message_counts()
     stalls = {
         e["fields"]["device"]: e["fields"]["duration_s"] for e in events if e["kind"] == "stall"

@@ -1,12 +1,14 @@
 """The recorder keeps devices running when the disk is slow, and counts what it drops."""
 
 import threading
+from dataclasses import asdict
 
 from devices.base import DeviceInfo, NoticeBoard, Sample
 from devices.belt import BeltReading
 from devices.clock import ScaledClock
 from devices.pacing import Ticker
 from ommdb_collect.log.reader import SessionLog
+from ommdb_collect.log.records import EventRecord
 from ommdb_collect.log.writer import SessionLogWriter
 from ommdb_collect.recorder import Recorder
 
@@ -76,7 +78,9 @@ def test_a_slow_writer_drops_counted_samples_never_blocks_the_device(tmp_path):
     assert device.ticker._next >= 190  # the device kept its rate
     with SessionLog(path) as read_back:
         belt = list(read_back.messages(["/belt/force"]))
-        events = [m.data for m in read_back.messages(["/session/event"])]
+        events = [
+            asdict(EventRecord.from_payload(m.data)) for m in read_back.messages(["/session/event"])
+        ]
     sequences = [m.sequence for m in belt]
     assert len(belt) == stats.received
     missing = set(range(stats.received + stats.dropped)) - set(sequences)
@@ -116,6 +120,8 @@ def test_a_driver_bug_stops_the_session_instead_of_silencing_the_channel(tmp_pat
         log.finish()
     assert recorder.failure == "error: belt failed (ZeroDivisionError: a bug in the driver)"
     with SessionLog(path) as read_back:
-        events = [m.data for m in read_back.messages(["/session/event"])]
+        events = [
+            asdict(EventRecord.from_payload(m.data)) for m in read_back.messages(["/session/event"])
+        ]
         assert len(list(read_back.messages(["/belt/force"]))) == 30
     assert any(e["kind"] == "error" and "ZeroDivisionError" in e["message"] for e in events)

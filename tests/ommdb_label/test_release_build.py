@@ -94,20 +94,18 @@ def test_build_then_verify(data, tmp_path):
     assert checked.returncode == 0, checked.stdout
     verified = label("verify", str(root), "--data", str(data))
     assert verified.returncode == 0 and "verified" in verified.stdout
-    # video only for participants who consented (102 did not)
-    folders = sorted(p.name for p in (root / "video").iterdir())
+    # video only for participants who consented (102 did not): one file per session
+    videos = sorted(p.stem for p in (root / "video").glob("*.parquet"))
     consented = sorted(r["session"] for r in sessions if r["condition"] != "breathing-table")
-    assert folders == consented and len(folders) == 3
-    one = sessions[0]
-    if one["session"] in folders:
-        assert len(list((root / "video" / one["session"]).glob("*.jpg"))) == one["n_rows"]
-    # video only for participants who consented (102 did not)
-    folders = sorted(p.name for p in (root / "video").iterdir())
-    consented = sorted(r["session"] for r in sessions if r["condition"] != "breathing-table")
-    assert folders == consented and len(folders) == 3
+    assert videos == consented and len(videos) == 3
+    assert [r["video"] for r in sessions] == [r["session"] in videos for r in sessions]
     for r in sessions:
-        if r["session"] in folders:
-            assert len(list((root / "video" / r["session"]).glob("*.jpg"))) == r["n_rows"]
+        if r["video"]:
+            video = pq.read_table(root / "video" / f"{r['session']}.parquet")
+            data_t = pq.read_table(root / "data" / f"{r['session']}.parquet").column("t")
+            assert video.num_rows == r["n_rows"] and video.column("t").equals(data_t)
+            frame = video.column("frame")[0].as_py()
+            assert frame["bytes"].startswith(b"\xff\xd8") and frame["path"] is None
     double = [r for r in sessions if r["annotators"] == 2]
     assert len(double) == 2 and all(0.8 < r["kappa"] < 1 for r in double)
     for r in double:
