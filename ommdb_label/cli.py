@@ -197,7 +197,9 @@ def build(
     out_dir: Annotated[Path, typer.Option("--out", help="folder to write ommdb-<version>/ in")],
     version: Annotated[str, typer.Option(help="release version, X.Y.Z")],
     data: DataOpt = Path("data"),
-    jobs: Annotated[int, typer.Option(help="sessions built in parallel")] = 1,
+    jobs: Annotated[
+        int | None, typer.Option(help="sessions built in parallel processes [default: cores]")
+    ] = None,
 ) -> None:
     """Build the public release from the logs, labels, participants.tsv and release.toml."""
     from ommdb_label.release.build import build_release
@@ -205,8 +207,9 @@ def build(
 
     if not re.fullmatch(r"\d+\.\d+\.\d+", version):
         fail(f"--version {version!r}: use X.Y.Z, e.g. 1.0.0", 2)
-    if jobs < 1:
+    if jobs is not None and jobs < 1:
         fail(f"--jobs must be at least 1, got {jobs}", 2)
+    jobs = jobs or os.cpu_count() or 1
     report = build_release(data, out_dir, version, pseudonym_key(), jobs)
     for session, why in report.excluded:
         say(f"left out {session}: {why}")

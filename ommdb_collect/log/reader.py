@@ -91,14 +91,15 @@ class SessionLog:
         return dict(records[-1].metadata) if records else None
 
     def messages(
-        self, topics: Iterable[str] | None = None, decode: bool = True
+        self, topics: Iterable[str] | None = None, decode: bool = True, ordered: bool = True
     ) -> Iterator[LogMessage]:
-        """Messages in log-time order, decoded to dicts (JSON) or protobuf messages unless
+        """Messages in log-time order (in file order when not `ordered`: much faster, for
+        readers that sort per stream), decoded to dicts (JSON) or protobuf messages unless
         `decode` is false, when `data` holds the raw bytes."""
         wanted = list(topics) if topics is not None else None
         try:
             for schema, channel, message in self._reader.iter_messages(
-                topics=wanted, log_time_order=True
+                topics=wanted, log_time_order=ordered
             ):
                 data = message.data
                 if decode:

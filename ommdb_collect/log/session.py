@@ -225,7 +225,7 @@ def read_session(paths: list[Path], frames: bool = False) -> Session:
             logs.append(HostLog(Path(path), meta))
             _check(logs)
             truth = truth if truth is not None else _truth(log)
-            collected.add(path, meta.host, log.messages(decode=False))
+            collected.add(path, meta.host, log.messages(decode=False, ordered=False))
     return collected.session(logs, truth)
 
 

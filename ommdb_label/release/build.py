@@ -10,7 +10,7 @@ from __future__ import annotations
 import hashlib
 import io
 import json
-from concurrent.futures import ThreadPoolExecutor
+from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -151,15 +151,15 @@ def build_release(
     preferred = [str(a) for a in info.get("primary_annotators", [])]
     sessions = list_sessions(data_dir)
     report = BuildReport(root)
-    with ThreadPoolExecutor(max_workers=max(1, jobs)) as pool:
-        results = list(
-            pool.map(
-                lambda s: _one(
-                    data_dir, s, primary_first(labels.get(str(s), []), preferred), key, people
-                ),
-                sessions,
-            )
-        )
+    work = [
+        (data_dir, s, primary_first(labels.get(str(s), []), preferred), key, people)
+        for s in sessions
+    ]
+    if jobs <= 1 or len(work) < 2:  # in this process: what a test can watch
+        results = [_one(*args) for args in work]
+    else:  # sessions in worker processes: decoding is CPU work that threads would serialise
+        with ProcessPoolExecutor(max_workers=jobs) as pool:
+            results = list(pool.map(_one, *zip(*work, strict=True)))
     if not any(isinstance(r, _Built) for r in results):
         raise InputError(
             f"{data_dir}: no session can be released ({len(sessions)} recorded); record, "

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import getpass
 import hashlib
+import itertools
 import re
 import socket
 import tempfile
@@ -50,6 +51,14 @@ def verify_release(
     return problems
 
 
+# mlcroissant yields about 1,300 sample records a second (a pandas row apply per record), so
+# a 280-session release (266,000 rows) would take over 3 minutes to count. Up to this many
+# rows every record is loaded and counted; past it the first records of the set are loaded,
+# and the row counts come from the Parquet files (`_session_file`).
+CROISSANT_FULL_ROWS = 10_000
+CROISSANT_SAMPLED = 2_000
+
+
 def _croissant(root: Path, rows: int, sessions: int) -> list[str]:
     """Croissant must validate *and* load: validation alone misses wrong hashes and columns."""
     import mlcroissant as mlc
@@ -57,11 +66,17 @@ def _croissant(root: Path, rows: int, sessions: int) -> list[str]:
     path = root / "croissant.json"
     if not path.exists():
         return ["croissant.json: missing"]
+    full = rows <= CROISSANT_FULL_ROWS
     try:
         dataset = mlc.Dataset(jsonld=str(path))
         loaded = {
             "sessions": sum(1 for _ in dataset.records(record_set="sessions")),
-            "samples": sum(1 for _ in dataset.records(record_set="samples")),
+            "samples": sum(
+                1
+                for _ in itertools.islice(
+                    dataset.records(record_set="samples"), None if full else CROISSANT_SAMPLED
+                )
+            ),
         }
     except Exception as e:  # mlcroissant raises its own and pandas' errors alike
         return [f"croissant.json: does not validate or load ({type(e).__name__}: {str(e)[:300]})"]
@@ -70,13 +85,17 @@ def _croissant(root: Path, rows: int, sessions: int) -> list[str]:
         problems.append(
             f"croissant.json: sessions loads {loaded['sessions']} records, want {sessions}"
         )
-    if loaded["samples"] != rows:
-        problems.append(f"croissant.json: samples loads {loaded['samples']} records, want {rows}")
+    want = rows if full else min(rows, CROISSANT_SAMPLED)
+    if loaded["samples"] != want:
+        problems.append(f"croissant.json: samples loads {loaded['samples']} records, want {want}")
     return problems
 
 
 def _hugging_face(root: Path, rows: int, video_rows: int) -> list[str]:
-    """Every config in the card's YAML loads offline with `datasets` (cache in a temp dir)."""
+    """Every config in the card's YAML loads offline with `datasets` (cache in a temp dir):
+    `samples` whole, with its row count; `video` streamed, its first frame decoded to a
+    picture (its rows are checked against the data files by `_video`, and copying every
+    frame into a cache would cost more than the rest of the build)."""
     import os
 
     os.environ["HF_DATASETS_OFFLINE"] = "1"
@@ -93,20 +112,24 @@ def _hugging_face(root: Path, rows: int, video_rows: int) -> list[str]:
         return [f"README.md: the card's configs cannot be read ({type(e).__name__}: {e})"]
     with tempfile.TemporaryDirectory() as cache:
         for config in configs:
+            streamed = config == "video"
             try:
-                loaded = datasets.load_dataset(str(root), config, split="train", cache_dir=cache)
+                loaded = datasets.load_dataset(
+                    str(root), config, split="train", cache_dir=cache, streaming=streamed
+                )
+                first = next(iter(loaded), None) if streamed else None
             except Exception as e:
                 problems.append(
                     f"README.md: config {config} does not load ({type(e).__name__}: {e})"
                 )
                 continue
-            want = rows if config == "samples" else video_rows
-            if loaded.num_rows != want:
+            if streamed:
+                if video_rows and not hasattr((first or {}).get("frame"), "size"):
+                    problems.append("README.md: config video does not decode frames to images")
+            elif loaded.num_rows != rows:
                 problems.append(
-                    f"README.md: config {config} loads {loaded.num_rows} rows, want {want}"
+                    f"README.md: config {config} loads {loaded.num_rows} rows, want {rows}"
                 )
-            if config == "video" and loaded.num_rows and not hasattr(loaded[0]["frame"], "size"):
-                problems.append("README.md: config video does not decode frames to images")
     return problems
 
 
