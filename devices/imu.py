@@ -140,10 +140,10 @@ class Bno055Imu:
         error: Exception | None = None
         dropped = 0
         for _ in range(self.retries + 1):
-            before = self.clock.realtime_ns()
             try:
                 if self._samples % round(RATE_HZ) == 0:
                     self._check_status()
+                before = self.clock.realtime_ns()  # the sample's own bus transaction, timed
                 reading = self._read_once()
             except (OSError, RuntimeError) as e:
                 self.retried += 1

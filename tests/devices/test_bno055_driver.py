@@ -82,3 +82,34 @@ def test_the_i2c_bus_speed_is_reported_and_a_reset_sensor_is_set_back_to_ndof(tm
         imu.read(STOP)
     assert regs.mode == 0x0C
     assert [n.kind for n in imu.notices.drain()] == ["warning"]
+
+
+class SlowI2C(FakeI2C):
+    """A bus on which every transaction takes 10 ms of the manual clock."""
+
+    def __init__(self, registers, clock):
+        super().__init__(registers)
+        self.clock = clock
+
+    def writeto_then_readfrom(self, *args, **kwargs):
+        self.clock.advance(0.010)
+        super().writeto_then_readfrom(*args, **kwargs)
+
+
+def test_a_sample_is_stamped_at_the_midpoint_of_its_own_read():
+    clock = ManualClock()
+    bus = SlowI2C(registers(), clock)
+    imu = Bno055Imu(clock, bus=bus)
+    imu.open()
+    starts = []
+    original = bus.writeto_then_readfrom
+
+    def noting(address, out, in_, **kw):
+        if bytes(out)[0] == 0x14:  # the sample's burst, not the status read
+            starts.append(clock.realtime_ns())
+        original(address, out, in_, **kw)
+
+    bus.writeto_then_readfrom = noting
+    samples = [imu.read(STOP) for _ in range(30)]
+    assert len(starts) == 30
+    assert [s.taken_ns - t for s, t in zip(samples, starts, strict=True)] == [5_000_000] * 30

@@ -68,8 +68,11 @@ def test_interrupt_before_recording_starts_writes_nothing(data_dir):
         "--data",
         str(data_dir),
     )
-    while "opening the fake rig's devices" not in proc.stderr.readline():
-        pass  # the handlers are in place; the camera's prewarm takes most of a second
+    for _ in range(20):  # a bounded wait: a process that dies early ends the loop too
+        line = proc.stderr.readline()
+        if not line or "opening the fake rig's devices" in line:
+            break  # the handlers are in place; the camera's prewarm takes most of a second
+    assert "opening the fake rig's devices" in line
     sent = time.monotonic()
     proc.send_signal(signal.SIGINT)
     _out, err = proc.communicate(timeout=10)

@@ -43,6 +43,37 @@ def test_a_truncated_log_is_recovered_without_holes(complete_log, tmp_path):
     assert again.returncode == 1 and "exists; nothing is overwritten" in again.stderr
 
 
+def stream_read(path) -> list[tuple[str, int, int]]:
+    """(topic, sequence, log time) of every message the plain mcap stream reader finds
+    before the file ends or breaks: what a recovery must keep, no more and no less."""
+    from mcap.records import Channel, Message
+    from mcap.stream_reader import StreamReader
+
+    topics, found = {}, []
+    with path.open("rb") as f:
+        try:
+            for record in StreamReader(f, validate_crcs=True).records:
+                if isinstance(record, Channel):
+                    topics[record.id] = record.topic
+                elif isinstance(record, Message):
+                    found.append((topics[record.channel_id], record.sequence, record.log_time))
+        except Exception:  # the cut: the stream reader stops here
+            pass
+    return sorted(found)
+
+
+@pytest.mark.parametrize("share", [0.3, 0.6, 0.9])
+def test_recovery_keeps_every_message_up_to_the_cut(complete_log, tmp_path, share):
+    cut = tmp_path / "cut.mcap"
+    cut.write_bytes(complete_log.read_bytes()[: int(complete_log.stat().st_size * share)])
+    assert collect("recover", str(cut)).returncode == 0
+    recovered, _, _ = read_raw(tmp_path / "cut.recovered.mcap")
+    kept = sorted((t, r[0], r[1]) for t, rows in recovered.items() for r in rows)
+    expected = stream_read(cut)
+    assert len(expected) > share * 0.8 * sum(1 for _ in stream_read(complete_log))
+    assert kept == expected  # every message of every whole chunk before the cut
+
+
 def test_recovering_a_whole_log_keeps_everything(complete_log, tmp_path):
     copy = tmp_path / "whole.mcap"
     copy.write_bytes(complete_log.read_bytes())

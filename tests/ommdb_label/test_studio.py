@@ -273,3 +273,26 @@ def test_a_release_from_workflow_labels_builds_and_verifies(labeled, tmp_path):
     assert len(sessions) == 3 and sum(r["annotators"] == 2 for r in sessions) == 2
     assert not (root / "video").exists()  # no consent, no video
     assert label("verify", str(root), "--data", str(data)).returncode == 0
+
+
+def test_region_times_survive_the_server_round_trip_within_a_millisecond(labeled):
+    """What the simulated annotators posted through the server is what import wrote: a shift
+    in export or import would move both annotators alike and leave kappa unchanged."""
+    from ommdb_label.simulated_annotators import PAIR
+
+    data, _ = labeled
+    compared = 0
+    for folder in sorted(p for p in (data / "labels").iterdir() if p.is_dir()):
+        session = load_session(data, SessionId.parse(folder.name))
+        for annotator in PAIR:
+            path = folder / f"{annotator.email.replace('@', '_')}.json"
+            if not path.exists():
+                continue
+            posted = [r for r in annotator.label(session) if r.label != "deviance"]
+            stored = json.loads(path.read_text())["regions"]
+            assert [r["label"] for r in stored] == [r.label for r in posted]
+            for got, want in zip(stored, posted, strict=True):
+                assert abs(got["start_s"] - want.start_s) < 1e-3, (folder.name, got, want)
+                assert abs(got["end_s"] - want.end_s) < 1e-3, (folder.name, got, want)
+                compared += 1
+    assert compared > 30
