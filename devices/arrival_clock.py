@@ -4,9 +4,9 @@ The belt measures every `period` on its own clock and sends packets that arrive 
 latency that varies (USB: about 1 ms; more under load). The arrival of the packet whose last
 value is sample i, minus i x period, is the time of sample 0 plus that packet's latency. Its
 lower envelope over a sliding window is the time of sample 0 plus the smallest latency seen,
-which is what the lab streaming layer (LSL) does for its clock offsets. A packet that arrives
-more than a period later than the envelope predicts, although the reader was waiting for it,
-means packets were lost on the way: the index moves on by the whole periods missed.
+which is what the lab streaming layer (LSL) does for its clock offsets. `lag_ns` says how
+much later than the envelope predicts a packet came; the belt driver decides from it, and
+from the packet after it, whether packets were lost and moves its index on.
 """
 
 from __future__ import annotations

@@ -66,7 +66,7 @@ class GoDirectBelt:
         self.transport, self.device_name = transport, device_name
         self._library = library
         self._godirect = self._device = self._sensor = None
-        self._ready: list[tuple[int, float]] = []  # (sample index, value), to hand out
+        self._ready: list[tuple[int, float]] = []  # (stamp ns, value), to hand out
         self._suspect: tuple[int, list[float]] | None = None  # a packet that came too late
         self._held: list[tuple[int, list[float]]] = []  # backlog waiting for a fresh packet
         self._timing = ArrivalClock(PERIOD_NS)
@@ -132,16 +132,16 @@ class GoDirectBelt:
     def read(self, stop: threading.Event) -> Sample[BeltReading] | None:
         while not self._ready:
             if stop.is_set():
-                if self._suspect is None:
+                self._flush()  # the last packets: no next one will say more of them
+                if not self._ready:
                     return None
-                self._settle(lost=True)  # the last packet: no next one will say
                 break
             packet = self._receive(stop)
             if packet is None:
                 return None
             self._place(*packet)
-        index, value = self._ready.pop(0)
-        return Sample(self._timing.stamp(index), BeltReading(round(float(value), 4)))
+        taken_ns, value = self._ready.pop(0)
+        return Sample(taken_ns, BeltReading(round(float(value), 4)))
 
     def _receive(self, stop: threading.Event) -> tuple[int, list[float], bool] | None:
         """The next packet: (arrival, values, fresh); None once stopped. `fresh`: the read
@@ -155,8 +155,7 @@ class GoDirectBelt:
             except OSError as e:  # cython-hidapi: the device is gone (a pulled cable)
                 got, why = False, f"USB read failed ({e})"
             if not got:
-                if self._suspect is not None:
-                    self._settle(lost=True)
+                self._flush()  # stamped on the old timing, before the reconnect resets it
                 if not self._reconnect(stop, why):
                     return None
                 if self._ready:
@@ -187,6 +186,16 @@ class GoDirectBelt:
             return
         self._accept(arrival_ns, values)
 
+    def _flush(self) -> None:
+        """Stamp what is still held or suspect, when no next packet will come to judge it:
+        a suspect is taken as late (nothing is known to be lost), a backlog is timed by its
+        own last packet."""
+        if self._suspect is not None:
+            self._settle(lost=False)
+        if self._held:
+            arrival_ns, values = self._held.pop()
+            self._accept(arrival_ns, values)
+
     def _settle(self, lost: bool) -> None:
         arrival_ns, values = self._suspect
         self._suspect = None
@@ -201,17 +210,19 @@ class GoDirectBelt:
         self._accept(arrival_ns, values)
 
     def _accept(self, arrival_ns: int, values: list[float]) -> None:
-        for _, held in self._held:  # the backlog before the first fresh packet comes first
-            self._ready += [(self._index + k, v) for k, v in enumerate(held)]
-            self._index += len(held)
+        """Index and stamp a packet's values (and the backlog held before it) now, on the
+        timing as it stands: a later reconnect resets the timing, never these stamps."""
+        held = [v for _, vs in self._held for v in vs]  # the backlog comes first
         self._held = []
+        first = self._index
+        self._index += len(held)
         last = self._index + len(values) - 1
         lag_ns = self._timing.lag_ns(arrival_ns, last) if self._timing.anchored else 0
         if lag_ns > LATE_AFTER_S * 1e9:
             self.late += 1
             self.notices.post("late", f"packet {lag_ns / 1e6:.0f} ms late", lag_ms=lag_ns // 10**6)
         self._timing.observe(arrival_ns, last)
-        self._ready += [(self._index + k, v) for k, v in enumerate(values)]
+        self._ready += [(self._timing.stamp(first + k), v) for k, v in enumerate([*held, *values])]
         self._index += len(values)
 
     def _reconnect(self, stop: threading.Event, why: str) -> bool:

@@ -87,6 +87,7 @@ class Bno055Imu:
         self.implausible = 0
         self._ticker = Ticker(clock, RATE_HZ)
         self._sensor = None
+        self._owned_bus = None  # a serial port this driver opened, closed with it
         self._scales = (0.01, math.radians(1 / 16))
         self._calibration = Calibration(0, 0, 0, 0)
         self._samples = 0
@@ -106,12 +107,14 @@ class Bno055Imu:
         where = f"I2C address {self.address:#04x}" if self.transport == "i2c" else self.uart_port
         try:
             bus = self._bus if self._bus is not None else self._open_bus()
+            self._owned_bus = bus if self._bus is None else None  # ours to close
             if self.transport == "i2c":
                 sensor = bno055.BNO055_I2C(bus, self.address)
             else:
                 sensor = bno055.BNO055_UART(bus)
             sensor.mode = bno055.NDOF_MODE
         except (OSError, RuntimeError, ValueError) as e:
+            self._close_bus()
             raise DeviceError(
                 f"imu: no BNO055 at {where} ({e}); check the wiring and `i2cdetect -y 1` "
                 "(docs/pi-setup.md)"
@@ -196,5 +199,11 @@ class Bno055Imu:
             return None
         return ImuReading(linear, gyro, self._calibration)  # type: ignore[arg-type]
 
+    def _close_bus(self) -> None:
+        bus, self._owned_bus = self._owned_bus, None
+        if bus is not None and hasattr(bus, "close"):  # the UART's serial port
+            bus.close()
+
     def close(self) -> None:
         self._sensor = None
+        self._close_bus()

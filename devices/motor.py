@@ -160,9 +160,15 @@ class DynamixelBodyMotor:
                 "(docs/pi-setup.md)"
             ) from e
         self._port, self._packet = port, sdk.PacketHandler(2.0)
-        model, result, _error = self._packet.ping(port, self.motor_id)
+        try:
+            model, result, _error = self._packet.ping(port, self.motor_id)
+        except Exception as e:  # pyserial on an adapter pulled out after it opened
+            port.closePort()
+            self._port = None
+            raise DeviceError(f"motor: {where} failed while pinging the servo ({e})") from e
         if result != sdk.COMM_SUCCESS:
             port.closePort()
+            self._port = None
             raise DeviceError(
                 f"motor: no Dynamixel with id {self.motor_id} on {where} "
                 f"({self._packet.getTxRxResult(result)}); check the id, baud rate and power"

@@ -10,6 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from ommdb_collect.errors import CollectError
+from ommdb_collect.log.records import time_ns
 from ommdb_collect.log.session import Session
 from ommdb_collect.log.vocabulary import PHASES
 
@@ -44,9 +45,7 @@ def shade_cues(ax, session: Session) -> None:
 def mark_events(axes, session: Session) -> None:
     for e in session.events:
         if e.event.kind == "stall":
-            start = e.event.fields["start"]
-            end = e.event.fields["end"]
-            span = [start["sec"] * 10**9 + start["nsec"], end["sec"] * 10**9 + end["nsec"]]
+            span = [time_ns(e.event.fields["start"]), time_ns(e.event.fields["end"])]
             for ax in axes:
                 ax.axvspan(*session.seconds(span), color="red", alpha=0.3, lw=0)
         elif e.event.kind == "mark":

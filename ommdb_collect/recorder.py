@@ -100,6 +100,7 @@ class Recorder:
         self.clock = clock
         self.space_check = space_check
         self.started_ns = 0
+        self.stopped_ns = 0
         self.session_stop = session_stop or threading.Event()
         self.other_notices = list(other_notices)  # e.g. the speaker's, drained every flush
         self._started = False
@@ -164,13 +165,13 @@ class Recorder:
         self._stop_readers.set()
         if not self._started:
             return
+        self.stopped_ns = self.clock.realtime_ns()  # the end of what was recorded
         for t in self._readers:
             t.join(JOIN_TIMEOUT_S)
             if t.is_alive():  # a read that ignores the stop request (a hung USB device)
                 self.event("warning", f"{t.name} did not stop within {JOIN_TIMEOUT_S:g} s")
-        now = self.clock.realtime_ns()
-        for stats in self.stats.values():  # a stream still silent at the end
-            self._check_gap(stats, now)
+        for stats in self.stats.values():  # a stream still silent when recording stopped
+            self._check_gap(stats, self.stopped_ns)
         self._stop_writer.set()
         self._wake.set()
         self._writer.join()

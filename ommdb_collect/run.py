@@ -77,7 +77,7 @@ def check_clock(rig: Rig, allow_unsynced: bool, max_offset_s: float) -> tuple[bo
         problem = check_tracking(tracking, bound)
     except ClockError as e:
         if not rig.requires_sync:
-            return False, []  # the fake rig warned already and simulates tracking
+            return False, []  # a rig that needs no sync records, marked unsynchronised
         problem = str(e)
     if problem is None:
         return True, []
@@ -275,9 +275,8 @@ def _verdict(recorder: Recorder, result: RunResult, meta: SessionMetadata) -> Ve
     try:
         session = session_so_far(result.path, meta, frames_every=3)
         nominal = {name: s.nominal_rate_hz for name, s in recorder.stats.items()}
-        verdict = judge(
-            session, nominal, (recorder.started_ns, meta.ended_ns), meta.clock_synchronised
-        )
+        window = (recorder.started_ns, recorder.stopped_ns)  # not the devices' closing
+        verdict = judge(session, nominal, window, meta.clock_synchronised)
     except Exception as e:  # the log must be finished whatever the analysis meets
         return Verdict(False, [f"no verdict ({type(e).__name__}: {e}); check the log by eye"])
     if not result.completed:

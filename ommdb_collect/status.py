@@ -63,11 +63,8 @@ def study_status(data_dir: Path) -> StudyStatus:
         row.recorded += 1
         recorded[f"{base.condition} {base.cadence}"] += 1
         row.usable += complete[-1].usable is not False
-        kept = SessionId(base.participant, base.condition, base.cadence, len(takes))
-        labels = max(
-            _annotators(data_dir, SessionId(base.participant, base.condition, base.cadence, k))
-            for k in range(1, len(takes) + 1)
-        )
+        kept = SessionId.parse(complete[-1].path.stem)  # the take a release would use
+        labels = _annotators(data_dir, kept)
         row.labeled += labels >= 1
         row.double_labeled += labels >= 2
         if labels == 0:

@@ -101,11 +101,16 @@ class StudyAgreement:
 
 
 def session_agreement(session: Session, labels: list[AnnotatorLabels]) -> PairAgreement:
-    """The first two annotators (by name) of a session, on its belt sample grid."""
+    """The first two annotators of `labels` (in the order given), on the belt sample grid;
+    samples either marked deviance are not compared."""
     first, second = labels[0], labels[1]
     t_s = session.seconds(session.stream("belt").times_ns)
     return pair_agreement(
-        str(session.id), (first.annotator, second.annotator), t_s, first.regions, second.regions
+        str(session.id),
+        (first.annotator, second.annotator),
+        t_s,
+        [*first.regions, *first.deviance],
+        [*second.regions, *second.deviance],
     )
 
 

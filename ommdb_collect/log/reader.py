@@ -41,7 +41,7 @@ class SessionLog:
         try:
             self._reader = SeekingReader(self._file, validate_crcs=True)
             self.summary = self._reader.get_summary()
-        except (McapError, ValueError, EOFError) as e:
+        except (McapError, ValueError, EOFError, OSError) as e:  # OSError: shorter than a footer
             self.close()
             raise LogError(
                 f"{self.path}: not a complete MCAP log ({e}); run `collect recover {self.path}`"

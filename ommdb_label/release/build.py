@@ -89,6 +89,8 @@ def _one(
         if not loaded.metadata.completed:
             return f"incomplete ({loaded.metadata.end_reason})"
         grid_ns = grid(loaded)
+        if len(grid_ns) == 0:
+            return "no overlap between the streams"
         primary = labels[0]  # see primary_first
         table = build_table(loaded, grid_ns, primary.regions, primary.deviance)
         video = video_frames(loaded, grid_ns) if consent else []

@@ -133,7 +133,7 @@ configs:
 # {info["title"]} {version}
 
 {plural(stats["sessions"], "session")} of {plural(stats["participants"], "participant")}, \
-{stats["rows"]} rows at 10 Hz. Each session is one participant breathing to chimes for 90 s
+{stats["rows"]} rows at 10 Hz. Each session is one participant breathing to chimes
 with the Ommie robot, on a table or in their lap, with the robot's body breathing or still.
 
 ## Dataset structure

@@ -11,16 +11,11 @@ import pyarrow as pa
 
 from ommdb_collect.log.session import Session
 from ommdb_label.agreement import discretise, to_three
-from ommdb_label.phases import DEVIANT, PHASES4, UNLABELED, Region
+from ommdb_label.phases import Region
 from ommdb_label.release.resample import asof, common_grid
 
 STREAMS = ("belt", "imu", "motor", "camera")
 IMU_COLUMNS = ("acc_x", "acc_y", "acc_z", "gyro_x", "gyro_y", "gyro_z")
-PHASE4_NAMES = {
-    **{i: p for i, p in enumerate(PHASES4)},
-    DEVIANT: "deviance",
-    UNLABELED: "unlabeled",
-}
 
 
 def grid(session: Session) -> np.ndarray:

@@ -235,3 +235,16 @@ def test_a_backlog_before_the_first_fresh_packet_is_timed_by_it():
     truth = [device.true_realtime_ns(0, value_index(s.value.force_n)) for s in samples]
     errors_ms = [abs(s.taken_ns - t) / MS for s, t in zip(samples, truth, strict=True)]
     assert max(errors_ms) < 3.0
+
+
+def test_a_dropout_right_after_a_late_packet_keeps_the_session_going():
+    """A packet late enough to wait for the next one, then a timeout: the held values are
+    stamped on the old timing before the reconnect resets it (this once raised IndexError)."""
+    clock = ManualClock()
+    device = FakeGdxRb(clock, late_s={10: 0.1}, dead_after=11, dead_reads=1)
+    belt = GoDirectBelt(clock, library=FakeGoDirectLibrary([device]))
+    belt.open()
+    samples = [belt.read(STOP) for _ in range(30)]
+    assert all(s is not None for s in samples)
+    stamps = [s.taken_ns for s in samples]
+    assert stamps == sorted(stamps) and belt.reconnects == 1 and belt.missing == 0

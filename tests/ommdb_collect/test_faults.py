@@ -137,15 +137,21 @@ def test_too_little_space_refuses_before_anything_is_written(tmp_path):
         assert not data.exists()
 
 
+def recording(data: Path):
+    """A session at 10x, a second into recording: (the process, its log)."""
+    proc = collect_popen(*RUN, "--participant", "101", "--data", str(data), "--speed", "10")
+    log = data / "raw" / "101" / "101_breathing-lap_4444.mcap"
+    deadline = time.monotonic() + 30
+    while not log.exists() and time.monotonic() < deadline:
+        time.sleep(0.05)
+    time.sleep(1.0)
+    return proc, log
+
+
 def test_a_disk_filling_during_a_session_stops_it_cleanly(tmp_path):
     with small_filesystem(tmp_path / "small", 40) as fs:
         data = fs / "data"
-        proc = collect_popen(*RUN, "--participant", "101", "--data", str(data), "--speed", "10")
-        log = data / "raw" / "101" / "101_breathing-lap_4444.mcap"
-        deadline = time.monotonic() + 30
-        while not log.exists() and time.monotonic() < deadline:
-            time.sleep(0.05)
-        time.sleep(1.0)
+        proc, log = recording(data)
         fill(fs, leave_bytes=3_000_000)  # below the 5 MB margin, not yet full
         _, err = proc.communicate(timeout=60)
         assert proc.returncode == 1 and "Traceback" not in err
@@ -158,12 +164,7 @@ def test_a_disk_filling_during_a_session_stops_it_cleanly(tmp_path):
 def test_a_full_disk_is_one_line_and_the_log_recovers_once_there_is_room(tmp_path):
     with small_filesystem(tmp_path / "small", 40) as fs:
         data = fs / "data"
-        proc = collect_popen(*RUN, "--participant", "101", "--data", str(data), "--speed", "10")
-        log = data / "raw" / "101" / "101_breathing-lap_4444.mcap"
-        deadline = time.monotonic() + 30
-        while not log.exists() and time.monotonic() < deadline:
-            time.sleep(0.05)
-        time.sleep(1.0)
+        proc, log = recording(data)
         ballast = fill(fs, leave_bytes=0)  # the very next write fails with ENOSPC
         _, err = proc.communicate(timeout=60)
         assert proc.returncode == 1 and "Traceback" not in err
