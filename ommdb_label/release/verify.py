@@ -286,6 +286,18 @@ def _recording_hosts(data_dir: Path) -> set[str]:
     return hosts
 
 
+def _needle(needle: str) -> re.Pattern[str]:
+    """A whole-word match. A numeric id (most participant ids) also reads as a count in the
+    card ("502 rows"), so it is matched only where it reads as an id: a whole value, before
+    `_` (a session id), or after "participant"."""
+    word = re.escape(needle)
+    if not needle.isdigit():
+        return re.compile(rf"(?<![A-Za-z0-9]){word}(?![A-Za-z0-9])")
+    return re.compile(
+        rf"^{word}$|(?<![A-Za-z0-9]){word}_|participant\W{{0,3}}{word}(?![0-9])", re.IGNORECASE
+    )
+
+
 def _privacy(root: Path, data_dir: Path | None, hosts: set[str] | None) -> list[str]:
     """No original participant id, host name, user name or absolute path, anywhere."""
     needles = {socket.gethostname(): "the host name", getpass.getuser(): "the user name"}
@@ -296,11 +308,7 @@ def _privacy(root: Path, data_dir: Path | None, hosts: set[str] | None) -> list[
         hosts = _recording_hosts(data_dir)
     for host in hosts or ():
         needles.setdefault(host, f"the recording host name {host}")
-    patterns = {
-        what: re.compile(rf"(?<![A-Za-z0-9]){re.escape(needle)}(?![A-Za-z0-9])")
-        for needle, what in needles.items()
-        if len(needle) >= 2
-    }
+    patterns = {what: _needle(needle) for needle, what in needles.items() if len(needle) >= 2}
     problems = []
     for path in sorted(p for p in root.rglob("*") if p.is_file()):
         rel = str(path.relative_to(root))

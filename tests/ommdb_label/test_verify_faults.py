@@ -1,0 +1,187 @@
+"""`label verify` gets a planted fault for each of its checks, and names it; the card's
+published numbers agree with scikit-learn."""
+
+from __future__ import annotations
+
+import getpass
+import shutil
+
+import numpy as np
+import pyarrow as pa
+import pyarrow.parquet as pq
+import pytest
+from sklearn.metrics import f1_score
+
+from ommdb_collect.log.layout import SessionId
+from ommdb_collect.log.session import load_session
+from ommdb_label.cleaning import Cleaned
+from ommdb_label.label_store import write_labels
+from ommdb_label.phases import DEVIANCE
+from ommdb_label.release.build import build_release
+from ommdb_label.release.card import macro_f1, naive_baselines
+from ommdb_label.release.verify import verify_release
+from ommdb_label.truth import true_regions
+from tests.conftest import record_fake
+from tests.ommdb_label.test_release_build import KEY, RELEASE_TOML
+
+
+@pytest.fixture(scope="module")
+def release(tmp_path_factory):
+    data = tmp_path_factory.mktemp("verify") / "data"
+    for person, condition in (("501", "breathing-table"), ("502", "not-breathing-lap")):
+        record_fake(data, person, condition, "323", "--duration", "20")
+        session = f"{person}_{condition}_323"
+        truth = true_regions(load_session(data, SessionId.parse(session)))
+        write_labels(data, session, "a@lab", 1, Cleaned([r for r in truth if r.label != DEVIANCE]))
+    (data / "participants.tsv").write_text(
+        "participant\tage\tgender\tvideo_consent\n501\t20\tf\tno\n502\t21\tm\tno\n"
+    )
+    (data / "release.toml").write_text(RELEASE_TOML)
+    report = build_release(data, data.parent / "out", "1.0.0", KEY.encode(), jobs=1)
+    assert report.problems == []
+    return report.root
+
+
+def rewrite(path, change) -> None:
+    table = pq.read_table(path)
+    pq.write_table(change(table), path)
+
+
+def set_column(name, change):
+    def apply(table: pa.Table) -> pa.Table:
+        i = table.column_names.index(name)
+        values = table.column(name).to_numpy(zero_copy_only=False).copy()
+        return table.set_column(
+            i, table.schema.field(i), pa.array(change(values), table.schema.field(i).type)
+        )
+
+    return apply
+
+
+def first_data(root):
+    return sorted((root / "data").glob("*.parquet"))[0]
+
+
+PLANTS = {
+    "an unlisted file": (
+        lambda r: (r / "extra.txt").write_text("x"),
+        "extra.txt: not in SHA256SUMS",
+    ),
+    "a row too few": (
+        lambda r: rewrite(first_data(r), lambda t: t.slice(0, t.num_rows - 1)),
+        "rows, sessions.parquet says",
+    ),
+    "a broken grid": (
+        lambda r: rewrite(
+            first_data(r), set_column("t", lambda v: v + (np.arange(len(v)) == 5) * 0.05)
+        ),
+        "time is not a monotonic 10 Hz grid",
+    ),
+    "a bad phase4": (
+        lambda r: rewrite(
+            first_data(r), set_column("phase4", lambda v: np.where(np.arange(len(v)) == 0, 7, v))
+        ),
+        "phase4 values outside",
+    ),
+    "a bad phase3": (
+        lambda r: rewrite(
+            first_data(r), set_column("phase3", lambda v: np.where(np.arange(len(v)) == 0, 3, v))
+        ),
+        "phase3 values outside",
+    ),
+    "an original id": (
+        lambda r: rewrite(
+            r / "sessions.parquet",
+            set_column("participant", lambda v: np.array(["501", *v[1:]])),
+        ),
+        "participant '501' is not a pseudonym",
+    ),
+    "a data file gone": (
+        lambda r: first_data(r).unlink(),
+        "listed in sessions.parquet but missing",
+    ),
+    "a participant in two folds": (
+        lambda r: (r / "splits" / "participant_folds.tsv").write_text(
+            (r / "splits" / "participant_folds.tsv").read_text()
+            + (r / "splits" / "participant_folds.tsv").read_text().splitlines()[1]
+            + "\n"
+        ),
+        "a participant is in more than one fold",
+    ),
+    "a participant in no fold": (
+        lambda r: (r / "splits" / "participant_folds.tsv").write_text(
+            "\n".join((r / "splits" / "participant_folds.tsv").read_text().splitlines()[:-1]) + "\n"
+        ),
+        "folds do not cover exactly the participants",
+    ),
+    "card counts": (
+        lambda r: (r / "README.md").write_text(
+            (r / "README.md").read_text().replace("2 sessions of", "3 sessions of")
+        ),
+        "README.md: the card's counts do not match the files",
+    ),
+    "a file Croissant hashed, changed": (
+        lambda r: rewrite(r / "sessions.parquet", set_column("n_rows", lambda v: v + 1)),
+        "croissant.json: does not validate or load",
+    ),
+    "datasets counts": (
+        lambda r: rewrite(r / "sessions.parquet", set_column("n_rows", lambda v: v + 1)),
+        "README.md: config samples loads",
+    ),
+    "an absolute path": (
+        lambda r: (r / "CHANGES").write_text("built from /home/alice/ommdb/data\n"),
+        "CHANGES: contains an absolute path",
+    ),
+    "a user name": (
+        lambda r: (r / "CHANGES").write_text(f"built by {getpass.getuser()}\n"),
+        "CHANGES: contains the user name",
+    ),
+}
+
+
+@pytest.mark.parametrize("plant", list(PLANTS), ids=list(PLANTS))
+def test_each_check_names_its_planted_fault(release, tmp_path, plant):
+    copy = tmp_path / release.name
+    shutil.copytree(release, copy)
+    assert verify_release(copy) == []  # a sound copy
+    make, says = PLANTS[plant]
+    make(copy)
+    problems = verify_release(copy)
+    assert any(says in p for p in problems), problems
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_macro_f1_and_the_baselines_agree_with_scikit_learn(seed):
+    rng = np.random.default_rng(seed)
+    truth = rng.choice(3, 500, p=[0.3, 0.4, 0.3])
+    guess = rng.choice(3, 500)
+    assert macro_f1(truth, guess) == pytest.approx(
+        f1_score(truth, guess, average="macro", labels=[0, 1, 2])
+    )
+    labeled = np.concatenate([truth, [-1, -2, -1]])  # unlabeled and deviance are left out
+    baselines = naive_baselines(labeled)
+    always = f1_score(
+        truth, np.ones_like(truth), average="macro", labels=[0, 1, 2], zero_division=0
+    )
+    assert baselines["always_hold"] == pytest.approx(always)
+    shares = np.bincount(truth, minlength=3) / len(truth)
+    draws = np.random.default_rng(0)
+    expected = np.mean(
+        [
+            f1_score(
+                truth, draws.choice(3, len(truth), p=shares), average="macro", labels=[0, 1, 2]
+            )
+            for _ in range(10)
+        ]
+    )
+    assert baselines["random_by_distribution"] == pytest.approx(expected)
+
+
+def test_a_numeric_id_is_found_where_it_reads_as_an_id_not_as_a_count():
+    from ommdb_label.release.verify import _needle
+
+    pattern = _needle("502")
+    leaks = ["participant 502", "Participant: 502", "502_breathing-lap_4444", "502"]
+    counts = ["502 rows", "1502 samples", "0.502", "v502x"]
+    assert [bool(pattern.search(t)) for t in leaks] == [True] * 4
+    assert [bool(pattern.search(t)) for t in counts] == [False] * 4
