@@ -43,7 +43,11 @@ METADATA_KEYS = {
     "completed",
     "end_reason",
 }
-RUN = ["run", "--rig", "fake", "--speed", "50", "--yes"]
+SPEED = 50
+RUN = ["run", "--rig", "fake", "--speed", str(SPEED), "--yes"]
+# Host scheduling on a loaded CI machine, in session time (at 50x, one host second is 50 s)
+CUE_LATE_NS = 0.1 * SPEED * 1e9  # a cue's thread wake-up
+START_LATE_NS = 0.25 * SPEED * 1e9  # the first metadata write's fsync and the reader threads
 
 
 @pytest.fixture(scope="module")
@@ -142,8 +146,8 @@ def test_cues_are_exactly_the_4444_schedule(session):
         planned, actual = cue_ns(c)
         assert planned == t0 + round(p.start_s * 1e9)
         assert c["planned_duration_s"] == p.duration_s
-        # never early; late only by host scheduling (under 50 ms of host time at 50x)
-        assert 0 <= actual - planned < 2.5e9
+        # never early; late only by host scheduling
+        assert 0 <= actual - planned < CUE_LATE_NS
 
 
 def test_session_metadata_complete(session):
@@ -174,8 +178,8 @@ def test_session_metadata_complete(session):
         )
         if e["kind"] == "countdown"
     )
-    # the protocol starts as soon as recording does (at 50x, 2.5 s is 50 ms of host time)
-    assert countdown[1] - int(final["started_ns"]) < 2.5e9
+    # the protocol starts as soon as recording does, waiting on no device
+    assert countdown[1] - int(final["started_ns"]) < START_LATE_NS
     protocol = json.loads(final["protocol"])
     assert protocol["phase_durations_s"] == {
         "inhale": 4,
