@@ -15,13 +15,12 @@ import cProfile
 import os
 import pstats
 import shutil
-import subprocess
-import sys
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
+from fake_sessions import record  # beside this script
 
 from ommdb_collect.log.layout import SessionId
 from ommdb_collect.log.session import load_session
@@ -38,33 +37,7 @@ ethics_approval = "none"\ncitation = "c"\ncontact = "c@example.org"\n"""
 
 
 def record_base(folder: Path) -> None:
-    jobs = [
-        subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "ommdb_collect",
-                "run",
-                "--rig",
-                "fake",
-                "--speed",
-                "50",
-                "--yes",
-                "--condition",
-                c,
-                "--cadence",
-                "4444",
-                "--participant",
-                "300",
-                "--data",
-                str(folder),
-            ],
-            stdout=subprocess.DEVNULL,
-            stderr=subprocess.DEVNULL,
-        )
-        for c in CONDITIONS
-    ]
-    assert all(j.wait() == 0 for j in jobs)
+    record(folder, [("300", c, "4444") for c in CONDITIONS])
 
 
 def prepare(base: Path, data: Path, sessions: int) -> None:

@@ -51,9 +51,10 @@ def bench_resample() -> None:
 
 def bench_labels() -> None:
     t = np.arange(0, 95, 0.05)
-    force = 5 + 3 * np.sin(2 * np.pi * t / 16) + np.random.default_rng(1).normal(0, 0.02, len(t))
-    seg = timed(lambda: segment(t, force), 20)
-    regions = segment(t, force)
+    force = 5 - 3 * np.cos(2 * np.pi * t / 16) + np.random.default_rng(1).normal(0, 0.02, len(t))
+    cue = (t // 4 % 4).astype(int)  # 4444
+    seg = timed(lambda: segment(t, force, cue), 5)
+    regions = segment(t, force, cue)
     shifted = [type(r)(r.start_s + 0.1, r.end_s + 0.1, r.label) for r in regions]
     agree = timed(lambda: pair_agreement("s", ("a", "b"), t, regions, shifted), 50)
     disc = timed(lambda: discretise(t, regions), 50)

@@ -16,6 +16,7 @@ from devices.fake.camera import BUFFER_COUNT, FakeCamera
 from devices.fake.imu import FakeImu
 from devices.fake.motor import FakeBodyMotor
 from devices.fake.speaker import FakeSpeaker
+from devices.simulation.belt_artefacts import BeltArtefacts
 from devices.simulation.egomotion import LapMotion
 from devices.simulation.participant import Instruction, ParticipantTraits, SimulatedParticipant
 from devices.simulation.scene import SyntheticScene
@@ -28,6 +29,7 @@ from protocols.schedule import PlannedPhase
 
 LAP_SHAKE_PX = 3
 UNWORN_BELT_N = 0.3  # a belt off the chest reads its own slack
+HARD_BELT_NOISE_N = 0.08  # strap creak and sensor noise; the default belt reads 0.02 N
 
 
 class SimulatedParticipantLink:
@@ -66,6 +68,7 @@ class FakeSettings:
     belt_worn: bool = True  # False: the belt lies on the table, flat
     clock_synchronised: bool = True  # the simulated chrony's state
     host_chrony: bool = False  # True: track and check this host's real chrony instead
+    hard_belt: bool = False  # True: a noisy, drifting, bumped belt on an uneven breather
 
 
 def fake_rig(
@@ -86,9 +89,12 @@ def fake_rig(
         gain_n=float(rng.uniform(4.0, 9.0)),
         drift_n_per_min=float(rng.uniform(0.1, 0.5)),
     )
+    if settings.hard_belt:
+        traits = traits.harder(np.random.default_rng(person_seed + 1))
     person = SimulatedParticipant(traits, seed=session_seed)
     motor = FakeBodyMotor(clock, seed=session_seed + 1)
     lap = LapMotion(session_seed + 2) if condition.placement is Placement.LAP else None
+    artefacts = BeltArtefacts(session_seed + 7, lap is not None) if settings.hard_belt else None
     world = SimulatedWorld(
         person,
         lap,
@@ -96,6 +102,7 @@ def fake_rig(
         motor.acceleration_mm_s2_at_realtime,
         fit,
         origin_ns=clock.realtime_ns(),
+        belt_artefacts=artefacts,
     )
     shake = LAP_SHAKE_PX if lap is not None else 0
     scene = SyntheticScene(
@@ -114,7 +121,9 @@ def fake_rig(
         ),
         FakeImu(clock, world.imu_motion, session_seed + 4),
         motor,
-        FakeBelt(clock, belt_force, session_seed + 5),
+        FakeBelt(
+            clock, belt_force, session_seed + 5, HARD_BELT_NOISE_N if settings.hard_belt else 0.02
+        ),
     ]
     simulated = None
     if settings.host_chrony:

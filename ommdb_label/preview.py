@@ -12,16 +12,10 @@ from ommdb_label.agreement import discretise
 from ommdb_label.belt_series import belt_series
 from ommdb_label.errors import LabelError
 from ommdb_label.label_store import AnnotatorLabels
-from ommdb_label.phases import DEVIANT, PHASES4, Region
-from ommdb_label.segmenter import segment
+from ommdb_label.phases import DEVIANT, PHASES4
+from ommdb_label.segmenter import pre_annotate
 
 COLOURS = ["#1f77b4", "#2ca02c", "#ff7f0e", "#9467bd"]  # inhale, top hold, exhale, bottom hold
-
-
-def pre_annotation(session: Session) -> list[Region]:
-    series = belt_series(session)
-    cued = series.cue >= 0
-    return segment(series.t_s[cued], series.smoothed_n[cued]) if cued.any() else []
 
 
 def _bands(ax, t: np.ndarray, codes: np.ndarray, row: float) -> None:
@@ -46,7 +40,7 @@ def plot_preview(session: Session, labels: list[AnnotatorLabels], out: Path) -> 
     series = belt_series(session)
     t = series.t_s
     rows = [(f"annotator {k + 1}", [*a.regions, *a.deviance]) for k, a in enumerate(labels)]
-    rows.append(("pre-annotation", pre_annotation(session)))
+    rows.append(("pre-annotation", pre_annotate(belt_series(session))))
     codes = [discretise(t, regions) for _, regions in rows]
     fig, (top, bands) = plt.subplots(
         2,

@@ -9,11 +9,11 @@ import numpy as np
 
 from ommdb_collect.log.session import Session
 from ommdb_label.belt_series import belt_series
-from ommdb_label.phases import STUDIO_NAMES, UNLABELED, Region
-from ommdb_label.segmenter import segment
+from ommdb_label.phases import STUDIO_NAMES, Region
+from ommdb_label.segmenter import pre_annotate
 from ommdb_label.studio_config import FROM_NAME, TO_NAME
 
-MODEL_VERSION = "ommdb-slope-segmenter-1"
+MODEL_VERSION = "ommdb-belt-fit-segmenter-2"
 
 
 def region_results(regions: list[Region]) -> list[dict[str, Any]]:
@@ -51,8 +51,7 @@ def build_task(session: Session, overlap: bool) -> dict[str, Any]:
             "cue": series.cue.tolist(),
         },
     }
-    cued = series.cue != UNLABELED  # annotators label from the first cue to the last
-    regions = segment(series.t_s[cued], series.smoothed_n[cued]) if cued.any() else []
+    regions = pre_annotate(series)
     return {
         "data": data,
         "predictions": [{"model_version": MODEL_VERSION, "result": region_results(regions)}],

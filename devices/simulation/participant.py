@@ -12,7 +12,7 @@ from __future__ import annotations
 import bisect
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -20,6 +20,8 @@ from devices.clock import NS_PER_S
 
 RESTING_LEVEL = 0.25
 RESTING_AMPLITUDE = 0.07
+TOP_LEAK = -0.02  # over a hold with full lungs
+BOTTOM_CREEP = 0.01  # over a hold with emptied lungs
 
 
 @dataclass(frozen=True)
@@ -36,6 +38,7 @@ class Segment:
     level_from: float
     level_to: float
     deviant: bool = False
+    phase: str = "resting"  # inhale, top-hold, exhale, bottom-hold, or resting after the end
 
 
 @dataclass(frozen=True)
@@ -53,6 +56,8 @@ class ParticipantTraits:
     jitter_s: float = 0.15
     deviance_rate: float = 0.03
     resting_rate_hz: float = 0.25
+    depth_sd: float = 0.04  # breath-to-breath spread of the depth
+    shallow_rate: float = 0.0  # share of breaths taken at under half the usual depth
 
     @classmethod
     def sample(cls, rng: np.random.Generator) -> ParticipantTraits:
@@ -62,6 +67,17 @@ class ParticipantTraits:
             jitter_s=float(rng.uniform(0.05, 0.25)),
             deviance_rate=float(rng.uniform(0.0, 0.06)),
             resting_rate_hz=float(rng.uniform(0.2, 0.3)),
+        )
+
+    def harder(self, rng: np.random.Generator) -> ParticipantTraits:
+        """The same person breathing as people new to paced breathing do: transitions well
+        early or late, uneven and shallow breaths, more coughs and lost counts."""
+        return replace(
+            self,
+            jitter_s=float(rng.uniform(0.2, 0.4)),
+            deviance_rate=float(rng.uniform(0.05, 0.12)),
+            depth_sd=0.12,
+            shallow_rate=float(rng.uniform(0.05, 0.2)),
         )
 
 
@@ -96,7 +112,7 @@ class SimulatedParticipant:
         ]
         for i in range(1, len(starts)):  # keep order and at least a short phase
             starts[i] = max(starts[i], starts[i - 1] + 0.3)
-        level = RESTING_LEVEL
+        level, full = RESTING_LEVEL, False
         segments = []
         for i, ins in enumerate(instructions):
             end = (
@@ -104,20 +120,27 @@ class SimulatedParticipant:
                 if i + 1 < len(instructions)
                 else ins.start_s + ins.duration_s + tr.lag_s
             )
-            target = self._level(ins.level, level, rng)
+            wants_full = ins.level >= 0.5
+            if wants_full and not full:
+                target, phase = self._breath_in(rng), "inhale"
+            elif full and not wants_full:
+                target, phase = float(np.clip(0.03 + rng.normal(0, 0.02), -0.05, 0.15)), "exhale"
+            else:
+                phase = "top-hold" if full else "bottom-hold"
+                target = level + (TOP_LEAK if full else BOTTOM_CREEP)
             deviant = bool(rng.random() < tr.deviance_rate)
-            segments.append(Segment(starts[i], end, level, target, deviant))
-            level = target
+            segments.append(Segment(starts[i], end, level, target, deviant, phase))
+            level, full = target, wants_full
         last_end = segments[-1].end_s if segments else 0.0
-        segments.append(Segment(last_end, last_end + 3.0, level, RESTING_LEVEL))
+        segments.append(Segment(last_end, last_end + 3.0, level, RESTING_LEVEL, phase="resting"))
         return segments
 
-    def _level(self, instructed: float, current: float, rng: np.random.Generator) -> float:
-        if instructed >= 0.5 and current < 0.5:  # a breath in, to this breath's depth
-            return float(np.clip(self.traits.depth + rng.normal(0, 0.04), 0.4, 1.05))
-        if instructed < 0.5 and current >= 0.5:  # a breath out
-            return float(np.clip(0.03 + rng.normal(0, 0.02), -0.05, 0.15))
-        return current
+    def _breath_in(self, rng: np.random.Generator) -> float:
+        tr = self.traits
+        depth = float(np.clip(tr.depth + rng.normal(0, tr.depth_sd), 0.4, 1.05))
+        if tr.shallow_rate and rng.random() < tr.shallow_rate:
+            depth *= float(rng.uniform(0.3, 0.5))
+        return depth
 
     def true_phases(self) -> list[TruePhase]:
         """What was actually breathed, in realtime ns: each segment named by its levels, the
@@ -126,15 +149,9 @@ class SimulatedParticipant:
             return []
         phases = []
         for seg in self._segments[:-1]:
-            if seg.level_to > seg.level_from:
-                name = "inhale"
-            elif seg.level_to < seg.level_from:
-                name = "exhale"
-            else:
-                name = "top-hold" if seg.level_from >= 0.5 else "bottom-hold"
             start = self._t0_ns + round(seg.start_s * NS_PER_S)
             end = self._t0_ns + round(seg.end_s * NS_PER_S)
-            phases.append(TruePhase(start, end, name, seg.deviant))
+            phases.append(TruePhase(start, end, seg.phase, seg.deviant))
         return phases
 
     def chest(self, t_ns: int) -> float:
@@ -151,9 +168,8 @@ class SimulatedParticipant:
         if t >= seg.end_s:
             return resting
         u = (t - seg.start_s) / max(seg.end_s - seg.start_s, 1e-6)
-        if seg.level_to == seg.level_from:  # a hold: a slow leak at the top, creep at the bottom
-            drift = -0.02 if seg.level_from >= 0.5 else 0.01
-            value = seg.level_from + drift * u
+        if seg.phase.endswith("hold"):  # a slow leak at the top, creep at the bottom
+            value = seg.level_from + (seg.level_to - seg.level_from) * u
         else:
             value = seg.level_from + (seg.level_to - seg.level_from) * _ease(u)
         if i == len(self._segments) - 1:  # back to normal breathing after the session

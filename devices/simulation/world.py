@@ -11,6 +11,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from devices.clock import NS_PER_S
+from devices.simulation.belt_artefacts import BeltArtefacts
 from devices.simulation.egomotion import LapMotion
 from devices.simulation.participant import SimulatedParticipant
 
@@ -41,6 +42,7 @@ class SimulatedWorld:
         body_acceleration_mm_s2: Callable[[int], float] | None = None,
         belt_fit: BeltFit | None = None,
         origin_ns: int = 0,
+        belt_artefacts: BeltArtefacts | None = None,
     ) -> None:
         self.participant = participant
         self.lap = lap
@@ -48,14 +50,20 @@ class SimulatedWorld:
         self._body_acc = body_acceleration_mm_s2 or (lambda _t: 0.0)
         self.belt_fit = belt_fit or BeltFit()
         self.origin_ns = origin_ns
+        self.belt_artefacts = belt_artefacts
 
     def _t(self, realtime_ns: int) -> float:
         return (realtime_ns - self.origin_ns) / NS_PER_S
 
     def belt_force_n(self, realtime_ns: int) -> float:
         fit = self.belt_fit
-        drift = fit.drift_n_per_min * math.sin(2 * math.pi * self._t(realtime_ns) / 240.0)
-        return fit.baseline_n + fit.gain_n * self.participant.chest(realtime_ns) + drift
+        t = self._t(realtime_ns)
+        drift = fit.drift_n_per_min * math.sin(2 * math.pi * t / 240.0)
+        force = fit.baseline_n + fit.gain_n * self.participant.chest(realtime_ns) + drift
+        if self.belt_artefacts is not None:
+            sway = self.lap.acceleration(t)[2] if self.lap is not None else 0.0
+            force += self.belt_artefacts.force_n(t, sway)
+        return force
 
     def camera_offsets_px(self, realtime_ns: int) -> tuple[float, float, float]:
         """(person dy, view dx, view dy) in pixels; negative dy is up in the picture."""

@@ -183,7 +183,9 @@ def test_the_task_cue_channel_and_the_release_cue_phase_agree(data):
             assert code in near, f"{session.id} at {g:.2f} s: release {code}, task {near}"
         last = session.cues[-1]
         end = session.seconds(last.actual_start_ns) + last.planned_duration_s
-        assert grid_t[-1] > end + 1.0  # the rest move is inside the grid
+        # the rest move follows the planned end (a cue played late at 50x may end after it)
+        planned_end = session.seconds(last.planned_start_ns) + last.planned_duration_s
+        assert grid_t[-1] > planned_end + 1.0
         assert set(release_cue[grid_t > end + 0.05]) == {-1}
         assert set(task_cue[task_t > end + 0.05]) == {-1}
         assert release_cue[np.abs(grid_t - (end - 0.5)) < 0.05][0] == PHASES4.index(last.phase)

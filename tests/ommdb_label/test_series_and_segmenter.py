@@ -1,5 +1,5 @@
 """The belt series read from logs, the fake participant's truth, and the segmenter measured
-against it."""
+against it and against the cue-only guesses, on the default and on the harder fake belt."""
 
 import itertools
 
@@ -12,9 +12,10 @@ from ommdb_collect.log.signals import smooth
 from ommdb_label.agreement import discretise
 from ommdb_label.belt_series import belt_series
 from ommdb_label.phases import DEVIANCE, PHASES4, UNLABELED
-from ommdb_label.segmenter import segment
+from ommdb_label.segmenter import cue_lag, pre_annotate, segment
+from ommdb_label.segmenter_score import agreement, score_session, shifted
 from ommdb_label.truth import true_regions
-from tests.conftest import record_fake
+from tests.conftest import REPO_RIGS, record_fake
 
 CASES = [("breathing-lap", "4444"), ("not-breathing-table", "323"), ("breathing-table", "535")]
 
@@ -57,12 +58,76 @@ def test_truth_follows_the_cues_late_by_the_participants_lag(data):
     assert 0.1 < lag < 1.2
 
 
+HARD = [("302", "breathing-lap", "4444"), ("302", "not-breathing-table", "323")]
+HARD += [("303", "breathing-table", "535"), ("303", "not-breathing-lap", "4444")]
+HARD += [("304", "breathing-lap", "323"), ("304", "not-breathing-table", "535")]
+
+
+@pytest.fixture(scope="module")
+def hard(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("hard") / "data"
+    for participant, condition, cadence in HARD:
+        record_fake(
+            folder, participant, condition, cadence, "--rig", str(REPO_RIGS / "fake-hard-belt.toml")
+        )
+    return [score_session(load_session(folder, s)) for s in list_sessions(folder)]
+
+
 @pytest.mark.parametrize(("condition", "cadence"), CASES)
 def test_segmenter_agrees_with_the_truth(data, condition, cadence):
     session = load_session(data, SessionId.parse(f"301_{condition}_{cadence}"))
     s = belt_series(session)
     truth = discretise(s.t_s, [r for r in true_regions(session) if r.label != DEVIANCE])
-    guess = discretise(s.t_s, segment(s.t_s, s.smoothed_n))
+    guess = discretise(s.t_s, pre_annotate(s))
     both = (truth >= 0) & (guess >= 0)
     assert both.sum() > 0.9 * 90 * 20
-    assert np.mean(truth[both] == guess[both]) > 0.75
+    assert agreement(truth, guess) > 0.95
+
+
+def test_segmenter_beats_the_best_shifted_cue_on_a_hard_belt(hard):
+    """On every session, and by 3 points on average: copying the cue, even shifted by the
+    lag that fits the session best, must not do as well as reading the belt."""
+    assert len(hard) == len(HARD)
+    margins = [s.segmenter - s.best_shifted_cue for s in hard]
+    assert min(margins) > 0.005, [
+        (s.session, round(m, 3)) for s, m in zip(hard, margins, strict=True)
+    ]
+    assert np.mean(margins) >= 0.03
+    assert all(s.best_shifted_cue > s.cue for s in hard)  # the participants follow late
+
+
+def breathing(t: np.ndarray, edges: list[float]) -> np.ndarray:
+    """Eased inhales and exhales between flat holds, phase k from edges[k] to edges[k + 1]."""
+    levels = [(1, 6), (6, 6), (6, 1), (1, 1)] * len(edges)
+    force = np.ones_like(t)
+    for k in range(len(edges) - 1):
+        a, b = edges[k], edges[k + 1]
+        inside = (t >= a) & (t < b)
+        lo, hi = levels[k]
+        force[inside] = lo + (hi - lo) * (0.5 - 0.5 * np.cos(np.pi * (t[inside] - a) / (b - a)))
+    return force + np.random.default_rng(0).normal(0, 0.05, len(t))
+
+
+def test_the_cue_lag_is_read_from_the_belt():
+    t = np.arange(0, 64, 0.05)
+    cue = (t // 4 % 4).astype(int)  # 4444
+    force = breathing(t, [0.6 + 4 * k for k in range(16)])  # every phase 0.6 s late
+    assert cue_lag(t, force, cue) == pytest.approx(0.6, abs=0.051)
+
+
+def test_boundaries_follow_the_belt_not_the_cue():
+    """A participant 0.3 s early on one inhale and 0.5 s late ending it: the segmenter finds
+    both within two samples, where the cue is off by the whole error."""
+    t = np.arange(0, 40, 0.05)
+    cue = (t // 4 % 4).astype(int)
+    force = breathing(t, [0.0, 4.0, 8.0, 12.0, 15.7, 20.5, 24.0, 28.0, 32.0, 36.0, 40.0])
+    inhales = [r for r in segment(t, force, cue) if r.label == "inhale" and 14 < r.start_s < 18]
+    assert len(inhales) == 1
+    assert inhales[0].start_s == pytest.approx(15.7, abs=0.1)
+    assert inhales[0].end_s == pytest.approx(20.5, abs=0.1)
+
+
+def test_shifting_codes():
+    codes = np.array([0, 1, 2, 3])
+    assert list(shifted(codes, 1)) == [-1, 0, 1, 2]
+    assert list(shifted(codes, -2)) == [2, 3, -1, -1]
