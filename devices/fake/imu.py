@@ -27,12 +27,13 @@ class FakeImu:
         seed: int = 0,
         accel_noise: float = 0.015,
         gyro_noise: float = 0.002,
+        rate_hz: float = RATE_HZ,  # what it delivers; a worn-out sensor may fall behind nominal
     ) -> None:
         self.clock = clock
         self.notices = NoticeBoard()
         self.motion = motion
         self.accel_noise, self.gyro_noise = accel_noise, gyro_noise
-        self._ticker = Ticker(clock, RATE_HZ)
+        self._ticker = Ticker(clock, rate_hz)
         self._rng = np.random.default_rng(seed)
         self._opened_ns = clock.monotonic_ns()
 

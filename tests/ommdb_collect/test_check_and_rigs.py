@@ -257,6 +257,23 @@ def test_check_gives_up_on_a_device_that_never_answers_and_reports_bugs():
     assert not rows["imu"].ok and rows["imu"].detail == "ZeroDivisionError: division by zero"
 
 
+@pytest.mark.parametrize(("share", "ok"), [(0.88, False), (0.92, True), (1.12, False)])
+def test_check_fails_a_device_off_its_rate_by_more_than_a_tenth(share, ok):
+    """On a clock that moves only when the device sleeps: exact rates, no host timing."""
+    from devices.clock import ManualClock
+    from devices.fake.imu import RATE_HZ, FakeImu
+    from ommdb_collect.check import check_rig
+    from ommdb_collect.rig import Rig
+
+    clock = ManualClock()
+    imu = FakeImu(clock, lambda _t: ((0.0, 0.0, 0.0), (0.0, 0.0, 0.0)), rate_hz=RATE_HZ * share)
+    (row,) = check_rig(clock, Rig("test", [imu], None, None, requires_sync=False), 3.0, 1e-3)[1:]
+    assert row.ok is ok
+    assert row.measured_hz == pytest.approx(RATE_HZ * share, rel=0.01)
+    off = f"rate off by {abs(1 - share):.0%}"
+    assert (off in row.detail) is not ok, row.detail
+
+
 OFF_BY_5_MS = (
     "C0A80001,ntp.example,3,1765630000.123456789,-0.005000000,0.000010000,0.000051000,"
     "-12.345,0.001,0.050,0.000300000,0.000200000,64.2,Normal"

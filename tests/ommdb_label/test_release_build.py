@@ -238,3 +238,33 @@ def test_a_session_with_a_stall_is_kept_and_named_in_the_build_report(tmp_path):
     assert f"kept, with a stall: {session}: camera 2.0 s" in done.stdout
     report = (tmp_path / "out" / "ommdb-1.0.0.build-report.md").read_text()
     assert f"- {session}: camera 2.0 s" in report
+
+
+def test_primary_annotators_and_license_text(data, tmp_path):
+    """`primary_annotators` picks whose labels train (b, 0.2 s late, over a, first by name);
+    `license_text` is the LICENSE file word for word."""
+    import shutil
+
+    from ommdb_label.release.build import build_release
+
+    chosen = tmp_path / "data"
+    shutil.copytree(data, chosen)
+    licence = "Creative Commons Attribution-NonCommercial 4.0 International\n\nFull text here.\n"
+    with (chosen / "release.toml").open("a") as f:
+        f.write(f'primary_annotators = ["annotator-b@lab"]\nlicense_text = """{licence}"""\n')
+    default = build_release(data, tmp_path / "default", "1.0.0", KEY.encode(), jobs=1)
+    primary_b = build_release(chosen, tmp_path / "b", "1.0.0", KEY.encode(), jobs=1)
+    assert default.problems == [] and primary_b.problems == []
+    assert (primary_b.root / "LICENSE").read_text() == licence
+    assert (default.root / "LICENSE").read_text() == "CC-BY-NC-4.0\n"
+    (row,) = [
+        r
+        for r in pq.read_table(default.root / "sessions.parquet").to_pylist()
+        if r["annotators"] == 2 and r["cadence"] == "4444"
+    ]
+    name = f"data/{row['session']}.parquet"
+    labels = pq.read_table(default.root / "labels" / f"{row['session']}.parquet")
+    a, b = (labels.column(f"annotator_{k}_phase4").to_numpy() for k in (1, 2))
+    assert (a != b).sum() > 10  # the 0.2 s shift shows
+    assert list(pq.read_table(default.root / name).column("phase4").to_numpy()) == list(a)
+    assert list(pq.read_table(primary_b.root / name).column("phase4").to_numpy()) == list(b)
