@@ -106,3 +106,15 @@ def test_a_recovered_copy_stands_in_for_its_damaged_log(data_dir, synced_env):
     files = session_files(data_dir, SessionId.parse(SESSION))
     assert [p.name for p in files] == [f"{SESSION}.recovered.mcap", f"{SESSION}.laptop.mcap"]
     assert len(read_session(files).streams["belt"]) > 12 * 20
+
+
+def test_logs_of_different_sessions_are_not_merged(data_dir, synced_env):
+    from tests.log_surgery import copy_log, renamed
+
+    robot, laptop = record_both(data_dir, synced_env)
+    other = "101_breathing-lap_323"
+    laptop.unlink()
+    copy_log(robot, laptop, metadata=renamed(other, "101", host="laptop"))
+    with pytest.raises(LogError) as e:
+        read_session([robot, laptop])
+    assert str(e.value) == (f"logs of different sessions cannot be merged: {other}, {SESSION}")

@@ -268,3 +268,40 @@ def test_primary_annotators_and_license_text(data, tmp_path):
     assert (a != b).sum() > 10  # the 0.2 s shift shows
     assert list(pq.read_table(default.root / name).column("phase4").to_numpy()) == list(a)
     assert list(pq.read_table(primary_b.root / name).column("phase4").to_numpy()) == list(b)
+
+
+def test_video_row_i_is_the_camera_frame_at_grid_time_i(data, tmp_path):
+    """Computed apart from the builder, with the plain mcap reader: the grid starts at the
+    latest first sample of the four streams and steps 100 ms; row i shows the last frame taken
+    at or before grid time i (the picture compared, since metadata is stripped)."""
+    import io
+
+    from PIL import Image
+
+    from ommdb_label.release.build import build_release
+    from tests.ommdb_collect.mcap_read import read_raw
+
+    report = build_release(data, tmp_path / "out", "1.0.0", KEY.encode(), jobs=1)
+    sessions = pq.read_table(report.root / "sessions.parquet").to_pylist()
+    (row,) = [r for r in sessions if r["condition"] == "not-breathing-lap"]  # 103's only one
+    topics, _, _ = read_raw(data / "raw" / "103" / "103_not-breathing-lap_4444.mcap")
+    firsts = [min(r[2] for r in topics[t]) for t in ("/belt/force", "/imu", "/motor/body")]
+    frames = sorted((r[2], r[3]) for r in topics["/camera/image"])
+    start = max([*firsts, frames[0][0]])
+    times = np.array([t for t, _ in frames])
+    video = pq.read_table(report.root / "video" / f"{row['session']}.parquet")
+
+    def pixels(jpeg: bytes) -> np.ndarray:
+        return np.asarray(Image.open(io.BytesIO(jpeg)).convert("L"), dtype=int)
+
+    from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
+
+    def raw_at(i: int) -> np.ndarray:
+        shown = np.searchsorted(times, start + i * 100_000_000, side="right") - 1
+        return pixels(CompressedImage.FromString(frames[shown][1]).data)
+
+    rows = range(0, video.num_rows - 1, 23)
+    released = {i: pixels(video.column("frame")[i].as_py()["bytes"]) for i in rows}
+    assert all(np.array_equal(released[i], raw_at(i)) for i in rows)
+    # and the check can fail: a row off by one would show another picture nearly every time
+    assert sum(not np.array_equal(released[i], raw_at(i + 1)) for i in rows) > 0.8 * len(rows)

@@ -16,7 +16,7 @@ from ommdb_label.release.build import build_release, report_path
 from ommdb_label.release.verify import verify_release
 from ommdb_label.truth import true_regions
 from tests.conftest import record_fake
-from tests.ommdb_label.log_surgery import copy_log, renamed
+from tests.log_surgery import copy_log, renamed
 from tests.ommdb_label.test_release_build import KEY, RELEASE_TOML
 
 BASE = "201_breathing-lap_4444"

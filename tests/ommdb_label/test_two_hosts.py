@@ -21,9 +21,9 @@ from ommdb_label.release.build import build_release
 from ommdb_label.release.verify import verify_release
 from ommdb_label.truth import true_regions
 from tests.conftest import record_fake
+from tests.log_surgery import copy_log, renamed
 from tests.ommdb_collect.mcap_read import json_payloads, read_raw
 from tests.ommdb_label.conftest import label
-from tests.ommdb_label.log_surgery import copy_log, renamed
 from tests.ommdb_label.test_release_build import KEY, RELEASE_TOML
 
 SESSION = "601_breathing-lap_4444"
