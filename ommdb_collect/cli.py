@@ -120,7 +120,6 @@ def run(
     synced = _prepare(the_rig, allow_unsynced, max_offset_ms)
     if not yes:
         typer.prompt(placement_instruction(cond), default="", show_default=False, prompt_suffix=" ")
-    say(f"opening the {the_rig.name} rig's devices", err)
     live: Live | None = None
 
     marks: OperatorMarks | None = None
@@ -144,6 +143,7 @@ def run(
 
     try:
         with stop_on_signals(stop) as stop_reason:
+            say(f"opening the {the_rig.name} rig's devices", err)  # a Ctrl+C now is handled
             result = run_session(
                 clock,
                 the_rig,

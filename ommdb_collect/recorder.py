@@ -212,7 +212,6 @@ class Recorder:
             except queue.Full:
                 stats.dropped += 1
             else:
-                self._wake.set()
                 self._check_gap(stats, sample.taken_ns)
                 stats.received += 1
                 stats.first_ns = stats.first_ns or sample.taken_ns

@@ -1,0 +1,173 @@
+"""The recorder's own cost at real speed: a session's samples replayed at their real rates
+through the real `Recorder` and `SessionLogWriter`, by devices that hand over prepared samples
+(taken beforehand from the fake rig on a manual clock), against the bare `mcap.Writer` writing
+the same messages with nothing else. CPU is the process's, so the replaying devices' sleeps
+and wake-ups count against the recorder, as a real driver's would.
+
+.venv/bin/python bench/bench_recorder.py [--seconds 60]
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import tempfile
+import threading
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+from mcap.reader import make_reader
+from mcap.writer import CompressionType, Writer
+
+from devices.base import DeviceInfo, NoticeBoard, Sample
+from devices.clock import ManualClock, SystemClock
+from ommdb_collect.fake_rig import fake_rig
+from ommdb_collect.log.channels import channel_specs
+from ommdb_collect.log.writer import CHUNK_SIZE, SessionLogWriter, durable
+from ommdb_collect.recorder import Recorder
+from protocols.conditions import parse_condition
+
+
+class ReplayDevice:
+    """Hands over prepared samples at their times (offsets from `start`) on the real clock."""
+
+    def __init__(self, name: str, rate_hz: float, samples: list[tuple[int, object]]) -> None:
+        self.name, self.nominal_rate_hz, self._samples = name, rate_hz, samples
+        self.notices = NoticeBoard()
+        self.bytes_per_sample = getattr(samples[0][1], "bytes_per_sample", 0) if samples else 0
+        self._clock = SystemClock()
+        self._start_mono = self._start_real = 0
+        self._next = 0
+
+    def begin(self, start_mono: int, start_real: int) -> None:
+        self._start_mono, self._start_real, self._next = start_mono, start_real, 0
+
+    def open(self) -> DeviceInfo:
+        return DeviceInfo(f"replay {self.name}", "0")
+
+    def read(self, stop: threading.Event) -> Sample | None:
+        if self._next >= len(self._samples):
+            stop.wait()
+            return None
+        offset, value = self._samples[self._next]
+        if not self._clock.sleep_until(self._start_mono + offset, stop):
+            return None
+        self._next += 1
+        return Sample(self._start_real + offset, value)
+
+    def close(self) -> None:
+        pass
+
+
+def prepared(seconds: float) -> list[ReplayDevice]:
+    """`seconds` of every fake sensor's samples of a breathing-lap session, each sensor on its
+    own manual clock (a clock that jumps to each sample at once)."""
+    devices = []
+    for index in range(5):
+        clock = ManualClock()
+        rig = fake_rig(clock, parse_condition("breathing-lap"), "301", 7)
+        sensor = rig.sensors[index]
+        sensor.open()
+        start = clock.realtime_ns()
+        samples, stop = [], threading.Event()
+        while clock.realtime_ns() - start < seconds * 1e9:
+            sample = sensor.read(stop)
+            samples.append((sample.taken_ns - start, sample.value))
+        devices.append(ReplayDevice(sensor.name, sensor.nominal_rate_hz, samples))
+    return devices
+
+
+def record(
+    devices: list[ReplayDevice], seconds: float, sync: Callable
+) -> tuple[float, float, Path]:
+    """(CPU seconds, wall seconds) of recording, and the log."""
+    clock = SystemClock()
+    path = Path(tempfile.mkdtemp()) / "replay.mcap"
+    with path.open("wb") as f:
+        log = SessionLogWriter(f, sync=sync)
+        recorder = Recorder(clock, log, devices)
+        for d in devices:
+            d.begin(clock.monotonic_ns() + 100_000_000, clock.realtime_ns() + 100_000_000)
+        cpu, wall = time.process_time(), time.perf_counter()
+        recorder.start()
+        clock.sleep_until(clock.monotonic_ns() + round((seconds + 0.1) * 1e9))
+        recorder.stop()
+        log.finish()
+        return time.process_time() - cpu, time.perf_counter() - wall, path
+
+
+def bare(path: Path, paced: bool) -> tuple[float, int]:
+    """CPU seconds of a bare mcap Writer writing the log's messages again, nothing else: in a
+    tight loop, or `paced`, one thread sleeping until each message's time as it would have
+    to at real rates."""
+    with path.open("rb") as f:
+        messages = sorted(
+            ((c.topic, m) for _s, c, m in make_reader(f).iter_messages(log_time_order=False)),
+            key=lambda tm: tm[1].log_time,
+        )
+    clock = SystemClock()
+    first = messages[0][1].log_time
+    start = clock.monotonic_ns()
+    with tempfile.TemporaryFile() as out:
+        cpu = time.process_time()
+        w = Writer(out, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD)
+        w.start()
+        ids = {}
+        for spec in channel_specs():
+            schema = w.register_schema(spec.schema_name, spec.schema_encoding, spec.schema_data)
+            ids[spec.topic] = w.register_channel(spec.topic, spec.message_encoding, schema)
+        for topic, m in messages:
+            if paced:
+                clock.sleep_until(start + m.log_time - first)
+            w.add_message(ids[topic], m.log_time, m.data, m.publish_time, m.sequence)
+        w.finish()
+        out.flush()
+        return time.process_time() - cpu, len(messages)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--seconds", type=float, default=60.0)
+    args = parser.parse_args()
+    devices = prepared(args.seconds)
+    counts = ", ".join(f"{d.name} {len(d._samples)}" for d in devices)
+    print(f"recorder: {args.seconds:g} s of a breathing-lap session at real rates ({counts})")
+    synced = {"n": 0, "s": 0.0}
+
+    def timed_sync(stream) -> None:
+        start = time.perf_counter()
+        durable(stream)
+        synced["n"] += 1
+        synced["s"] += time.perf_counter() - start
+
+    cpu, wall, path = record(devices, args.seconds, timed_sync)
+    nosync_cpu, _, _ = record(devices, args.seconds, lambda s: s.flush())
+    bare_cpu, n = bare(path, paced=False)
+    paced_cpu, _ = bare(path, paced=True)
+    share = cpu / wall
+    print(f"recorder: {n} messages, {path.stat().st_size / 1e6:.1f} MB, {wall:.1f} s wall")
+    print(f"recorder: bare mcap.Writer, tight loop:    {bare_cpu * 1e3:7.1f} ms CPU (baseline)")
+    print(
+        f"recorder: bare mcap.Writer, paced:         {paced_cpu * 1e3:7.1f} ms CPU (baseline), "
+        f"{paced_cpu / wall:.2%} of one core"
+    )
+    print(
+        f"recorder: Recorder + SessionLogWriter:     {cpu * 1e3:7.1f} ms CPU  "
+        f"ratio {cpu / bare_cpu:5.2f}x tight, {cpu / paced_cpu:5.2f}x paced; "
+        f"{share:.2%} of one core"
+    )
+    print(
+        f"recorder: the same without fsync:          {nosync_cpu * 1e3:7.1f} ms CPU  "
+        f"ratio {nosync_cpu / bare_cpu:5.2f}x tight, {nosync_cpu / paced_cpu:5.2f}x paced"
+    )
+    print(
+        f"recorder: fsync: {synced['n']} calls, {synced['s'] * 1e3:.1f} ms wall in all "
+        f"({synced['s'] / synced['n'] * 1e3:.2f} ms each), "
+        f"{(cpu - nosync_cpu) / cpu:.0%} of the recorder's CPU"
+    )
+    os.remove(path)
+
+
+if __name__ == "__main__":
+    main()
