@@ -56,6 +56,7 @@ class SessionPlan:
     speed: float = 1.0
 
 
+VERDICT_FRAMES = 1000  # frames the verdict decodes at most: 100 s at 10 Hz, sparser beyond
 TAIL_S = 5.0  # opening and closing the devices, on top of the recorded time, for the disk check
 Activity = Callable[[Recorder, RunResult], bool]  # True when it ran to its end
 
@@ -273,7 +274,9 @@ def _verdict(recorder: Recorder, result: RunResult, meta: SessionMetadata) -> Ve
     """Judge the session from what its log holds so far (flushed when the recorder
     stopped). The verdict only advises: if it cannot be made, the log is still finished."""
     try:
-        session = session_so_far(result.path, meta, frames_every=3)
+        frames = recorder.stats["camera"].received if "camera" in recorder.stats else 0
+        every = max(3, math.ceil(frames / VERDICT_FRAMES))  # memory stays flat in long sessions
+        session = session_so_far(result.path, meta, frames_every=every)
         nominal = {name: s.nominal_rate_hz for name, s in recorder.stats.items()}
         window = (recorder.started_ns, recorder.stopped_ns)  # not the devices' closing
         verdict = judge(session, nominal, window, meta.clock_synchronised)

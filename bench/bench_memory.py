@@ -1,0 +1,74 @@
+"""Peak memory: `collect run` on the fake rig for a 90 s and a 10-minute session (at 50x; the
+recorder's queues and the live view's history are bounded, so it must stay flat), and
+`label build` of 16 sessions, its main process and each worker.
+
+.venv/bin/python bench/bench_memory.py
+"""
+
+from __future__ import annotations
+
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+from bench_build import KEY, prepare, record_base  # beside this script
+
+RUN = [sys.executable, "-m", "ommdb_collect", "run", "--rig", "fake", "--speed", "50", "--yes"]
+
+
+def peak_rss_mb(command: list[str]) -> float:
+    """The peak resident set of one child process, from the kernel's own accounting."""
+    child = subprocess.Popen(command, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    _, status, usage = os.wait4(child.pid, 0)
+    if os.waitstatus_to_exitcode(status) != 0:
+        raise SystemExit(f"{command[3:6]} failed: {child.stderr.read().decode()[-300:]}")
+    return usage.ru_maxrss / 1024  # kB on Linux
+
+
+def build_in_child(data: Path, out: Path, jobs: int) -> tuple[float, float]:
+    """(main process MB, largest worker MB) of one `label build`, measured inside a child
+    so that its workers are the only children counted."""
+    code = (
+        "import resource; from pathlib import Path; "
+        "from ommdb_label.release.build import build_release; "
+        f"build_release(Path({str(data)!r}), Path({str(out)!r}), '1.0.0', {KEY!r}, jobs={jobs}); "
+        "print(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss, "
+        "resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss)"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    if done.returncode != 0:
+        raise SystemExit(done.stderr[-500:])
+    main, workers = (int(v) / 1024 for v in done.stdout.split())
+    return main, workers
+
+
+def main() -> None:
+    with tempfile.TemporaryDirectory() as tmp:
+        root = Path(tmp)
+        for minutes in (1.5, 10):
+            data = root / f"run{minutes}"
+            session = ["--condition", "breathing-lap", "--cadence", "4444", "--participant", "1"]
+            mb = peak_rss_mb([*RUN, *session, "--duration", str(minutes * 60), "--data", str(data)])
+            size = sum(p.stat().st_size for p in data.rglob("*.mcap")) / 1e6
+            print(
+                f"memory: collect run, {minutes:4g} min session: peak RSS {mb:6.1f} MB "
+                f"(log {size:.0f} MB)"
+            )
+        record_base(root / "base")
+        prepare(root / "base", root / "d16", 16)
+        for jobs in (1, 2):
+            main_mb, worker_mb = build_in_child(root / "d16", root / f"out{jobs}", jobs)
+            workers = f", largest worker {worker_mb:6.1f} MB" if jobs > 1 else ""
+            print(
+                f"memory: label build, 16 sessions, --jobs {jobs}: main {main_mb:6.1f} MB{workers}"
+            )
+    print(
+        f"memory: this bench itself: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB"
+    )
+
+
+if __name__ == "__main__":
+    main()
