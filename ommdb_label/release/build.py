@@ -10,6 +10,8 @@ from __future__ import annotations
 import hashlib
 import io
 import json
+import shutil
+import tempfile
 from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -49,23 +51,37 @@ class BuildReport:
 
 @dataclass
 class _Built:
+    """What the main process needs of a session whose files a worker has written."""
+
     name: str
     participant: str
     condition: str
     cadence: str
-    table: pa.Table
+    n_rows: int
     annotators: int
     kappa: float | None
-    double: pa.Table | None  # each annotator's phase4 on the grid, for double-labeled sessions
-    video: list[bytes]  # empty without consent
+    video: bool  # False without consent
+    phase3: np.ndarray  # for the card's class shares
     hosts: list[str]  # the recording hosts, for the privacy scan
     stalls: list[str]  # streams silent for over STALL_REPORT_S, "device 2.3 s"
+    hashes: dict[str, str]  # the files written, relative to the release root: sha256
 
 
 def parquet_bytes(table: pa.Table) -> bytes:
     sink = io.BytesIO()
     pq.write_table(table, sink, compression="zstd", use_dictionary=False, write_statistics=False)
     return sink.getvalue()
+
+
+def write_files(root: Path, files: dict[str, bytes]) -> dict[str, str]:
+    """Write each file under `root`; their sha256, hashed from the bytes written."""
+    hashes = {}
+    for rel, content in sorted(files.items()):
+        path = root / rel
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_bytes(content)
+        hashes[rel] = hashlib.sha256(content).hexdigest()
+    return hashes
 
 
 def primary_first(labels: list[AnnotatorLabels], preferred: list[str]) -> list[AnnotatorLabels]:
@@ -76,9 +92,15 @@ def primary_first(labels: list[AnnotatorLabels], preferred: list[str]) -> list[A
 
 
 def _one(
-    data_dir: Path, session: SessionId, labels: list[AnnotatorLabels], key: bytes, people: dict
+    data_dir: Path,
+    session: SessionId,
+    labels: list[AnnotatorLabels],
+    key: bytes,
+    people: dict,
+    staging: Path,
 ) -> _Built | str:
-    """A session's release table, or the reason it is left out."""
+    """A session's release files, written under `staging` by the worker that built them (so
+    no table or frame crosses processes or waits in memory), or the reason it is left out."""
     if not labels:
         return "no labels"
     if session.participant not in people:
@@ -122,22 +144,28 @@ def _one(
     name = f"{pseudo}_{session.condition}_{session.cadence}" + (
         f"_r{session.take}" if session.take > 1 else ""
     )
+    files = {f"data/{name}.parquet": parquet_bytes(table)}
+    if double is not None:  # both annotators, by number only: their names stay in the lab
+        files[f"labels/{name}.parquet"] = parquet_bytes(double)
+    if video:  # the gated tier: one file per session, row i is the data's row i
+        files[f"video/{name}.parquet"] = parquet_bytes(video_table(table, video))
     return _Built(
         name,
         pseudo,
         session.condition,
         session.cadence,
-        table,
+        table.num_rows,
         len(labels),
         kappa,
-        double,
-        video,
+        bool(video),
+        table.column("phase3").to_numpy().astype(np.int8),
         loaded.hosts_seen,
         [
             f"{e.event.fields.get('device')} {e.event.fields['duration_s']:.1f} s"
             for e in loaded.events
             if e.event.kind == "stall" and e.event.fields.get("duration_s", 0) > STALL_REPORT_S
         ],
+        write_files(staging, files),
     )
 
 
@@ -153,8 +181,48 @@ def build_release(
     preferred = [str(a) for a in info.get("primary_annotators", [])]
     sessions = list_sessions(data_dir)
     report = BuildReport(root)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    staging = Path(tempfile.mkdtemp(prefix=f".{root.name}-", dir=out_dir))  # renamed when done
+    try:
+        built = _sessions(data_dir, sessions, labels, preferred, key, people, staging, jobs, report)
+        hashes = {rel: h for b in built for rel, h in b.hashes.items()}
+        hashes |= write_files(staging, _shared_files(built, people, key, info, version))
+        hashes |= write_files(staging, {"croissant.json": croissant(info, version, hashes)})
+        sums = "".join(f"{hashes[rel]}  {rel}\n" for rel in sorted(hashes))
+        (staging / "SHA256SUMS").write_text(sums)
+        staging.rename(root)
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
+    # for the maintainer, beside the release: it names sessions by their original ids
+    left_out = "".join(f"- {s}: {why}\n" for s, why in report.excluded) or "- none\n"
+    no_video = "".join(f"- {s}\n" for s in report.without_video) or "- none\n"
+    stalls = "".join(f"- {s}\n" for s in report.stalls) or "- none\n"
+    report_path(root).write_text(
+        f"# Build report of {root.name}\n\nIncluded: {len(built)} sessions.\n\n"
+        f"Left out:\n{left_out}\nVideo left out (no consent):\n{no_video}\n"
+        f"Included, with a stream silent for over {STALL_REPORT_S:g} s (check them):\n{stalls}"
+    )
+    hosts = {host for b in built for host in b.hosts}
+    report.problems = verify_release(root, data_dir, recording_hosts=hosts)
+    return report
+
+
+def _sessions(
+    data_dir: Path,
+    sessions: list[SessionId],
+    labels: dict,
+    preferred: list[str],
+    key: bytes,
+    people: dict,
+    staging: Path,
+    jobs: int,
+    report: BuildReport,
+) -> list[_Built]:
+    """Each session built, in this process or in `jobs` workers; the report told why any is
+    left out."""
     work = [
-        (data_dir, s, primary_first(labels.get(str(s), []), preferred), key, people)
+        (data_dir, s, primary_first(labels.get(str(s), []), preferred), key, people, staging)
         for s in sessions
     ]
     if jobs <= 1 or len(work) < 2:  # in this process: what a test can watch
@@ -177,42 +245,18 @@ def build_release(
             if not result.video:
                 report.without_video.append(str(session))
             report.stalls += [f"{session}: {s}" for s in result.stalls]
-    files = _files(built, people, key, info, version, report)
-    root.mkdir(parents=True)
-    for rel, content in sorted(files.items()):
-        path = root / rel
-        path.parent.mkdir(parents=True, exist_ok=True)
-        path.write_bytes(content)
-    sums = "".join(f"{hashlib.sha256(files[rel]).hexdigest()}  {rel}\n" for rel in sorted(files))
-    (root / "SHA256SUMS").write_text(sums)
-    # for the maintainer, beside the release: it names sessions by their original ids
-    left_out = "".join(f"- {s}: {why}\n" for s, why in report.excluded) or "- none\n"
-    no_video = "".join(f"- {s}\n" for s in report.without_video) or "- none\n"
-    stalls = "".join(f"- {s}\n" for s in report.stalls) or "- none\n"
-    report_path(root).write_text(
-        f"# Build report of {root.name}\n\nIncluded: {len(built)} sessions.\n\n"
-        f"Left out:\n{left_out}\nVideo left out (no consent):\n{no_video}\n"
-        f"Included, with a stream silent for over {STALL_REPORT_S:g} s (check them):\n{stalls}"
-    )
-    hosts = {host for b in built for host in b.hosts}
-    report.problems = verify_release(root, data_dir, recording_hosts=hosts)
-    return report
+    return built
 
 
 def report_path(root: Path) -> Path:
     return root.with_name(f"{root.name}.build-report.md")
 
 
-def _files(
-    built: list[_Built], people: dict, key: bytes, info: dict, version: str, report: BuildReport
+def _shared_files(
+    built: list[_Built], people: dict, key: bytes, info: dict, version: str
 ) -> dict[str, bytes]:
-    files: dict[str, bytes] = {f"data/{b.name}.parquet": parquet_bytes(b.table) for b in built}
-    for b in built:  # both annotators, by number only: their names stay in the lab
-        if b.double is not None:
-            files[f"labels/{b.name}.parquet"] = parquet_bytes(b.double)
-    for b in built:  # the gated tier: one file per session, row i is the data's row i
-        if b.video:
-            files[f"video/{b.name}.parquet"] = parquet_bytes(video_table(b.table, b.video))
+    """The release's files beside the sessions' own, all but croissant.json."""
+    files: dict[str, bytes] = {}
     files["sessions.parquet"] = parquet_bytes(
         pa.table(
             {
@@ -220,10 +264,10 @@ def _files(
                 "participant": [b.participant for b in built],
                 "condition": [b.condition for b in built],
                 "cadence": [b.cadence for b in built],
-                "n_rows": pa.array([b.table.num_rows for b in built], type=pa.int32()),
+                "n_rows": pa.array([b.n_rows for b in built], type=pa.int32()),
                 "annotators": pa.array([b.annotators for b in built], type=pa.int8()),
                 "kappa": pa.array([b.kappa for b in built], type=pa.float64()),
-                "video": pa.array([bool(b.video) for b in built], type=pa.bool_()),
+                "video": pa.array([b.video for b in built], type=pa.bool_()),
             }
         )
     )
@@ -246,13 +290,13 @@ def _files(
             for r in sorted(rows, key=lambda r: r.session)
         )
     ).encode()
-    phase3 = np.concatenate([b.table.column("phase3").to_numpy() for b in built] or [[]])
+    phase3 = np.concatenate([b.phase3 for b in built] or [[]])
     session_rows = [
         {
             "participant": b.participant,
             "condition": b.condition,
             "cadence": b.cadence,
-            "n_rows": b.table.num_rows,
+            "n_rows": b.n_rows,
         }
         for b in built
     ]
@@ -263,7 +307,6 @@ def _files(
     files["LICENSE"] = (info.get("license_text") or f"{info['license']}\n").encode()
     files["CITATION.cff"] = _citation(info, version).encode()
     files["CHANGES"] = f"{version}: {info['version_note']}\n".encode()
-    files["croissant.json"] = croissant(info, version, files)
     return files
 
 

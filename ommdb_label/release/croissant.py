@@ -3,7 +3,6 @@ sha256, and record sets for the sessions table and the 10 Hz samples."""
 
 from __future__ import annotations
 
-import hashlib
 import json
 
 CONTEXT = {
@@ -95,9 +94,10 @@ def _fields(record_set: str, source: dict, fields: dict[str, str]) -> list[dict]
     ]
 
 
-def croissant(info: dict, version: str, files: dict[str, bytes]) -> bytes:
+def croissant(info: dict, version: str, hashes: dict[str, str]) -> bytes:
+    """The Croissant metadata of the release whose files (relative path: sha256) are `hashes`."""
     distribution = []
-    for rel in sorted(files):
+    for rel in sorted(hashes):
         distribution.append(
             {
                 "@type": "cr:FileObject",
@@ -105,7 +105,7 @@ def croissant(info: dict, version: str, files: dict[str, bytes]) -> bytes:
                 "name": rel,
                 "contentUrl": rel,
                 "encodingFormat": PARQUET if rel.endswith(".parquet") else "text/plain",
-                "sha256": hashlib.sha256(files[rel]).hexdigest(),
+                "sha256": hashes[rel],
             }
         )
     distribution.append(

@@ -300,8 +300,24 @@ def test_video_row_i_is_the_camera_frame_at_grid_time_i(data, tmp_path):
         shown = np.searchsorted(times, start + i * 100_000_000, side="right") - 1
         return pixels(CompressedImage.FromString(frames[shown][1]).data)
 
-    rows = range(0, video.num_rows - 1, 23)
+    rows = range(0, video.num_rows - 5, 23)
     released = {i: pixels(video.column("frame")[i].as_py()["bytes"]) for i in rows}
     assert all(np.array_equal(released[i], raw_at(i)) for i in rows)
-    # and the check can fail: a row off by one would show another picture nearly every time
-    assert sum(not np.array_equal(released[i], raw_at(i + 1)) for i in rows) > 0.8 * len(rows)
+    # and the check can fail: the memoised fake scene repeats a picture for a few frames, but
+    # half a second later it shows another one
+    assert sum(not np.array_equal(released[i], raw_at(i + 5)) for i in rows) > 0.7 * len(rows)
+
+
+def test_a_build_that_fails_leaves_nothing_behind(data, tmp_path):
+    """Files are written to a staging folder renamed into place at the end, so a failed build
+    leaves neither a half release nor the staging folder."""
+    import shutil
+
+    from ommdb_label.errors import InputError
+    from ommdb_label.release.build import build_release
+
+    unlabeled = tmp_path / "data"
+    shutil.copytree(data, unlabeled, ignore=shutil.ignore_patterns("labels"))
+    with pytest.raises(InputError, match="no session can be released"):
+        build_release(unlabeled, tmp_path / "out", "1.0.0", KEY.encode(), jobs=2)
+    assert list((tmp_path / "out").iterdir()) == []
