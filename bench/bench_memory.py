@@ -65,9 +65,8 @@ def main() -> None:
             print(
                 f"memory: label build, 16 sessions, --jobs {jobs}: main {main_mb:6.1f} MB{workers}"
             )
-    print(
-        f"memory: this bench itself: {resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024:.0f} MB"
-    )
+    own_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
+    print(f"memory: this bench itself: {own_mb:.0f} MB")
 
 
 if __name__ == "__main__":

@@ -9,7 +9,11 @@ from pathlib import Path
 
 
 def record(
-    folder: Path, sessions: Iterable[tuple[str, str, str]], rig: str = "fake", at_once: int = 4
+    folder: Path,
+    sessions: Iterable[tuple[str, str, str]],
+    rig: str = "fake",
+    at_once: int = 4,
+    extra: tuple[str, ...] = (),
 ) -> None:
     """Record (participant, condition, cadence) sessions into the data folder `folder`."""
     pending = list(sessions)
@@ -20,7 +24,7 @@ def record(
                 [
                     *(sys.executable, "-m", "ommdb_collect", "run", "--rig", rig),
                     *("--speed", "50", "--yes", "--condition", condition, "--cadence", cadence),
-                    *("--participant", participant, "--data", str(folder)),
+                    *("--participant", participant, "--data", str(folder), *extra),
                 ],
                 stdout=subprocess.DEVNULL,
                 stderr=subprocess.PIPE,
