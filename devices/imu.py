@@ -47,6 +47,7 @@ NDOF = 0x0C
 # and the gyro at 2000 degrees/s. A value past them is a corrupted byte.
 MAX_LINEAR_MS2 = 4 * 9.80665
 MAX_GYRO_RAD_S = math.radians(2000)
+UART_BAUD = 115200  # the BNO055's fixed UART rate
 I2C_SPEED_FILE = Path("/sys/class/i2c-adapter/i2c-1/of_node/clock-frequency")
 
 
@@ -91,6 +92,7 @@ class Bno055Imu:
         self._scales = (0.01, math.radians(1 / 16))
         self._calibration = Calibration(0, 0, 0, 0)
         self._samples = 0
+        self._data_wire_ns: int | None = None  # a burst's data bytes on the wire, if known
 
     def _open_bus(self):
         from devices.hardware import require
@@ -98,7 +100,7 @@ class Bno055Imu:
         if self.transport == "i2c":
             return require("board", "imu").I2C()
         serial = require("serial", "imu")
-        return serial.Serial(self.uart_port, 115200, timeout=0.1)
+        return serial.Serial(self.uart_port, UART_BAUD, timeout=0.1)
 
     def open(self) -> DeviceInfo:
         from devices.hardware import require
@@ -123,6 +125,10 @@ class Bno055Imu:
         structs = vars(bno055.BNO055_I2C)  # the library's own LSB sizes, for both transports
         self._scales = (structs["_linear_acceleration"].scale, structs["_gyro"].scale)
         speed = self.i2c_speed_hz() if self.transport == "i2c" else None
+        if self.transport == "uart":  # a 2-byte response header, then the data, 10 bits each
+            self._data_wire_ns = round((BURST_LENGTH + 2) * 10 / UART_BAUD * 1e9)
+        elif speed:  # the read's address byte, then the data, 9 bits each
+            self._data_wire_ns = round((BURST_LENGTH + 1) * 9 / speed * 1e9)
         bus_text = f"I2C at {speed / 1000:g} kHz" if speed else self.transport.upper()
         return DeviceInfo(
             f"BNO055 ({bus_text})",
@@ -158,9 +164,18 @@ class Bno055Imu:
                 continue
             self._samples += 1
             self._report(dropped)
-            return Sample((before + self.clock.realtime_ns()) // 2, reading)
+            return Sample(self._stamp(before, self.clock.realtime_ns()), reading)
         self._report(dropped)
         raise DeviceError(f"imu: {self.retries + 1} reads in a row failed ({error})")
+
+    def _stamp(self, before: int, after: int) -> int:
+        """When the burst's middle data byte left the sensor: the transaction's end less half
+        the data's wire time, where the bus speed is known. The register address goes out
+        first, so the plain midpoint is early by half of that: 0.9 ms on a 10 kHz bus."""
+        midpoint = (before + after) // 2
+        if self._data_wire_ns is None:
+            return midpoint
+        return max(midpoint, after - self._data_wire_ns // 2)
 
     def _report(self, dropped: int) -> None:
         if dropped:

@@ -113,3 +113,35 @@ def test_a_sample_is_stamped_at_the_midpoint_of_its_own_read():
     samples = [imu.read(STOP) for _ in range(30)]
     assert len(starts) == 30
     assert [s.taken_ns - t for s, t in zip(samples, starts, strict=True)] == [5_000_000] * 30
+
+
+class WireI2C(FakeI2C):
+    """A 10 kHz bus on the manual clock: the register address (2 bytes, 1.8 ms), then the
+    read's address byte and the data (9 bits a byte); notes when the middle data byte passed."""
+
+    def __init__(self, registers, clock):
+        super().__init__(registers)
+        self.clock, self.middles = clock, []
+
+    def writeto_then_readfrom(self, address, out, in_, **kwargs):
+        self.clock.advance(2 * 9 / 10_000)
+        data_s = (1 + len(in_)) * 9 / 10_000
+        if len(in_) > 20:  # the sample's burst, not the once-a-second status read
+            self.middles.append(self.clock.realtime_ns() + round(data_s / 2 * 1e9))
+        super().writeto_then_readfrom(address, out, in_, **kwargs)
+        self.clock.advance(data_s)
+
+
+def test_on_a_known_bus_speed_the_stamp_is_the_middle_of_the_data_bytes(tmp_path):
+    """At 10 kHz a burst takes 26 ms; the midpoint would be 0.9 ms early (the address goes out
+    first). With the bus speed known, the stamp is when the middle data byte passed."""
+    speed = tmp_path / "clock-frequency"
+    speed.write_bytes((10_000).to_bytes(4, "big"))
+    clock = ManualClock()
+    bus = WireI2C(registers(), clock)
+    imu = Bno055Imu(clock, bus=bus, i2c_speed_file=speed)
+    imu.open()
+    bus.middles.clear()
+    samples = [imu.read(STOP) for _ in range(30)]
+    errors = [s.taken_ns - m for s, m in zip(samples, bus.middles, strict=True)]
+    assert max(abs(e) for e in errors) <= 1_000  # within a microsecond (integer rounding)
