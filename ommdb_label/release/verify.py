@@ -288,13 +288,15 @@ def _recording_hosts(data_dir: Path) -> set[str]:
 
 def _needle(needle: str) -> re.Pattern[str]:
     """A whole-word match. A numeric id (most participant ids) also reads as a count in the
-    card ("502 rows"), so it is matched only where it reads as an id: a whole value, before
-    `_` (a session id), or after "participant"."""
+    card ("502 rows"), and a one- or two-character id as a word ("A", "7"), so such an id is
+    matched only where it reads as one: a whole value, before `_` (a session id), or after
+    "participant"."""
     word = re.escape(needle)
-    if not needle.isdigit():
+    if not needle.isdigit() and len(needle) > 2:
         return re.compile(rf"(?<![A-Za-z0-9]){word}(?![A-Za-z0-9])")
     return re.compile(
-        rf"^{word}$|(?<![A-Za-z0-9]){word}_|participant\W{{0,3}}{word}(?![0-9])", re.IGNORECASE
+        rf"^{word}$|(?<![A-Za-z0-9]){word}_|participant\W{{0,3}}{word}(?![A-Za-z0-9])",
+        re.IGNORECASE,
     )
 
 
@@ -308,7 +310,7 @@ def _privacy(root: Path, data_dir: Path | None, hosts: set[str] | None) -> list[
         hosts = _recording_hosts(data_dir)
     for host in hosts or ():
         needles.setdefault(host, f"the recording host name {host}")
-    patterns = {what: _needle(needle) for needle, what in needles.items() if len(needle) >= 2}
+    patterns = {what: _needle(needle) for needle, what in needles.items() if needle}
     problems = []
     for path in sorted(p for p in root.rglob("*") if p.is_file()):
         rel = str(path.relative_to(root))

@@ -185,3 +185,19 @@ def test_a_numeric_id_is_found_where_it_reads_as_an_id_not_as_a_count():
     counts = ["502 rows", "1502 samples", "0.502", "v502x"]
     assert [bool(pattern.search(t)) for t in leaks] == [True] * 4
     assert [bool(pattern.search(t)) for t in counts] == [False] * 4
+
+
+@pytest.mark.parametrize("pid", ["7", "A"])
+def test_a_one_character_participant_id_is_scanned_for(release, tmp_path, pid):
+    """A one-character id is a common word or count, so it is found where it reads as an id."""
+    data = tmp_path / "data"
+    data.mkdir()
+    (data / "participants.tsv").write_text(
+        f"participant\tage\tgender\tvideo_consent\n{pid}\t30\tf\tno\n"
+    )
+    copy = tmp_path / "copy"
+    shutil.copytree(release, copy)
+    assert not [p for p in verify_release(copy, data) if "participant id" in p]
+    readme = copy / "README.md"
+    readme.write_text(readme.read_text() + f"\nThe session {pid}_breathing-table_323 is short.\n")
+    assert "README.md: contains the original participant id " + pid in verify_release(copy, data)
