@@ -132,12 +132,11 @@ def bench_session(speed: float = 50) -> None:
             ).stdout
         )
         from ommdb_collect.log.reader import SessionLog
+        from ommdb_collect.log.records import CueRecord
 
         with SessionLog(path) as log:
-            late = [
-                (m.data["actual_start_ns"] - m.data["planned_start_ns"]) / speed / 1e6
-                for m in log.messages(["/protocol/cue"])
-            ]
+            cues = [CueRecord.from_payload(m.data) for m in log.messages(["/protocol/cue"])]
+        late = [(c.actual_start_ns - c.planned_start_ns) / speed / 1e6 for c in cues]
     ideal = 95 / speed
     print(
         f"session: 95 s of clock at {speed:g}x: wall {wall:.2f} s, ideal {ideal:.2f} s, "

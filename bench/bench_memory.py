@@ -2,11 +2,12 @@
 recorder's queues and the live view's history are bounded, so it must stay flat), and
 `label build` of 16 sessions, its main process and each worker.
 
-.venv/bin/python bench/bench_memory.py
+.venv/bin/python bench/bench_memory.py [--minutes 1.5,10] [--sessions 16]
 """
 
 from __future__ import annotations
 
+import argparse
 import os
 import resource
 import subprocess
@@ -46,9 +47,13 @@ def build_in_child(data: Path, out: Path, jobs: int) -> tuple[float, float]:
 
 
 def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--minutes", default="1.5,10", help="session lengths to record")
+    parser.add_argument("--sessions", type=int, default=16, help="sessions to build")
+    args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
-        for minutes in (1.5, 10):
+        for minutes in (float(m) for m in args.minutes.split(",")):
             data = root / f"run{minutes}"
             session = ["--condition", "breathing-lap", "--cadence", "4444", "--participant", "1"]
             mb = peak_rss_mb([*RUN, *session, "--duration", str(minutes * 60), "--data", str(data)])
@@ -58,12 +63,13 @@ def main() -> None:
                 f"(log {size:.0f} MB)"
             )
         record_base(root / "base")
-        prepare(root / "base", root / "d16", 16)
+        prepare(root / "base", root / "d", args.sessions)
         for jobs in (1, 2):
-            main_mb, worker_mb = build_in_child(root / "d16", root / f"out{jobs}", jobs)
+            main_mb, worker_mb = build_in_child(root / "d", root / f"out{jobs}", jobs)
             workers = f", largest worker {worker_mb:6.1f} MB" if jobs > 1 else ""
             print(
-                f"memory: label build, 16 sessions, --jobs {jobs}: main {main_mb:6.1f} MB{workers}"
+                f"memory: label build, {args.sessions} sessions, --jobs {jobs}: "
+                f"main {main_mb:6.1f} MB{workers}"
             )
     own_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
     print(f"memory: this bench itself: {own_mb:.0f} MB")
