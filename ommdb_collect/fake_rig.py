@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import threading
 import zlib
-from dataclasses import asdict, dataclass
+from dataclasses import asdict, dataclass, field
 from typing import Any
 
 import numpy as np
@@ -15,6 +15,7 @@ from devices.fake.belt import FakeBelt
 from devices.fake.camera import BUFFER_COUNT, FakeCamera
 from devices.fake.imu import FakeImu
 from devices.fake.motor import FakeBodyMotor
+from devices.fake.shifted import Shifted
 from devices.fake.speaker import FakeSpeaker
 from devices.simulation.belt_artefacts import BeltArtefacts
 from devices.simulation.egomotion import LapMotion
@@ -69,6 +70,7 @@ class FakeSettings:
     clock_synchronised: bool = True  # the simulated chrony's state
     host_chrony: bool = False  # True: track and check this host's real chrony instead
     hard_belt: bool = False  # True: a noisy, drifting, bumped belt on an uneven breather
+    shift_ms: dict[str, float] = field(default_factory=dict)  # device: its stamps this late
 
 
 def fake_rig(
@@ -124,6 +126,10 @@ def fake_rig(
         FakeBelt(
             clock, belt_force, session_seed + 5, HARD_BELT_NOISE_N if settings.hard_belt else 0.02
         ),
+    ]
+    sensors = [
+        Shifted(s, round(settings.shift_ms[s.name] * 1e6)) if s.name in settings.shift_ms else s
+        for s in sensors
     ]
     simulated = None
     if settings.host_chrony:

@@ -162,12 +162,26 @@ def fake_settings(path: Path) -> FakeSettings | None:
             if not ok or not 0 <= stall[0] < stall[1]:
                 raise ValueError(f"camera_stall_s = {stall!r}: want [from, to] in seconds")
             stall = (float(stall[0]), float(stall[1]))
+        shift = o.remaining.pop("shift_ms", {})
+        shiftable = ("camera", "imu", "motor", "belt")
+        if not isinstance(shift, dict) or not all(
+            k in shiftable
+            and isinstance(v, int | float)
+            and not isinstance(v, bool)
+            and abs(v) <= 2000
+            for k, v in shift.items()
+        ):
+            raise ValueError(
+                f"shift_ms = {shift!r}: want a table of {', '.join(shiftable)} to ms (+-2000)"
+            )
         flags = {
             f.name: o.flag(f.name, f.default)
             for f in fields(FakeSettings)
             if isinstance(f.default, bool)
         }
-        return FakeSettings(camera_stall_s=stall, **flags)
+        return FakeSettings(
+            camera_stall_s=stall, shift_ms={k: float(v) for k, v in shift.items()}, **flags
+        )
 
     return _build(path, "fake", profile["fake"], make)
 

@@ -213,6 +213,8 @@ def build(
     report = build_release(data, out_dir, version, pseudonym_key(), jobs)
     for session, why in report.excluded:
         say(f"left out {session}: {why}")
+    for misaligned in report.misaligned:
+        say(f"kept, misaligned: {misaligned}")
     for stall in report.stalls:
         say(f"kept, with a stall: {stall}")
     problems = report.problems

@@ -20,6 +20,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
+from ommdb_collect.log.alignment import BOUND_MS, PAIRS, Lag, session_lags
 from ommdb_collect.log.errors import LogError, MissingStreamError, UnsynchronisedClockError
 from ommdb_collect.log.layout import SessionId, list_sessions
 from ommdb_collect.log.participants import read_participants
@@ -46,6 +47,7 @@ class BuildReport:
     excluded: list[tuple[str, str]] = field(default_factory=list)
     without_video: list[str] = field(default_factory=list)
     stalls: list[str] = field(default_factory=list)  # "session: device 2.3 s", kept in
+    misaligned: list[str] = field(default_factory=list)  # "session: camera-belt +102 ms", kept in
     problems: list[str] = field(default_factory=list)  # what verifying the output found
 
 
@@ -64,6 +66,7 @@ class _Built:
     phase3: np.ndarray  # for the card's class shares
     hosts: list[str]  # the recording hosts, for the privacy scan
     stalls: list[str]  # streams silent for over STALL_REPORT_S, "device 2.3 s"
+    lags: list[Lag]  # alignment measured from the content
     hashes: dict[str, str]  # the files written, relative to the release root: sha256
 
 
@@ -107,7 +110,7 @@ def _one(
         return "participant not in participants.tsv"
     consent = people[session.participant].video_consent
     try:
-        loaded = load_session(data_dir, session, frames=consent)
+        loaded = load_session(data_dir, session, frames=True)  # frames for alignment, too
         if not loaded.metadata.completed:
             return f"incomplete ({loaded.metadata.end_reason})"
         grid_ns = grid(loaded)
@@ -116,13 +119,14 @@ def _one(
         primary = labels[0]  # see primary_first
         table = build_table(loaded, grid_ns, primary.regions, primary.deviance)
         video = video_frames(loaded, grid_ns) if consent else []
+        lags = session_lags(loaded)
     except UnsynchronisedClockError:
         return "clock unsynchronised"
     except MissingStreamError as e:
         return f"missing stream ({e})"
     except LogError as e:
         return f"unreadable log ({e})"
-    except JpegError as e:
+    except (JpegError, OSError) as e:  # OSError: what Pillow raises on a broken JPEG
         return f"unreadable camera frame ({e})"
     if table.num_rows < MIN_ROWS:
         return f"too short ({table.num_rows} rows at 10 Hz)"
@@ -165,6 +169,7 @@ def _one(
             for e in loaded.events
             if e.event.kind == "stall" and e.event.fields.get("duration_s", 0) > STALL_REPORT_S
         ],
+        lags,
         write_files(staging, files),
     )
 
@@ -198,10 +203,13 @@ def build_release(
     left_out = "".join(f"- {s}: {why}\n" for s, why in report.excluded) or "- none\n"
     no_video = "".join(f"- {s}\n" for s in report.without_video) or "- none\n"
     stalls = "".join(f"- {s}\n" for s in report.stalls) or "- none\n"
+    misaligned = "".join(f"- {s}\n" for s in report.misaligned) or "- none\n"
     report_path(root).write_text(
         f"# Build report of {root.name}\n\nIncluded: {len(built)} sessions.\n\n"
         f"Left out:\n{left_out}\nVideo left out (no consent):\n{no_video}\n"
-        f"Included, with a stream silent for over {STALL_REPORT_S:g} s (check them):\n{stalls}"
+        f"Included, with a stream silent for over {STALL_REPORT_S:g} s (check them):\n{stalls}\n"
+        f"Included, with streams misaligned by over {BOUND_MS:g} ms as their content shows "
+        f"(check them):\n{misaligned}"
     )
     hosts = {host for b in built for host in b.hosts}
     report.problems = verify_release(root, data_dir, recording_hosts=hosts)
@@ -245,6 +253,11 @@ def _sessions(
             if not result.video:
                 report.without_video.append(str(session))
             report.stalls += [f"{session}: {s}" for s in result.stalls]
+            report.misaligned += [
+                f"{session}: {g.pair} {g.lag_ms:+.0f} ms (r {g.peak_r:.2f})"
+                for g in result.lags
+                if g.state() == "flagged"
+            ]
     return built
 
 
@@ -268,6 +281,7 @@ def _shared_files(
                 "annotators": pa.array([b.annotators for b in built], type=pa.int8()),
                 "kappa": pa.array([b.kappa for b in built], type=pa.float64()),
                 "video": pa.array([b.video for b in built], type=pa.bool_()),
+                **_alignment_columns(built),
             }
         )
     )
@@ -308,6 +322,27 @@ def _shared_files(
     files["CITATION.cff"] = _citation(info, version).encode()
     files["CHANGES"] = f"{version}: {info['version_note']}\n".encode()
     return files
+
+
+def _alignment_columns(built: list[_Built]) -> dict[str, pa.Array]:
+    """Per pair: the lag (ms, positive when the first stream's stamps are late) and the peak r,
+    null where the pair does not apply or shows no clear peak; and each session's state."""
+    columns: dict[str, pa.Array] = {}
+    for pair in PAIRS:
+        found = [{g.pair: g for g in b.lags}.get(pair) for b in built]
+        key = pair.replace("-", "_")
+        columns[f"lag_{key}_ms"] = pa.array(
+            [None if g is None or g.lag_ms is None else round(g.lag_ms, 1) for g in found],
+            type=pa.float64(),
+        )
+        columns[f"r_{key}"] = pa.array(
+            [None if g is None else round(g.peak_r, 3) for g in found], type=pa.float64()
+        )
+    states = [{g.state() for g in b.lags} for b in built]
+    columns["alignment"] = pa.array(
+        ["flagged" if "flagged" in s else "ok" if "ok" in s else "not measurable" for s in states]
+    )
+    return columns
 
 
 def video_table(table: pa.Table, frames: list[bytes]) -> pa.Table:

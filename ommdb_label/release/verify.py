@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 import pyarrow.parquet as pq
 
+from ommdb_collect.log.alignment import BOUND_MS, PAIRS
 from ommdb_collect.log.participants import read_participants
 from ommdb_label.phases import DEVIANT, PHASES3, PHASES4, UNLABELED
 
@@ -41,6 +42,7 @@ def verify_release(
         problems.append("sessions.parquet: does not list exactly the files in data/")
     problems += _folds(root, {r["participant"] for r in sessions})
     problems += _card_counts(root, sessions)
+    problems += _alignment(sessions)
     problems += _video(root, sessions)
     if data_dir is not None:
         problems += _consent(root, sessions, data_dir)
@@ -173,6 +175,22 @@ def _session_file(path: Path, row: dict) -> list[str]:
     return problems
 
 
+def _alignment(sessions: list[dict], bound_ms: float = BOUND_MS) -> list[str]:
+    """A release whose streams are misaligned as a rule, not in a session or two: the median
+    of the measurable lags of a pair beyond the bound. Sessions without a clear peak do not
+    count either way."""
+    problems = []
+    for pair in PAIRS:
+        column = f"lag_{pair.replace('-', '_')}_ms"
+        lags = [r[column] for r in sessions if r.get(column) is not None]
+        if lags and abs(float(np.median(lags))) > bound_ms:
+            problems.append(
+                f"sessions.parquet: the median {pair} lag is {np.median(lags):+.0f} ms over "
+                f"{len(lags)} sessions, beyond {bound_ms:g} ms: a stream's timestamps are off"
+            )
+    return problems
+
+
 def _card_counts(root: Path, sessions: list[dict]) -> list[str]:
     card = (root / "README.md").read_text() if (root / "README.md").exists() else ""
     m = re.search(r"(\d+) sessions? of (\d+) participants?, (\d+) rows", card)
@@ -286,13 +304,13 @@ def _recording_hosts(data_dir: Path) -> set[str]:
     return hosts
 
 
-def _needle(needle: str) -> re.Pattern[str]:
+def _needle(needle: str, is_id: bool = True) -> re.Pattern[str]:
     """A whole-word match. A numeric id (most participant ids) also reads as a count in the
     card ("502 rows"), and a one- or two-character id as a word ("A", "7"), so such an id is
     matched only where it reads as one: a whole value, before `_` (a session id), or after
     "participant"."""
     word = re.escape(needle)
-    if not needle.isdigit() and len(needle) > 2:
+    if not is_id or (not needle.isdigit() and len(needle) > 2):
         return re.compile(rf"(?<![A-Za-z0-9]){word}(?![A-Za-z0-9])")
     return re.compile(
         rf"^{word}$|(?<![A-Za-z0-9]){word}_|participant\W{{0,3}}{word}(?![A-Za-z0-9])",
@@ -310,7 +328,8 @@ def _privacy(root: Path, data_dir: Path | None, hosts: set[str] | None) -> list[
         hosts = _recording_hosts(data_dir)
     for host in hosts or ():
         needles.setdefault(host, f"the recording host name {host}")
-    patterns = {what: _needle(needle) for needle, what in needles.items() if needle}
+    ids = {n for n, what in needles.items() if what.startswith("the original participant id")}
+    patterns = {what: _needle(n, n in ids) for n, what in needles.items() if n}
     problems = []
     for path in sorted(p for p in root.rglob("*") if p.is_file()):
         rel = str(path.relative_to(root))
