@@ -12,7 +12,7 @@ their content says how far apart the stamps are.
 
 Each lag is the shift of the second stream that best matches the first, searched in 5 ms
 steps over +-0.5 s and refined by a parabola through the peak. It is positive when the first
-stream's stamps are late. A peak below r = 0.8 or at the edge of the search, or under 60 s
+stream's stamps are late. A peak below r = 0.9 or at the edge of the search, or under 60 s
 of overlap, is "not measurable": never a pass or a fail on its own.
 """
 
@@ -27,7 +27,7 @@ from ommdb_collect.log.signals import breathing_motion, residual, smooth
 
 SEARCH_S = 0.5
 STEP_S = 0.005
-MIN_PEAK_R = 0.8  # a weaker peak is too flat to place: breathing conditions with the lap
+MIN_PEAK_R = 0.9  # weaker peaks are too flat to place: the robot breathing along, the lap
 MIN_SECONDS = 60.0  # a few breaths can line up at a wrong shift
 BOUND_MS = 50.0  # a larger lag with a clear peak flags the session
 FRAMES_EVERY = 6  # 5 Hz of a 30 fps camera: enough for breathing, half the decoding of 10 Hz
