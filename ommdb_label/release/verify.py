@@ -329,7 +329,8 @@ def _privacy(root: Path, data_dir: Path | None, hosts: set[str] | None) -> list[
     for host in hosts or ():
         needles.setdefault(host, f"the recording host name {host}")
     ids = {n for n, what in needles.items() if what.startswith("the original participant id")}
-    patterns = {what: _needle(n, n in ids) for n, what in needles.items() if n}
+    # a one-letter host or user name would match every "a"; an id is matched only as an id
+    patterns = {what: _needle(n, n in ids) for n, what in needles.items() if n in ids or len(n) > 1}
     problems = []
     for path in sorted(p for p in root.rglob("*") if p.is_file()):
         rel = str(path.relative_to(root))
