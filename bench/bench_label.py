@@ -30,6 +30,18 @@ def loop_asof(stream: Stream, grid: np.ndarray) -> list:
     return [stream.values[bisect.bisect_right(times, t) - 1] for t in grid.tolist()]
 
 
+def study_asof(stream: Stream, grid: np.ndarray) -> list:
+    """The study's approach: for every grid time, scan the stream's rows from the start."""
+    times = stream.times_ns.tolist()
+    out = []
+    for t in grid.tolist():
+        i = 0
+        while i + 1 < len(times) and times[i + 1] <= t:
+            i += 1
+        out.append(stream.values[i])
+    return out
+
+
 def timed(fn, repeat: int) -> float:
     start = time.perf_counter()
     for _ in range(repeat):
@@ -42,10 +54,17 @@ def bench_resample() -> None:
     grid = common_grid(streams)
     vector = timed(lambda: [asof(s, grid) for s in streams], 50)
     loop = timed(lambda: [loop_asof(s, grid) for s in streams], 5)
+    study = timed(lambda: [study_asof(s, grid) for s in streams], 1)
+    ours = [asof(s, grid)[0] for s in streams]
+    assert all(
+        np.array_equal(np.array(study_asof(s, grid)), v) for s, v in zip(streams, ours, strict=True)
+    ), "the resampler's values differ from the study's"
     print(f"resample: one session, 4 streams onto {len(grid)} grid points")
+    print(f"resample: the study's scan from the start  {study * 1e3:8.2f} ms (baseline)")
     print(f"resample: loop over grid points (bisect) {loop * 1e3:8.2f} ms (baseline)")
     ratio = loop / vector
     print(f"resample: vectorised searchsorted        {vector * 1e3:8.2f} ms  ratio {ratio:5.0f}x")
+    print(f"resample: against the study's scan, ratio {study / vector:6.0f}x, values identical")
     print(f"resample: 280 sessions (paper 3.4) at that speed: {280 * vector:.2f} s")
 
 
