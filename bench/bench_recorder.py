@@ -4,7 +4,7 @@ through the real `Recorder` and `SessionLogWriter`, by devices that hand over pr
 the same messages with nothing else. CPU is the process's, so the replaying devices' sleeps
 and wake-ups count against the recorder, as a real driver's would.
 
-.venv/bin/python bench/bench_recorder.py [--seconds 60]
+.venv/bin/python bench/bench_recorder.py [--seconds 20] [--repeat 3]
 """
 
 from __future__ import annotations
@@ -97,6 +97,29 @@ def record(
         return time.process_time() - cpu, time.perf_counter() - wall, path
 
 
+def devices_alone(devices: list[ReplayDevice], seconds: float) -> float:
+    """CPU seconds of the replaying devices read by one thread each, their samples dropped:
+    what handing over samples costs without any recorder, to take from the recorder's."""
+    clock = SystemClock()
+    for d in devices:
+        d.begin(clock.monotonic_ns() + 100_000_000, clock.realtime_ns() + 100_000_000)
+    stop = threading.Event()
+
+    def drain(device: ReplayDevice) -> None:
+        while device.read(stop) is not None:
+            pass
+
+    threads = [threading.Thread(target=drain, args=(d,)) for d in devices]
+    cpu = time.process_time()
+    for t in threads:
+        t.start()
+    clock.sleep_until(clock.monotonic_ns() + round((seconds + 0.1) * 1e9))
+    stop.set()
+    for t in threads:
+        t.join()
+    return time.process_time() - cpu
+
+
 def bare(path: Path, paced: bool) -> tuple[float, int]:
     """CPU seconds of a bare mcap Writer writing the log's messages again, nothing else: in a
     tight loop, or `paced`, one thread sleeping until each message's time as it would have
@@ -128,7 +151,8 @@ def bare(path: Path, paced: bool) -> tuple[float, int]:
 
 def main() -> None:
     parser = argparse.ArgumentParser()
-    parser.add_argument("--seconds", type=float, default=60.0)
+    parser.add_argument("--seconds", type=float, default=20.0)
+    parser.add_argument("--repeat", type=int, default=3, help="runs of each; the least CPU counts")
     args = parser.parse_args()
     devices = prepared(args.seconds)
     counts = ", ".join(f"{d.name} {len(d._samples)}" for d in devices)
@@ -141,10 +165,15 @@ def main() -> None:
         synced["n"] += 1
         synced["s"] += time.perf_counter() - start
 
-    cpu, wall, path = record(devices, args.seconds, timed_sync)
-    nosync_cpu, _, _ = record(devices, args.seconds, lambda s: s.flush())
-    bare_cpu, n = bare(path, paced=False)
-    paced_cpu, _ = bare(path, paced=True)
+    # CPU time on a shared VM varies by up to 2x from run to run: the least of a few is the cost
+    runs = [record(devices, args.seconds, timed_sync) for _ in range(args.repeat)]
+    cpu, wall, path = min(runs)
+    nosync_cpu = min(
+        record(devices, args.seconds, lambda s: s.flush())[0] for _ in range(args.repeat)
+    )
+    bare_cpu, n = min(bare(path, paced=False) for _ in range(args.repeat))
+    paced_cpu = min(bare(path, paced=True)[0] for _ in range(args.repeat))
+    device_cpu = min(devices_alone(devices, args.seconds) for _ in range(args.repeat))
     share = cpu / wall
     print(f"recorder: {n} messages, {path.stat().st_size / 1e6:.1f} MB, {wall:.1f} s wall")
     print(f"recorder: bare mcap.Writer, tight loop:    {bare_cpu * 1e3:7.1f} ms CPU (baseline)")
@@ -161,12 +190,19 @@ def main() -> None:
         f"recorder: the same without fsync:          {nosync_cpu * 1e3:7.1f} ms CPU  "
         f"ratio {nosync_cpu / bare_cpu:5.2f}x tight, {nosync_cpu / paced_cpu:5.2f}x paced"
     )
+    own = cpu - device_cpu
     print(
-        f"recorder: fsync: {synced['n']} calls, {synced['s'] * 1e3:.1f} ms wall in all "
-        f"({synced['s'] / synced['n'] * 1e3:.2f} ms each), "
+        f"recorder: the replaying devices alone:     {device_cpu * 1e3:7.1f} ms CPU; the "
+        f"recorder's own {own * 1e3:.1f} ms is {own / bare_cpu:5.2f}x the tight bare writer, "
+        f"{own / wall:.2%} of one core"
+    )
+    print(
+        f"recorder: fsync: {synced['n'] // args.repeat} calls a run, "
+        f"{synced['s'] / synced['n'] * 1e3:.2f} ms each, "
         f"{(cpu - nosync_cpu) / cpu:.0%} of the recorder's CPU"
     )
-    os.remove(path)
+    for _cpu, _wall, log in runs:
+        os.remove(log)
 
 
 if __name__ == "__main__":
