@@ -42,7 +42,7 @@ HEAVY_BYTES = 1000  # a device whose samples are bigger keeps only their times
 FLUSH_INTERVAL_S = 1.0
 RETRY_AFTER_S = 0.5
 JOIN_TIMEOUT_S = 3.0
-_WRITER_IDLE_S = 0.05  # host seconds the writer waits when no reader wakes it
+_WRITER_IDLE_S = 0.05  # host seconds between the writer's passes; only stop() wakes it sooner
 
 Message = tuple[str, int, int, int, bytes]  # topic, sequence, log ns, publish ns, data
 

@@ -275,7 +275,8 @@ def _verdict(recorder: Recorder, result: RunResult, meta: SessionMetadata) -> Ve
     stopped). The verdict only advises: if it cannot be made, the log is still finished."""
     try:
         frames = recorder.stats["camera"].received if "camera" in recorder.stats else 0
-        every = max(3, math.ceil(frames / VERDICT_FRAMES))  # memory stays flat in long sessions
+        # a multiple of 3: the verdict's motion signal takes every 3rd frame of those kept
+        every = 3 * max(1, math.ceil(frames / (3 * VERDICT_FRAMES)))
         session = session_so_far(result.path, meta, frames_every=every)
         nominal = {name: s.nominal_rate_hz for name, s in recorder.stats.items()}
         window = (recorder.started_ns, recorder.stopped_ns)  # not the devices' closing

@@ -40,7 +40,7 @@ def plot_preview(session: Session, labels: list[AnnotatorLabels], out: Path) -> 
     series = belt_series(session)
     t = series.t_s
     rows = [(f"annotator {k + 1}", [*a.regions, *a.deviance]) for k, a in enumerate(labels)]
-    rows.append(("pre-annotation", pre_annotate(belt_series(session))))
+    rows.append(("pre-annotation", pre_annotate(series)))
     codes = [discretise(t, regions) for _, regions in rows]
     fig, (top, bands) = plt.subplots(
         2,

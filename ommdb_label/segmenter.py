@@ -27,7 +27,7 @@ from ommdb_label.belt_series import BeltSeries
 from ommdb_label.phases import PHASES4, UNLABELED, Region
 
 MAX_LAG_S = 2.0  # later than this is not following the cue
-SEARCH_S = 1.2  # a boundary moves at most this far from the cue's
+SEARCH_S = 1.2  # a boundary moves at most this far from the cue's, shifted by the lag
 PRIOR_S = 0.35  # how far people stray from their own lag, breath to breath
 MIN_PHASE_S = 0.3
 SLOPE_SMOOTHING_S = 0.5
@@ -56,10 +56,15 @@ def segment(t_s: np.ndarray, force_n: np.ndarray, cue: np.ndarray) -> list[Regio
     codes = cue[first : last + 1]
     starts = np.concatenate([[0], np.flatnonzero(codes[1:] != codes[:-1]) + 1]) + first
     phases = [int(cue[i]) for i in starts]
-    prior = [float(t_s[i]) + lag for i in starts] + [float(t_s[last]) + period + lag]
+    end = float(t_s[-1]) + period  # the last region ends with the recording at the latest
+    prior = [float(t_s[i]) + lag for i in starts] + [min(float(t_s[last]) + period + lag, end)]
     fitted = smooth(force_n, _odd(FIT_SMOOTHING_S / period))
     bounds = _fit_bounds(t_s, fitted, _noise_variance(force_n), phases, prior)
-    return [Region(bounds[i], bounds[i + 1], PHASES4[p]) for i, p in enumerate(phases)]
+    return [
+        Region(bounds[i], bounds[i + 1], PHASES4[p])
+        for i, p in enumerate(phases)
+        if bounds[i + 1] > bounds[i]  # a phase the lag pushed past the end of the recording
+    ]
 
 
 def cue_lag(t_s: np.ndarray, force_n: np.ndarray, cue: np.ndarray) -> float:
@@ -70,8 +75,11 @@ def cue_lag(t_s: np.ndarray, force_n: np.ndarray, cue: np.ndarray) -> float:
     expected = np.where(cue >= 0, CUED_SLOPE[np.clip(cue, 0, 3)], 0.0)
     n = len(slope)
     scores = [
-        _centred_dot(slope[k:], expected[: n - k]) for k in range(round(MAX_LAG_S / period) + 1)
+        _centred_dot(slope[k:], expected[: n - k])
+        for k in range(min(round(MAX_LAG_S / period), n - 3) + 1)  # 3 samples overlap at least
     ]
+    if not scores:
+        return 0.0
     return int(np.argmax(scores)) * period
 
 

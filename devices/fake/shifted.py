@@ -15,7 +15,6 @@ class Shifted:
         self.device, self.shift_ns = device, shift_ns
         self.name, self.nominal_rate_hz = device.name, device.nominal_rate_hz
         self.notices = device.notices
-        self.bytes_per_sample = getattr(device, "bytes_per_sample", 0)
 
     def __getattr__(self, name: str):  # anything else the fake offers, as it is
         return getattr(self.device, name)

@@ -93,6 +93,7 @@ def lag(
     scores = np.array(
         [_r(a_left, residual(np.interp(x - tau, base, b), *regressors)) for tau in taus]
     )
+    scores = np.nan_to_num(scores, nan=-1.0)  # a flat stretch of a signal, not a peak
     if either_sign:
         scores = np.abs(scores)
     best = int(np.argmax(scores))

@@ -10,6 +10,7 @@ from __future__ import annotations
 import hashlib
 import io
 import json
+import os
 import shutil
 import tempfile
 from concurrent.futures import ProcessPoolExecutor
@@ -119,15 +120,18 @@ def _one(
         primary = labels[0]  # see primary_first
         table = build_table(loaded, grid_ns, primary.regions, primary.deviance)
         video = video_frames(loaded, grid_ns) if consent else []
-        lags = session_lags(loaded)
     except UnsynchronisedClockError:
         return "clock unsynchronised"
     except MissingStreamError as e:
         return f"missing stream ({e})"
     except LogError as e:
         return f"unreadable log ({e})"
-    except (JpegError, OSError) as e:  # OSError: what Pillow raises on a broken JPEG
+    except JpegError as e:
         return f"unreadable camera frame ({e})"
+    try:
+        lags = session_lags(loaded)
+    except OSError:  # Pillow on a frame it cannot decode: the frames are in memory already
+        lags = []  # not measurable; the session's data are not in doubt
     if table.num_rows < MIN_ROWS:
         return f"too short ({table.num_rows} rows at 10 Hz)"
     kappa, double = None, None
@@ -195,6 +199,7 @@ def build_release(
         hashes |= write_files(staging, {"croissant.json": croissant(info, version, hashes)})
         sums = "".join(f"{hashes[rel]}  {rel}\n" for rel in sorted(hashes))
         (staging / "SHA256SUMS").write_text(sums)
+        staging.chmod(0o777 & ~_umask())  # mkdtemp's 0700, as a plain mkdir would have made it
         staging.rename(root)
     except BaseException:
         shutil.rmtree(staging, ignore_errors=True)
@@ -259,6 +264,12 @@ def _sessions(
                 if g.state() == "flagged"
             ]
     return built
+
+
+def _umask() -> int:
+    mask = os.umask(0)
+    os.umask(mask)
+    return mask
 
 
 def report_path(root: Path) -> Path:

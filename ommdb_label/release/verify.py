@@ -271,20 +271,25 @@ def _folds(root: Path, participants: set[str]) -> list[str]:
     return problems
 
 
-def _texts(path: Path) -> list[str]:
-    """What a person could read in a file: a Parquet file's column names, string values and
-    key-value metadata; any other file's text."""
+VOCABULARY_COLUMNS = {"condition", "cadence", "alignment"}  # values the toolkit itself writes
+
+
+def _texts(path: Path) -> tuple[list[str], list[str]]:
+    """What a person could read in a file: (free text, the toolkit's own words). For a Parquet
+    file, string values and key-value metadata are free text; column names and the values of
+    the vocabulary columns are the toolkit's own. Any other file is free text."""
     if path.suffix != ".parquet":
-        return [path.read_bytes().decode("utf-8", errors="replace")]
+        return [path.read_bytes().decode("utf-8", errors="replace")], []
     schema = pq.read_schema(path)  # frames are pixels: `_video` checks them for metadata
     strings = [f.name for f in schema if f.type == "string"]
-    texts = list(schema.names)
+    free, own = [], list(schema.names)
     table = pq.read_table(path, columns=strings)
     for name in strings:
-        texts += [v for v in table.column(name).to_pylist() if v]
+        values = [v for v in table.column(name).to_pylist() if v]
+        (own if name in VOCABULARY_COLUMNS else free).extend(values)
     meta = pq.read_metadata(path).metadata or {}
-    texts += [b.decode("utf-8", errors="replace") for kv in meta.items() for b in kv]
-    return texts
+    free += [b.decode("utf-8", errors="replace") for kv in meta.items() for b in kv]
+    return free, own
 
 
 def _recording_hosts(data_dir: Path) -> set[str]:
@@ -304,13 +309,18 @@ def _recording_hosts(data_dir: Path) -> set[str]:
     return hosts
 
 
+def _reads_as_word(participant_id: str) -> bool:
+    """A number, or one or two letters: an id that ordinary text holds as a count or word."""
+    return participant_id.isdigit() or (len(participant_id) <= 2 and participant_id.isalpha())
+
+
 def _needle(needle: str, is_id: bool = True) -> re.Pattern[str]:
     """A whole-word match. A numeric id (most participant ids) also reads as a count in the
     card ("502 rows"), and a one- or two-character id as a word ("A", "7"), so such an id is
     matched only where it reads as one: a whole value, before `_` (a session id), or after
     "participant"."""
     word = re.escape(needle)
-    if not is_id or (not needle.isdigit() and len(needle) > 2):
+    if not is_id or not _reads_as_word(needle):
         return re.compile(rf"(?<![A-Za-z0-9]){word}(?![A-Za-z0-9])")
     return re.compile(
         rf"^{word}$|(?<![A-Za-z0-9]){word}_|participant\W{{0,3}}{word}(?![A-Za-z0-9])",
@@ -332,11 +342,15 @@ def _privacy(root: Path, data_dir: Path | None, hosts: set[str] | None) -> list[
     # a one-letter host or user name would match every "a"; an id is matched only as an id
     patterns = {what: _needle(n, n in ids) for n, what in needles.items() if n in ids or len(n) > 1}
     problems = []
+    # a short id ("7", "ok", "r") also reads as one of the toolkit's own words: not there
+    short = {what for n, what in needles.items() if n in ids and _reads_as_word(n)}
     for path in sorted(p for p in root.rglob("*") if p.is_file()):
         rel = str(path.relative_to(root))
-        texts = [rel, *_texts(path)]
+        free, own = _texts(path)
+        texts = [rel, *free]
         for what, pattern in patterns.items():
-            if any(pattern.search(t) for t in texts):
+            searched = texts if what in short else [*texts, *own]
+            if any(pattern.search(t) for t in searched):
                 problems.append(f"{rel}: contains {what}")
         if any(ABSOLUTE_PATH.search(t) for t in texts):
             problems.append(f"{rel}: contains an absolute path")

@@ -69,6 +69,7 @@ PLANTS = {
     "208": ("no overlap between the streams", _shifted("/belt/force", 600)),
     "209": ("clock unsynchronised", "unsynced laptop"),
 }
+NO_CONSENT_BROKEN = "210"  # no video released: a broken frame only makes alignment unmeasurable
 
 
 @pytest.fixture(scope="module")
@@ -103,10 +104,19 @@ def built(tmp_path_factory):
         else:
             copy_log(base, target, how or _unchanged, renamed(session, person))
         write_labels(data, session, "a@lab", 1, labels)
+    session = f"{NO_CONSENT_BROKEN}_breathing-lap_4444"
+    copy_log(
+        base,
+        data / "raw" / NO_CONSENT_BROKEN / f"{session}.mcap",
+        _broken_frames,
+        renamed(session, NO_CONSENT_BROKEN),
+    )
+    write_labels(data, session, "a@lab", 1, labels)
     people = ["201", *(p for p in PLANTS if p != "202")]
     (data / "participants.tsv").write_text(
         "participant\tage\tgender\tvideo_consent\n"
         + "".join(f"{p}\t30\tfemale\tyes\n" for p in people)
+        + f"{NO_CONSENT_BROKEN}\t30\tfemale\tno\n"
     )
     (data / "release.toml").write_text(RELEASE_TOML)
     report = build_release(data, data.parent / "out", "1.0.0", KEY.encode(), jobs=1)
@@ -128,7 +138,9 @@ def test_the_rest_is_released_and_verifies(built):
     data, report = built
     assert report.problems == []
     sessions = pq.read_table(report.root / "sessions.parquet").to_pylist()
-    assert len(sessions) == 1 and sessions[0]["n_rows"] > 150
+    assert len(sessions) == 2 and all(r["n_rows"] > 150 for r in sessions)
+    no_video = [r for r in sessions if not r["video"]]
+    assert len(no_video) == 1 and no_video[0]["alignment"] == "not measurable"
     assert verify_release(report.root, data) == []
     text = report_path(report.root).read_text()  # beside the release, never in it
     for person, (reason, _how) in PLANTS.items():

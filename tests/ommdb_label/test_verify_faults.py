@@ -187,7 +187,7 @@ def test_a_numeric_id_is_found_where_it_reads_as_an_id_not_as_a_count():
     assert [bool(pattern.search(t)) for t in counts] == [False] * 4
 
 
-@pytest.mark.parametrize("pid", ["7", "A"])
+@pytest.mark.parametrize("pid", ["7", "A", "r"])  # "r": also a column name prefix
 def test_a_one_character_participant_id_is_scanned_for(release, tmp_path, pid):
     """A one-character id is a common word or count, so it is found where it reads as an id."""
     data = tmp_path / "data"
@@ -201,3 +201,15 @@ def test_a_one_character_participant_id_is_scanned_for(release, tmp_path, pid):
     readme = copy / "README.md"
     readme.write_text(readme.read_text() + f"\nThe session {pid}_breathing-table_323 is short.\n")
     assert "README.md: contains the original participant id " + pid in verify_release(copy, data)
+
+
+def test_a_two_character_id_with_a_digit_is_found_in_free_text(release, tmp_path):
+    data = tmp_path / "data"
+    data.mkdir()
+    (data / "participants.tsv").write_text(
+        "participant\tage\tgender\tvideo_consent\nP7\t30\tf\tno\n"
+    )
+    copy = tmp_path / "copy"
+    shutil.copytree(release, copy)
+    (copy / "CHANGES").write_text("P7 withdrew after the second session.\n")
+    assert "CHANGES: contains the original participant id P7" in verify_release(copy, data)
