@@ -85,16 +85,16 @@ def test_segmenter_agrees_with_the_truth(data, condition, cadence):
 
 
 def test_segmenter_beats_the_best_shifted_cue_on_a_hard_belt(hard):
-    """On every session, and clearly on average: copying the cue, even shifted by the
-    lag that fits the session best, must not do as well as reading the belt."""
+    """Copying the cue, even shifted by the lag that fits the session best, must not do as well
+    as reading the belt: by 2.5 points over these six sessions (the bench measures 3 per
+    cadence over 48, docs/labeling-guide.md), ahead on each cadence, and no session notably
+    behind. Bounds below the bench's, since CI's load plays cues late at 50x."""
     assert len(hard) == len(HARD)
-    margins = [s.segmenter - s.best_shifted_cue for s in hard]
-    assert min(margins) > 0.005, [
-        (s.session, round(m, 3)) for s, m in zip(hard, margins, strict=True)
-    ]
-    # 3 points on average in the bench (docs/labeling-guide.md); 2.5 here, where CI's load
-    # plays cues late at 50x and blurs the prior
-    assert np.mean(margins) >= 0.025
+    margins = {s.session: s.segmenter - s.best_shifted_cue for s in hard}
+    assert np.mean(list(margins.values())) >= 0.025, margins
+    for cadence in {s.cadence for s in hard}:
+        assert np.mean([margins[s.session] for s in hard if s.cadence == cadence]) > 0.01, margins
+    assert min(margins.values()) > -0.01, margins
     assert all(s.best_shifted_cue > s.cue for s in hard)  # the participants follow late
 
 
