@@ -23,18 +23,24 @@ def events_of(path):
         ]
 
 
+def record_for(path, clock, devices, host_s: float, **options) -> Recorder:
+    """A recorder run for `host_s` of host time into a finished log at `path`."""
+    with path.open("wb") as f:
+        log = SessionLogWriter(f)
+        recorder = Recorder(clock, log, devices, **options)
+        recorder.start()
+        threading.Event().wait(host_s)
+        recorder.stop()
+        log.finish()
+    return recorder
+
+
 def test_the_stats_span_from_the_first_sample_to_the_last(tmp_path):
     # recorder.py:218 `stats.first_ns or sample.taken_ns` -> `and`: first_ns stays None and
     # every rate of the end record is 0
     clock = ScaledClock(speed=10)
     path = tmp_path / "rate.mcap"
-    with path.open("wb") as f:
-        log = SessionLogWriter(f)
-        recorder = Recorder(clock, log, [FastBelt(clock)])
-        recorder.start()
-        threading.Event().wait(0.5)
-        recorder.stop()
-        log.finish()
+    recorder = record_for(path, clock, [FastBelt(clock)], host_s=0.5)
     stats = recorder.stats["belt"]
     with SessionLog(path) as read_back:
         times = [m.publish_time_ns for m in read_back.messages(["/belt/force"])]
@@ -49,13 +55,7 @@ def test_notices_of_other_parts_are_logged_as_events(tmp_path):
     speaker = NoticeBoard()
     speaker.post("late", "chime 3 late by 40 ms", index=3)
     path = tmp_path / "notices.mcap"
-    with path.open("wb") as f:
-        log = SessionLogWriter(f)
-        recorder = Recorder(clock, log, [FastBelt(clock)], other_notices=[("speaker", speaker)])
-        recorder.start()
-        threading.Event().wait(0.2)
-        recorder.stop()
-        log.finish()
+    record_for(path, clock, [FastBelt(clock)], other_notices=[("speaker", speaker)], host_s=0.2)
     assert {
         "kind": "late",
         "message": "speaker: chime 3 late by 40 ms",
@@ -137,13 +137,7 @@ def test_a_short_stall_is_counted_with_its_own_length(tmp_path):
     # (`/` -> `//`: 0 s; rounded to 3 places -> 2 or 4)
     clock = ScaledClock(speed=5)
     path = tmp_path / "pause.mcap"
-    with path.open("wb") as f:
-        log = SessionLogWriter(f)
-        recorder = Recorder(clock, log, [PausingBelt(clock)])
-        recorder.start()
-        threading.Event().wait(0.5)  # 2.5 s of session time
-        recorder.stop()
-        log.finish()
+    recorder = record_for(path, clock, [PausingBelt(clock)], host_s=0.5)  # 2.5 s of session time
     stats = recorder.stats["belt"]
     assert stats.stalls == 1
     assert stats.longest_stall_s == pytest.approx(0.6, abs=0.1)  # stamps at wake-up, 5x
@@ -157,13 +151,9 @@ def test_a_stream_silent_until_the_stop_is_a_stall(tmp_path):
     # device that never delivered (or went quiet before the end) must still count as stalled
     clock = ScaledClock(speed=10)
     path = tmp_path / "silent.mcap"
-    with path.open("wb") as f:
-        log = SessionLogWriter(f)
-        recorder = Recorder(clock, log, [Silent(), FastBelt(clock)])
-        recorder.start()
-        threading.Event().wait(0.2)  # 2 s of session time, silent throughout
-        recorder.stop()
-        log.finish()
+    recorder = record_for(
+        path, clock, [Silent(), FastBelt(clock)], host_s=0.2
+    )  # 2 s of session time, silent throughout
     assert recorder.stats["silent"].stalls == 1 and recorder.stats["belt"].stalls == 0
     stalls = [e for e in events_of(path) if e["kind"] == "stall"]
     assert [e["fields"]["device"] for e in stalls] == ["silent"]
@@ -226,13 +216,9 @@ def test_a_failing_device_is_retried_every_half_second_not_in_a_tight_loop(tmp_p
     # is long past, so a pulled cable floods the log with dropouts and takes a core
     clock = ScaledClock(speed=10)
     path = tmp_path / "unplugged.mcap"
-    with path.open("wb") as f:
-        log = SessionLogWriter(f)
-        recorder = Recorder(clock, log, [Unplugged()])
-        recorder.start()
-        threading.Event().wait(0.2)  # 2 s of session time: 4 or 5 tries
-        recorder.stop()
-        log.finish()
+    recorder = record_for(
+        path, clock, [Unplugged()], host_s=0.2
+    )  # 2 s of session time: 4 or 5 tries
     assert 2 <= recorder.stats["belt"].errors <= 8  # a host oversleep adds a try or two
     dropouts = [e for e in events_of(path) if e["kind"] == "dropout"]
     assert len(dropouts) == recorder.stats["belt"].errors
@@ -276,13 +262,9 @@ def test_a_session_without_drops_logs_no_drop_events(tmp_path):
     # recorder.py:289 `if new > 0` -> `>= 0`: a "0 samples dropped" event every flush
     clock = ScaledClock(speed=10)
     path = tmp_path / "nodrops.mcap"
-    with path.open("wb") as f:
-        log = SessionLogWriter(f)
-        recorder = Recorder(clock, log, [FastBelt(clock)])
-        recorder.start()
-        threading.Event().wait(0.3)  # 3 s of session time: 3 flushes and the last
-        recorder.stop()
-        log.finish()
+    recorder = record_for(
+        path, clock, [FastBelt(clock)], host_s=0.3
+    )  # 3 s of session time: 3 flushes and the last
     assert recorder.stats["belt"].dropped == 0
     assert [e for e in events_of(path) if e["kind"] == "drop"] == []
 

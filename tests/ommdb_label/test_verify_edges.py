@@ -11,7 +11,12 @@ import pytest
 from ommdb_collect.log.reader import SessionLog
 from ommdb_label.release import verify as verify_module
 from ommdb_label.release.verify import verify_release
-from tests.ommdb_label.test_verify_faults import first_data, release, rewrite  # noqa: F401
+from tests.ommdb_label.test_verify_faults import (  # noqa: F401
+    first_data,
+    release,
+    rewrite,
+    truth_labeled_release,
+)
 
 
 def set_digest(root, rel, digest) -> None:
@@ -50,17 +55,6 @@ PLANTS = {
 }
 
 
-@pytest.mark.parametrize("plant", list(PLANTS), ids=list(PLANTS))
-def test_each_check_names_its_planted_fault(release, tmp_path, plant):  # noqa: F811
-    copy = tmp_path / release.name
-    shutil.copytree(release, copy)
-    assert verify_release(copy) == []  # a sound copy
-    make, says = PLANTS[plant]
-    make(copy)
-    problems = verify_release(copy)
-    assert any(says in p for p in problems), problems
-
-
 def test_a_one_letter_user_name_is_not_searched_for(release, tmp_path, monkeypatch):  # noqa: F811
     # verify.py:311 `len(needle) >= 2` -> `>= 1`: the user "a" would be found in every "a"
     # of the card
@@ -93,28 +87,8 @@ def test_with_the_data_folder_the_recording_hosts_come_from_the_logs(
 @pytest.fixture(scope="module")
 def video_release(tmp_path_factory):
     """One session of a participant who consented to video: the release has video/."""
-    from ommdb_collect.log.layout import SessionId
-    from ommdb_collect.log.session import load_session
-    from ommdb_label.cleaning import Cleaned
-    from ommdb_label.label_store import write_labels
-    from ommdb_label.phases import DEVIANCE
-    from ommdb_label.release.build import build_release
-    from ommdb_label.truth import true_regions
-    from tests.conftest import record_fake
-    from tests.ommdb_label.test_release_build import KEY, RELEASE_TOML
-
     data = tmp_path_factory.mktemp("verify-video") / "data"
-    record_fake(data, "601", "breathing-lap", "323", "--duration", "10")
-    session = "601_breathing-lap_323"
-    truth = true_regions(load_session(data, SessionId.parse(session)))
-    write_labels(data, session, "a@lab", 1, Cleaned([r for r in truth if r.label != DEVIANCE]))
-    (data / "participants.tsv").write_text(
-        "participant\tage\tgender\tvideo_consent\n601\t20\tf\tyes\n"
-    )
-    (data / "release.toml").write_text(RELEASE_TOML)
-    report = build_release(data, data.parent / "out", "1.0.0", KEY.encode(), jobs=1)
-    assert report.problems == []
-    return report.root
+    return truth_labeled_release(data, {"601": ("breathing-lap", "yes")}, seconds=10)
 
 
 def test_a_sound_release_with_video_verifies(video_release):
@@ -214,11 +188,15 @@ MORE_PLANTS = {
 }
 
 
-@pytest.mark.parametrize("plant", list(MORE_PLANTS), ids=list(MORE_PLANTS))
+PLANTS |= MORE_PLANTS
+
+
+@pytest.mark.parametrize("plant", list(PLANTS), ids=list(PLANTS))
 def test_each_further_check_names_its_planted_fault(release, tmp_path, plant):  # noqa: F811
     copy = tmp_path / release.name
     shutil.copytree(release, copy)
-    make, says = MORE_PLANTS[plant]
+    assert verify_release(copy) == []  # a sound copy
+    make, says = PLANTS[plant]
     make(copy)
     problems = verify_release(copy)
     assert any(says in p for p in problems), problems

@@ -25,21 +25,29 @@ from tests.conftest import record_fake
 from tests.ommdb_label.test_release_build import KEY, RELEASE_TOML
 
 
-@pytest.fixture(scope="module")
-def release(tmp_path_factory):
-    data = tmp_path_factory.mktemp("verify") / "data"
-    for person, condition in (("501", "breathing-table"), ("502", "not-breathing-lap")):
-        record_fake(data, person, condition, "323", "--duration", "20")
+def truth_labeled_release(data, people: dict[str, tuple[str, str]], seconds: int = 20):
+    """A built release of fake 323 sessions labeled with their truth; `people`: id ->
+    (condition, video consent)."""
+    for person, (condition, _consent) in people.items():
+        record_fake(data, person, condition, "323", "--duration", str(seconds))
         session = f"{person}_{condition}_323"
         truth = true_regions(load_session(data, SessionId.parse(session)))
         write_labels(data, session, "a@lab", 1, Cleaned([r for r in truth if r.label != DEVIANCE]))
     (data / "participants.tsv").write_text(
-        "participant\tage\tgender\tvideo_consent\n501\t20\tf\tno\n502\t21\tm\tno\n"
+        "participant\tage\tgender\tvideo_consent\n"
+        + "".join(f"{p}\t{20 + i}\tf\t{c}\n" for i, (p, (_, c)) in enumerate(people.items()))
     )
     (data / "release.toml").write_text(RELEASE_TOML)
     report = build_release(data, data.parent / "out", "1.0.0", KEY.encode(), jobs=1)
     assert report.problems == []
     return report.root
+
+
+@pytest.fixture(scope="module")
+def release(tmp_path_factory):
+    data = tmp_path_factory.mktemp("verify") / "data"
+    people = {"501": ("breathing-table", "no"), "502": ("not-breathing-lap", "no")}
+    return truth_labeled_release(data, people)
 
 
 def rewrite(path, change) -> None:
