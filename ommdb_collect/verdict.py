@@ -51,6 +51,18 @@ class Verdict:
         return asdict(self)
 
 
+def delivering_window(window_ns: tuple[int, int], streams: list) -> tuple[int, int]:
+    """The recording window, from the first sample any stream delivered to the last. The
+    readers' start and stop take host time, which a fake rig at 50x multiplies into seconds
+    no stream could fill (all four streams read 97-98% once); a stream that starts late or
+    dies still shows against the others."""
+    if not streams:
+        return window_ns
+    first = min(int(t[0]) for t in streams)
+    last = max(int(t[-1]) for t in streams)
+    return max(window_ns[0], first), max(min(window_ns[1], last), max(window_ns[0], first) + 1)
+
+
 def judge(
     session: Session,
     nominal_hz: Mapping[str, float],
@@ -59,7 +71,9 @@ def judge(
 ) -> Verdict:
     reasons: list[str] = []
     measures: dict[str, float] = {}
-    seconds = (window_ns[1] - window_ns[0]) / 1e9
+    rated = [session.streams[n].times_ns for n in RATED if len(session.streams.get(n) or ())]
+    start, end = delivering_window(window_ns, rated)
+    seconds = (end - start) / 1e9
     for name in RATED:
         if name not in nominal_hz:
             continue

@@ -65,3 +65,20 @@ def test_a_shipped_fault_profile_records_its_fault(tmp_path):
     rig = str(REPO_RIGS / "fake-camera-stall.toml")
     done = record_fake(data, "101", "breathing-table", "323", "--duration", "30", "--rig", rig)
     assert "camera stalled for 2.0 s" in done.stdout
+
+
+def test_the_rate_window_is_where_the_streams_delivered():
+    """The readers' start and stop are not the streams' fault; a stream late or dead inside
+    the window still counts against itself, since the others delivered."""
+    import numpy as np
+
+    from ommdb_collect.verdict import delivering_window
+
+    s = 1_000_000_000
+    window = (0, 100 * s)
+    all_late = [np.arange(2 * s, 99 * s, s // 10), np.arange(3 * s, 98 * s, s // 20)]
+    assert delivering_window(window, all_late) == (2 * s, 99 * s - s // 10)
+    one_dead = [np.arange(0, 100 * s, s), np.arange(0, 50 * s, s)]
+    assert delivering_window(window, one_dead) == (0, 99 * s)
+    assert delivering_window(window, [np.array([-5 * s, 200 * s])]) == window
+    assert delivering_window(window, []) == window
