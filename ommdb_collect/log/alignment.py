@@ -12,8 +12,17 @@ their content says how far apart the stamps are.
 
 Each lag is the shift of the second stream that best matches the first, searched in 5 ms
 steps over +-0.5 s and refined by a parabola through the peak. It is positive when the first
-stream's stamps are late. A peak below r = 0.9 or at the edge of the search, or under 60 s
-of overlap, is "not measurable": never a pass or a fail on its own.
+stream's stamps are late. A peak below the pair's `MIN_PEAK_R` or at the edge of the search,
+or under 60 s of overlap, is "not measurable": never a pass or a fail on its own.
+
+The picture moves in steps of whole pixels on the fake rig (and in JPEG's coarse steps on a
+real one), so the camera's timing lives in when each step happens: 15 Hz of frames places a
+table session within 7 ms, where 5 Hz left errors of 15 ms. Camera against belt counts only
+at r >= 0.975. Where something else moves the picture (the lap's sway, the robot breathing
+in step with the participant), its peaks reached r 0.93-0.965 and sat up to 150 ms off on
+unshifted sessions: the regression cannot part two signals that move together. Those
+sessions are measured by the IMU against the camera's shake, whose fast motion places the
+lag within 5 ms at r >= 0.9 (docs/dataset-format.md, "Alignment").
 """
 
 from __future__ import annotations
@@ -27,10 +36,11 @@ from ommdb_collect.log.signals import breathing_motion, residual, smooth
 
 SEARCH_S = 0.5
 STEP_S = 0.005
-MIN_PEAK_R = 0.9  # weaker peaks are too flat to place: the robot breathing along, the lap
+# The weakest peak a pair's lag counts from: below it, peaks were too flat to place.
+MIN_PEAK_R = {"camera-belt": 0.975, "imu-motor": 0.9, "imu-camera": 0.9}
 MIN_SECONDS = 60.0  # a few breaths can line up at a wrong shift
 BOUND_MS = 50.0  # a larger lag with a clear peak flags the session
-FRAMES_EVERY = 6  # 5 Hz of a 30 fps camera: enough for breathing, half the decoding of 10 Hz
+FRAMES_EVERY = 2  # 15 Hz of a 30 fps camera: the picture's steps placed within a frame pair
 PAIRS = ("camera-belt", "imu-motor", "imu-camera")
 
 
@@ -62,7 +72,9 @@ def session_lags(session: Session) -> list[Lag]:
         t, motion, _ = camera
         imu = session.stream("imu")
         gyro = max((imu.column(c) for c in ("gyro_x", "gyro_y")), key=lambda g: np.std(g))
-        shake = np.gradient(motion, t / 1e9)
+        # a third of a second's mean first: the 15 Hz signal's steps made the shake's peaks
+        # r 0.76-0.86, where they reached 0.90-0.94 (the lap's tilt is slower than that)
+        shake = np.gradient(smooth(motion, 5), t / 1e9)
         lags.append(lag("imu-camera", imu.times_ns, gyro, t, shake, either_sign=True))
     return lags
 
@@ -97,7 +109,7 @@ def lag(
     if either_sign:
         scores = np.abs(scores)
     best = int(np.argmax(scores))
-    if scores[best] < MIN_PEAK_R or best in (0, len(taus) - 1):
+    if scores[best] < MIN_PEAK_R.get(pair, 0.9) or best in (0, len(taus) - 1):
         return Lag(pair, None, float(scores[best]))
     y0, y1, y2 = scores[best - 1 : best + 2]
     curvature = y0 - 2 * y1 + y2

@@ -54,17 +54,26 @@ def camera_belt(data, person):
     return found
 
 
-# The issue asks for 10 ms; on the fake rig the estimate of one session varies by up to 30 ms
-# from run to run (breathing moves slowly, so the correlation peak is flat), so the bound here
-# is 40 ms, which still flags a 100 ms shift (docs/dataset-format.md, "Alignment").
-WITHIN_MS = 40
+# On the 36 table sessions of the fake study, 15 Hz of frames measured every unshifted
+# session within 7 ms (docs/dataset-format.md, "Alignment").
+WITHIN_MS = 10
 
 
 @pytest.mark.parametrize(("person", "expected_ms"), [("811", 0), ("812", 100), ("813", -200)])
 def test_the_check_recovers_a_known_shift(data, person, expected_ms):
     found = camera_belt(data, person)
     assert found.lag_ms == pytest.approx(expected_ms, abs=WITHIN_MS)
-    assert found.peak_r > 0.9 and found.state() == ("ok" if expected_ms == 0 else "flagged")
+    assert found.peak_r > 0.975 and found.state() == ("ok" if expected_ms == 0 else "flagged")
+
+
+def test_an_unshifted_lap_session_is_not_flagged(tmp_path):
+    """This session's camera-belt peak (r 0.96) sat 100-150 ms off, the lap's sway confounding
+    the picture: it is not measurable now, and no pair flags it."""
+    record_fake(tmp_path, "203", "not-breathing-lap", "4444")
+    session = load_session(tmp_path, SessionId.parse("203_not-breathing-lap_4444"), frames=True)
+    lags = {g.pair: g for g in session_lags(session)}
+    assert lags["camera-belt"].lag_ms is None and 0.9 < lags["camera-belt"].peak_r < 0.975
+    assert all(g.state() != "flagged" for g in lags.values())
 
 
 def test_without_a_clear_peak_the_lag_is_not_measurable():
@@ -123,3 +132,18 @@ def test_a_bad_shift_is_one_line_naming_the_profile(tmp_path):
     (line,) = done.stderr.strip().splitlines()
     assert "bad-shift.toml" in line and "shift_ms" in line and "camera, imu, motor, belt" in line
     assert not (tmp_path / "data").exists()
+
+
+@pytest.mark.parametrize(("shift", "expected_ms"), [(None, 0), ("camera = 100", -100)])
+def test_the_imu_against_the_shake_places_a_lap_session(tmp_path, shift, expected_ms):
+    """Participant 201's breathing-lap 323 shakes clearly (r 0.94 in the fake study); the
+    IMU is the pair's first stream, so a late camera reads negative."""
+    rig = ["--rig", "fake"]
+    if shift:
+        profile = tmp_path / "shift.toml"
+        profile.write_text(f'name = "shifted"\n[fake]\nshift_ms = {{ {shift} }}\n')
+        rig = ["--rig", str(profile)]
+    record_fake(tmp_path, "201", "breathing-lap", "323", *rig)
+    session = load_session(tmp_path, SessionId.parse("201_breathing-lap_323"), frames=True)
+    (found,) = [g for g in session_lags(session) if g.pair == "imu-camera"]
+    assert found.lag_ms == pytest.approx(expected_ms, abs=WITHIN_MS) and found.peak_r > 0.9
