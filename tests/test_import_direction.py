@@ -36,8 +36,11 @@ def allowed(importer: str, imported: str) -> bool:
             or _inside(imported, "ommdb_collect.log")
             or imported == "ommdb_collect.console"
         )
-    if _inside(importer, "ommdb_model"):
-        return _inside(imported, "ommdb_model")
+    if _inside(importer, "ommdb_model"):  # reads a release's files, not the toolkit's code
+        return _inside(imported, "ommdb_model") or imported in (
+            "ommdb_label.release.card",  # the card's naive baselines, computed one way
+            "ommdb_collect.console",  # the command lines' one-line errors
+        )
     return True
 
 

@@ -1,0 +1,3 @@
+from ommdb_model.cli import main
+
+main()

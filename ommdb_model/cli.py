@@ -1,0 +1,193 @@
+"""`python -m ommdb_model`: train the reference model on a release's folds and report it
+beside the naive baselines; score a saved fold again (docs/reference-model.md)."""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from pathlib import Path
+from typing import Annotated
+
+import numpy as np
+import torch
+import typer
+
+from ommdb_collect.console import err, new_app, run_app, say
+from ommdb_model import report
+from ommdb_model.errors import ModelInputError
+from ommdb_model.evaluation import predict, scores
+from ommdb_model.features import Inputs, raw_inputs
+from ommdb_model.flow import release_flows
+from ommdb_model.folds import Fold, folds_of
+from ommdb_model.model_file import SavedModel, load, save
+from ommdb_model.release_data import Release
+from ommdb_model.training import TrainingSettings, fit
+
+app = new_app("The paper's breathing-phase model, trained on a release as a reference.")
+CORES = os.cpu_count() or 1
+DEFAULT_CACHE = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "ommdb_model"
+CacheOpt = Annotated[
+    Path, typer.Option("--cache", help="where computed optical flow is kept, by video file hash")
+]
+JobsOpt = Annotated[
+    int, typer.Option("--jobs", min=1, help="processes computing flow; torch threads")
+]
+
+
+def _inputs(release: Release, cache: Path, jobs: int) -> dict[str, Inputs]:
+    flows = release_flows(release, cache / "flow", jobs)
+    inputs = {}
+    for s in release.sessions:
+        rows = release.rows(s)
+        if len(rows.t) != len(flows[s["session"]]):
+            raise ModelInputError(
+                f"{release.video_path(s)}: {len(flows[s['session']])} frames for "
+                f"{len(rows.t)} rows; run `label verify` on the release"
+            )
+        inputs[s["session"]] = raw_inputs(rows, flows[s["session"]])
+    return inputs
+
+
+def _train_fold(fold: Fold, inputs: dict[str, Inputs], settings: TrainingSettings):
+    def pick(part: list[dict]) -> list[Inputs]:
+        return [inputs[s["session"]] for s in part]
+
+    trained = fit(pick(fold.train), pick(fold.validation), settings)
+    test = pick(fold.test)
+    guesses = {s.session: predict(trained.net, trained.scaling, s) for s in test}
+    result = report.FoldResult(
+        fold.name,
+        {"train": len(fold.train), "validation": len(fold.validation), "test": len(fold.test)},
+        scores(
+            np.concatenate([s.labels for s in test]),
+            np.concatenate([guesses[s.session] for s in test]),
+        ),
+        trained.best_epoch,
+        len(trained.history),
+        trained.seconds,
+    )
+    return trained, guesses, result
+
+
+@app.command()
+def train(
+    release: Annotated[Path, typer.Argument(help="a release folder (ommdb-X.Y.Z)")],
+    folds: Annotated[str, typer.Option(help="participant (5 folds) or condition (one split)")],
+    out: Annotated[Path, typer.Option(help="a new folder for the models and the report")] = Path(
+        "model-run"
+    ),
+    cache: CacheOpt = DEFAULT_CACHE,
+    max_epochs: Annotated[int, typer.Option(min=1, help="epochs at most per fold")] = 60,
+    learning_rate: Annotated[float, typer.Option(help="AdamW's; the paper used 1e-4")] = 1e-3,
+    patience: Annotated[int, typer.Option(min=1, help="epochs without a better val. loss")] = 8,
+    only_folds: Annotated[int, typer.Option(min=0, help="the first N folds only (0: all)")] = 0,
+    jobs: JobsOpt = CORES,
+    seed: Annotated[int, typer.Option(help="seed of weights and window order")] = 0,
+) -> None:
+    """Train and test each fold; print per-fold macro F1 beside the naive baselines."""
+    if out.exists():
+        raise ModelInputError(f"--out {out}: exists; give a new folder (a run never overwrites)")
+    the_release = Release.open(release)
+    plan = folds_of(the_release, folds)[: only_folds or None]
+    torch.set_num_threads(jobs)
+    inputs = _inputs(the_release, cache, jobs)
+    settings = TrainingSettings(
+        learning_rate=learning_rate, max_epochs=max_epochs, patience=patience, seed=seed
+    )
+    name = the_release.folder.resolve().name
+    out.mkdir(parents=True)
+    start = time.perf_counter()
+    results = [
+        _fold_to_disk(the_release, name, fold, i, inputs, settings, out)
+        for i, fold in enumerate(plan)
+    ]
+    run = {
+        "release": name,
+        "folds": folds,
+        "settings": settings.__dict__,
+        "threads": torch.get_num_threads(),
+        "versions": {"torch": torch.__version__, "opencv": _opencv_version()},
+        "train_seconds": time.perf_counter() - start,
+        "figure_session": plan[0].test[0]["session"],
+        "summary": report.summary(results),
+    }
+    report.write(out, run, results)
+    total = run["summary"]
+    say(
+        f"mean macro F1 {total['mean_macro_f1']:.3f} over {len(results)} fold(s); best naive "
+        f"baseline {total['best_naive_baseline']:.3f} ({total['ratio_to_best_naive']:.2f}x); "
+        f"{run['train_seconds']:.0f} s of training; report in {out / 'report.md'}"
+    )
+
+
+def _fold_to_disk(
+    release: Release,
+    name: str,
+    fold: Fold,
+    i: int,
+    inputs: dict[str, Inputs],
+    settings: TrainingSettings,
+    out: Path,
+) -> report.FoldResult:
+    """Train one fold, save it as fold-i/model.pt and print its line; the first fold also
+    draws its first test session (the paper's Figure 5)."""
+    say(
+        f"{fold.name}: training on {len(fold.train)} sessions, validating on {len(fold.validation)}"
+    )
+    trained, guesses, result = _train_fold(fold, inputs, settings)
+    names = [s["session"] for s in fold.test]
+    (out / f"fold-{i}").mkdir()
+    save(
+        out / f"fold-{i}" / "model.pt",
+        SavedModel(trained.net, trained.scaling, name, fold.name, names),
+    )
+    if i == 0:
+        report.session_png(out / f"{names[0]}.png", release.rows(fold.test[0]), guesses[names[0]])
+    s = result.scores
+    say(
+        f"{fold.name}: {len(names)} test sessions, {s.frames} frames: macro F1 "
+        f"{s.macro_f1:.3f} (always hold {s.always_hold:.3f}, random by distribution "
+        f"{s.random_by_distribution:.3f}); best epoch {result.best_epoch} of "
+        f"{result.epochs}, {result.seconds:.0f} s"
+    )
+    return result
+
+
+@app.command()
+def evaluate(
+    model: Annotated[Path, typer.Argument(help="a fold's model.pt from `train`")],
+    release: Annotated[Path, typer.Argument(help="the release it was trained on")],
+    cache: CacheOpt = DEFAULT_CACHE,
+    jobs: JobsOpt = CORES,
+) -> None:
+    """Score a saved fold again on its test sessions."""
+    saved = load(model)
+    the_release = Release.open(release)
+    known = {s["session"] for s in the_release.sessions}
+    missing = [s for s in saved.test_sessions if s not in known]
+    if missing:
+        raise ModelInputError(
+            f"{release}: has no video session {missing[0]} of {model}'s test sessions; "
+            "give the release the model was trained on"
+        )
+    wanted = Release(
+        the_release.folder, [s for s in the_release.sessions if s["session"] in saved.test_sessions]
+    )
+    inputs = _inputs(wanted, cache, jobs)
+    test = [inputs[s] for s in saved.test_sessions]
+    s = scores(
+        np.concatenate([i.labels for i in test]),
+        np.concatenate([predict(saved.net, saved.scaling, i) for i in test]),
+    )
+    say(f"{saved.fold}: {len(test)} test sessions, {s.frames} frames: macro F1 {s.macro_f1:.3f}")
+
+
+def _opencv_version() -> str:
+    import cv2
+
+    return cv2.__version__
+
+
+def main() -> None:
+    sys.exit(run_app(app, err, (ModelInputError,)))

@@ -1,0 +1,57 @@
+"""A trained fold on disk: the weights, the scaling fitted on its training sessions, and
+what it was trained and tested on, in one file `torch.load(weights_only=True)` can read."""
+
+from __future__ import annotations
+
+import pickle
+from dataclasses import dataclass
+from pathlib import Path
+
+import torch
+
+from ommdb_model.errors import ModelInputError
+from ommdb_model.features import Scaling
+from ommdb_model.network import BreathingPhaseNet
+
+
+@dataclass(frozen=True)
+class SavedModel:
+    net: BreathingPhaseNet
+    scaling: Scaling
+    release: str
+    fold: str
+    test_sessions: list[str]
+
+
+def save(path: Path, model: SavedModel) -> None:
+    torch.save(
+        {
+            "weights": model.net.state_dict(),
+            "flow_shape": list(model.net.flow_shape),
+            "scaling": model.scaling.to_dict(),
+            "release": model.release,
+            "fold": model.fold,
+            "test_sessions": model.test_sessions,
+        },
+        path,
+    )
+
+
+def load(path: Path) -> SavedModel:
+    try:
+        saved = torch.load(path, weights_only=True)
+        net = BreathingPhaseNet(tuple(saved["flow_shape"]))
+        net.load_state_dict(saved["weights"])
+    except (OSError, RuntimeError, KeyError, TypeError, pickle.UnpicklingError) as e:
+        raise ModelInputError(
+            f"{path}: not a model saved by `python -m ommdb_model train` ({e.__class__.__name__}); "
+            "give a fold's model.pt"
+        ) from None
+    net.eval()
+    return SavedModel(
+        net,
+        Scaling.from_dict(saved["scaling"]),
+        saved["release"],
+        saved["fold"],
+        list(saved["test_sessions"]),
+    )

@@ -1,0 +1,76 @@
+"""The network of paper 4.3, with the layer widths of the study's sample code: a CNN on the
+flow (16 then 32 channels, fully connected to 150 then 50 features), one IMU layer shared by
+acceleration and angular velocity (10 features), and the motor value, into a one-layer LSTM
+with 50 hidden units that labels every frame."""
+
+from __future__ import annotations
+
+import torch
+from torch import nn
+
+CLASSES = 3  # inhale, hold, exhale
+FLOW_FEATURES = 50
+IMU_EXPANSION = 10
+IMU_FEATURES = 10
+HIDDEN = 50
+
+State = tuple[torch.Tensor, torch.Tensor]
+
+
+class FlowCNN(nn.Module):
+    def __init__(self, flow_shape: tuple[int, int]) -> None:
+        super().__init__()
+        h, w = flow_shape
+        flat = 32 * ((h // 2) // 2) * ((w // 2) // 2)
+        self.layers = nn.Sequential(
+            nn.Conv2d(2, 16, 3, padding=1),
+            nn.ReLU(),
+            nn.MaxPool2d(2),
+            nn.Conv2d(16, 32, 3, padding=1),
+            nn.ReLU(),
+            nn.MaxPool2d(2),
+            nn.Flatten(),
+            nn.Linear(flat, 3 * FLOW_FEATURES),
+            nn.ReLU(),
+            nn.Linear(3 * FLOW_FEATURES, FLOW_FEATURES),
+            nn.ReLU(),
+        )
+
+    def forward(self, flow: torch.Tensor) -> torch.Tensor:
+        return self.layers(flow)
+
+
+class ImuNet(nn.Module):
+    """The same layer expands acceleration and angular velocity, as in the sample code."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.expand = nn.Linear(3, IMU_EXPANSION)
+        self.compress = nn.Linear(2 * IMU_EXPANSION, IMU_FEATURES)
+
+    def forward(self, imu: torch.Tensor) -> torch.Tensor:
+        acc, gyro = torch.relu(self.expand(imu[..., :3])), torch.relu(self.expand(imu[..., 3:]))
+        return torch.relu(self.compress(torch.cat([acc, gyro], dim=-1)))
+
+
+class BreathingPhaseNet(nn.Module):
+    def __init__(self, flow_shape: tuple[int, int]) -> None:
+        super().__init__()
+        self.flow_shape = flow_shape
+        self.cnn = FlowCNN(flow_shape)
+        self.imu = ImuNet()
+        self.lstm = nn.LSTM(FLOW_FEATURES + IMU_FEATURES + 1, HIDDEN, batch_first=True)
+        self.head = nn.Linear(HIDDEN, CLASSES)
+
+    def forward(
+        self,
+        flow: torch.Tensor,  # (batch, time, 2, H, W)
+        imu: torch.Tensor,  # (batch, time, 6)
+        motor: torch.Tensor,  # (batch, time)
+        state: State | None = None,
+    ) -> tuple[torch.Tensor, State]:
+        batch, time = flow.shape[:2]
+        seen = self.cnn(flow.flatten(0, 1)).view(batch, time, FLOW_FEATURES)
+        joined = torch.cat([seen, self.imu(imu), motor.unsqueeze(-1)], dim=-1)
+        out, state = self.lstm(joined, state)
+        return self.head(out), state

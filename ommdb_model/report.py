@@ -1,0 +1,145 @@
+"""The training run's report: results.json, report.md with the per-fold table beside the
+naive baselines, the confusion matrix, and one session's predictions against its labels
+(the paper's Figure 5) as PNGs."""
+
+from __future__ import annotations
+
+import json
+from dataclasses import dataclass
+from pathlib import Path
+
+import matplotlib
+
+matplotlib.use("Agg")
+import matplotlib.pyplot as plt
+import numpy as np
+
+from ommdb_model.evaluation import Scores
+from ommdb_model.release_data import SessionRows
+
+NAMES = ("inhale", "hold", "exhale")
+
+
+@dataclass(frozen=True)
+class FoldResult:
+    name: str
+    sessions: dict[str, int]  # train, validation, test
+    scores: Scores
+    best_epoch: int
+    epochs: int
+    seconds: float
+
+    def to_dict(self) -> dict:
+        s = self.scores
+        return {
+            "name": self.name,
+            "sessions": self.sessions,
+            "frames": s.frames,
+            "macro_f1": s.macro_f1,
+            "per_class_f1": dict(zip(NAMES, s.per_class_f1, strict=True)),
+            "always_hold": s.always_hold,
+            "random_by_distribution": s.random_by_distribution,
+            "confusion": s.confusion.tolist(),
+            "best_epoch": self.best_epoch,
+            "epochs": self.epochs,
+            "train_seconds": round(self.seconds, 1),
+        }
+
+
+def summary(folds: list[FoldResult]) -> dict:
+    mean = float(np.mean([f.scores.macro_f1 for f in folds]))
+    naive = float(
+        max(
+            np.mean([f.scores.always_hold for f in folds]),
+            np.mean([f.scores.random_by_distribution for f in folds]),
+        )
+    )
+    return {
+        "mean_macro_f1": mean,
+        "best_naive_baseline": naive,
+        "ratio_to_best_naive": mean / naive if naive else None,
+    }
+
+
+def confusion_png(path: Path, confusion: np.ndarray) -> None:
+    shares = confusion / np.maximum(confusion.sum(axis=1, keepdims=True), 1)
+    fig, ax = plt.subplots(figsize=(4.2, 3.6))
+    ax.imshow(shares, cmap="Blues", vmin=0, vmax=1)
+    for i in range(3):
+        for j in range(3):
+            colour = "white" if shares[i, j] > 0.5 else "black"
+            ax.text(
+                j,
+                i,
+                f"{shares[i, j]:.2f}\n{confusion[i, j]}",
+                ha="center",
+                va="center",
+                color=colour,
+                fontsize=9,
+            )
+    ax.set_xticks(range(3), NAMES)
+    ax.set_yticks(range(3), NAMES)
+    ax.set_xlabel("predicted")
+    ax.set_ylabel("labeled")
+    ax.set_title("all folds' test frames")
+    fig.tight_layout()
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def session_png(path: Path, rows: SessionRows, guess: np.ndarray) -> None:
+    """Labels and predictions as levels over time, the belt force above them."""
+    fig, (belt, phases) = plt.subplots(
+        2, 1, figsize=(10, 4), sharex=True, gridspec_kw={"height_ratios": [1, 1.2]}
+    )
+    belt.plot(rows.t, rows.belt_force_n, color="0.3", linewidth=0.8)
+    belt.set_ylabel("belt (N)")
+    labeled = np.where(rows.phase3 >= 0, rows.phase3, np.nan)
+    phases.step(rows.t, labeled, where="post", color="tab:green", label="labels", linewidth=2)
+    phases.step(rows.t, guess, where="post", color="tab:red", label="predicted", linewidth=1)
+    phases.set_yticks(range(3), NAMES)
+    phases.set_xlabel("time (s)")
+    phases.legend(loc="upper right", fontsize=8)
+    belt.set_title(f"{rows.session}: predicted phases against the labels")
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def markdown(run: dict, folds: list[FoldResult]) -> str:
+    lines = [
+        f"# Reference model on {run['release']} ({run['folds']} folds)",
+        "",
+        "| fold | test sessions | frames | macro F1 | inhale | hold | exhale | always hold "
+        "| random | best epoch | seconds |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for f in folds:
+        s = f.scores
+        lines.append(
+            f"| {f.name} | {f.sessions['test']} | {s.frames} | {s.macro_f1:.3f} | "
+            + " | ".join(f"{v:.3f}" for v in s.per_class_f1)
+            + f" | {s.always_hold:.3f} | {s.random_by_distribution:.3f} | {f.best_epoch} "
+            f"| {f.seconds:.0f} |"
+        )
+    total = run["summary"]
+    lines += [
+        "",
+        f"Mean macro F1 {total['mean_macro_f1']:.3f}; best naive baseline "
+        f"{total['best_naive_baseline']:.3f} ({total['ratio_to_best_naive']:.2f}x). "
+        f"Training took {run['train_seconds']:.0f} s on {run['threads']} CPU threads.",
+        "",
+        "![confusion](confusion.png)",
+        "",
+        f"![one session]({run['figure_session']}.png)",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def write(out: Path, run: dict, folds: list[FoldResult]) -> None:
+    total = np.sum([f.scores.confusion for f in folds], axis=0)
+    confusion_png(out / "confusion.png", total)
+    document = {**run, "fold_results": [f.to_dict() for f in folds], "confusion": total.tolist()}
+    (out / "results.json").write_text(json.dumps(document, indent=2) + "\n")
+    (out / "report.md").write_text(markdown(run, folds))

@@ -1,0 +1,101 @@
+"""Fitting one fold (paper 4.4): Adam with weight decay 0.1 on windows, and early stopping on
+the validation sessions' loss, keeping the best epoch's weights.
+
+Two measured departures from the paper, both settings (docs/reference-model.md): the weight
+decay is decoupled (AdamW), since Adam's coupled decay of 0.1 held the loss at ln 3 for 12
+epochs; and the learning rate is 1e-3, since at the paper's 1e-4 the loss was still 0.96
+after 8 epochs, where 1e-3 reached 0.60."""
+
+from __future__ import annotations
+
+import copy
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+from torch import nn
+
+from ommdb_model.features import IGNORED, Inputs, Scaling
+from ommdb_model.network import BreathingPhaseNet
+from ommdb_model.windows import Packed
+
+
+@dataclass(frozen=True)
+class TrainingSettings:
+    learning_rate: float = 1e-3  # the paper: 1e-4
+    weight_decay: float = 0.1
+    batch_size: int = 64
+    max_epochs: int = 60
+    patience: int = 8  # epochs without a better validation loss before stopping
+    seed: int = 0
+
+
+@dataclass
+class Trained:
+    net: BreathingPhaseNet
+    scaling: Scaling
+    best_epoch: int
+    history: list[tuple[float, float]] = field(default_factory=list)  # train, validation loss
+    seconds: float = 0.0
+
+
+def _epoch_loss(net, data: Packed, order: np.ndarray, size: int, step) -> float:
+    loss_fn = nn.CrossEntropyLoss(ignore_index=IGNORED, reduction="sum")
+    total, counted = 0.0, 0
+    for i in range(0, len(order), size):
+        flow, imu, motor, labels = data.batch(order[i : i + size])
+        logits, _ = net(flow, imu, motor)
+        loss = loss_fn(logits.flatten(0, 1), labels.flatten())
+        n = int((labels != IGNORED).sum())
+        if step is not None and n:
+            step(loss / n)
+        total, counted = total + float(loss.detach()), counted + n
+    return total / max(counted, 1)
+
+
+def fit(
+    train: list[Inputs],
+    validation: list[Inputs],
+    settings: TrainingSettings = TrainingSettings(),
+    log: Callable[[str], None] = lambda _: None,
+) -> Trained:
+    torch.manual_seed(settings.seed)
+    rng = np.random.default_rng(settings.seed)
+    scaling = Scaling.fit(train)
+    train_data = Packed.of([scaling.apply(s) for s in train])
+    validation_data = Packed.of([scaling.apply(s) for s in validation])
+    net = BreathingPhaseNet(tuple(train[0].flow.shape[2:]))
+    optimiser = torch.optim.AdamW(
+        net.parameters(), lr=settings.learning_rate, weight_decay=settings.weight_decay
+    )
+
+    def step(loss: torch.Tensor) -> None:
+        optimiser.zero_grad()
+        loss.backward()
+        optimiser.step()
+
+    start = time.perf_counter()
+    trained = Trained(net, scaling, best_epoch=0)
+    best, best_weights, waited = float("inf"), copy.deepcopy(net.state_dict()), 0
+    for epoch in range(1, settings.max_epochs + 1):
+        net.train()
+        order = rng.permutation(train_data.starts)
+        train_loss = _epoch_loss(net, train_data, order, settings.batch_size, step)
+        net.eval()
+        with torch.no_grad():
+            val_loss = _epoch_loss(net, validation_data, validation_data.starts, 256, None)
+        trained.history.append((train_loss, val_loss))
+        log(f"epoch {epoch}: train loss {train_loss:.4f}, validation loss {val_loss:.4f}")
+        if val_loss < best:
+            best, best_weights, waited = val_loss, copy.deepcopy(net.state_dict()), 0
+            trained.best_epoch = epoch
+        else:
+            waited += 1
+            if waited >= settings.patience:
+                break
+    net.load_state_dict(best_weights)
+    net.eval()
+    trained.seconds = time.perf_counter() - start
+    return trained

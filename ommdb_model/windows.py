@@ -1,0 +1,44 @@
+"""Training windows (paper 4.4): 1 s of 10 frames every 5 frames, never across sessions, cut
+from the training sessions packed end to end."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+
+from ommdb_model.features import Inputs
+
+WINDOW = 10
+STRIDE = 5
+
+
+@dataclass(frozen=True)
+class Packed:
+    flow: torch.Tensor
+    imu: torch.Tensor
+    motor: torch.Tensor
+    labels: torch.Tensor
+    starts: np.ndarray  # the first row of every window
+
+    @classmethod
+    def of(cls, sessions: list[Inputs], window: int = WINDOW, stride: int = STRIDE) -> Packed:
+        offsets = np.cumsum([0] + [len(s.labels) for s in sessions])
+        starts = np.concatenate(
+            [
+                o + np.arange(0, len(s.labels) - window + 1, stride)
+                for o, s in zip(offsets[:-1], sessions, strict=True)
+            ]
+        )
+        return cls(
+            torch.from_numpy(np.concatenate([s.flow for s in sessions])),
+            torch.from_numpy(np.concatenate([s.imu for s in sessions])),
+            torch.from_numpy(np.concatenate([s.motor for s in sessions])),
+            torch.from_numpy(np.concatenate([s.labels for s in sessions])),
+            starts.astype(np.int64),
+        )
+
+    def batch(self, starts: np.ndarray, window: int = WINDOW) -> tuple[torch.Tensor, ...]:
+        rows = torch.from_numpy(starts[:, None] + np.arange(window)[None, :])
+        return self.flow[rows], self.imu[rows], self.motor[rows], self.labels[rows]

@@ -1,0 +1,177 @@
+"""The reference model in its tiny form (CI's): it trains on a small release, saves each fold,
+and a saved fold scores again to the same figure; its parts are checked against independent
+references. Its score on the fake study is measured, not tested (docs/reference-model.md)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import cv2
+import numpy as np
+import pytest
+import torch
+from sklearn.metrics import confusion_matrix, f1_score
+
+from ommdb_model.evaluation import scores, session_logits
+from ommdb_model.features import IGNORED, Inputs, Scaling
+from ommdb_model.flow import session_flow
+from ommdb_model.network import BreathingPhaseNet
+from ommdb_model.windows import Packed
+from tests.ommdb_label.test_verify_faults import truth_labeled_release
+
+PEOPLE = {
+    "611": ("breathing-table", "yes"),
+    "612": ("not-breathing-lap", "yes"),
+    "613": ("not-breathing-table", "yes"),
+}
+
+
+def model(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "ommdb_model", *args],
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
+
+
+@pytest.fixture(scope="module")
+def release(tmp_path_factory):
+    return truth_labeled_release(tmp_path_factory.mktemp("model") / "data", PEOPLE, seconds=20)
+
+
+@pytest.fixture(scope="module")
+def run(release, tmp_path_factory):
+    out = tmp_path_factory.mktemp("run") / "out"
+    cache = out.parent / "cache"
+    args = ("--folds", "participant", "--out", str(out), "--cache", str(cache))
+    done = model("train", str(release), *args, "--max-epochs", "2", "--jobs", "1")
+    assert done.returncode == 0, done.stderr
+    return out, cache, done
+
+
+def test_trains_saves_and_reports_every_fold(run):
+    out, _, done = run
+    lines = [line for line in done.stdout.splitlines() if "macro F1" in line]
+    folds = [line for line in lines if line.startswith("participant fold")]
+    assert len(folds) == 3 and all("always hold" in line for line in folds)
+    assert lines[-1].startswith("mean macro F1") and "best naive baseline" in lines[-1]
+    results = json.loads((out / "results.json").read_text())
+    assert len(results["fold_results"]) == 3
+    for fold in results["fold_results"]:
+        assert fold["epochs"] == 2 and fold["sessions"] == {"train": 1, "validation": 1, "test": 1}
+        confusion = np.array(fold["confusion"])
+        assert confusion.sum() == fold["frames"] > 150
+    for name in ("confusion.png", f"{results['figure_session']}.png"):
+        assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    table = (out / "report.md").read_text()
+    assert table.count("| participant fold ") == 3 and "best naive baseline" in table
+    assert sorted(p.name for p in out.glob("fold-*/model.pt")) == ["model.pt"] * 3
+
+
+def test_a_saved_fold_scores_again_to_the_same_figure(run, release):
+    out, cache, _ = run
+    results = json.loads((out / "results.json").read_text())
+    done = model("evaluate", str(out / "fold-1" / "model.pt"), str(release), "--cache", str(cache))
+    assert done.returncode == 0, done.stderr
+    assert f"macro F1 {results['fold_results'][1]['macro_f1']:.3f}" in done.stdout
+
+
+def test_bad_input_is_one_line_and_exit_2(run, release, tmp_path):
+    out, _, _ = run
+    again = model("train", str(release), "--folds", "participant", "--out", str(out))
+    assert again.returncode == 2 and "exists; give a new folder" in again.stderr
+    assert len(again.stderr.strip().splitlines()) == 1
+    no_release = model(
+        "train", str(tmp_path), "--folds", "participant", "--out", str(tmp_path / "o")
+    )
+    assert no_release.returncode == 2 and "no sessions.parquet" in no_release.stderr
+    (tmp_path / "x.pt").write_bytes(b"not a model")
+    bad = model("evaluate", str(tmp_path / "x.pt"), str(release))
+    assert bad.returncode == 2 and "not a model saved by" in bad.stderr
+    folds = model("train", str(release), "--folds", "random", "--out", str(tmp_path / "o"))
+    assert folds.returncode == 2 and "use participant or condition" in folds.stderr
+    assert not (tmp_path / "o").exists()
+
+
+def test_no_video_is_named(tmp_path):
+    release = truth_labeled_release(tmp_path / "data", {"621": ("breathing-lap", "no")}, 12)
+    done = model("train", str(release), "--folds", "participant", "--out", str(tmp_path / "o"))
+    assert done.returncode == 2 and "no session has video" in done.stderr
+
+
+def test_scores_agree_with_scikit_learn():
+    rng = np.random.default_rng(3)
+    truth = rng.choice([0, 1, 2, IGNORED], 2000, p=[0.3, 0.4, 0.2, 0.1])
+    guess = np.where(rng.random(2000) < 0.6, np.clip(truth, 0, 2), rng.integers(0, 3, 2000))
+    s = scores(truth, guess)
+    keep = truth != IGNORED
+    assert s.macro_f1 == pytest.approx(f1_score(truth[keep], guess[keep], average="macro"))
+    assert s.per_class_f1 == pytest.approx(list(f1_score(truth[keep], guess[keep], average=None)))
+    assert (s.confusion == confusion_matrix(truth[keep], guess[keep])).all()
+    assert s.frames == keep.sum()
+
+
+def test_flow_sees_a_texture_move_down():
+    """A texture moving 4 px down per frame at full size moves 1 px at the quarter size the
+    flow is computed at."""
+    rng = np.random.default_rng(0)
+    noise = cv2.GaussianBlur(rng.uniform(0, 255, (480, 640)).astype(np.float32), (0, 0), 6)
+    texture = ((noise - noise.min()) / np.ptp(noise) * 255).astype(np.uint8)
+    frames = [
+        cv2.imencode(".jpg", np.dstack([texture[60 - 4 * k : 420 - 4 * k]] * 3))[1].tobytes()
+        for k in range(4)
+    ]
+    flow = session_flow(frames)
+    assert flow.shape == (4, 2, 9, 16)
+    assert np.abs(flow[0]).max() == 0
+    middle = flow[1:, :, 2:-2, 2:-2]
+    assert np.median(middle[:, 1]) == pytest.approx(1.0, abs=0.05)  # y: down
+    assert abs(np.median(middle[:, 0])) < 0.02  # x: still
+
+
+def inputs(n: int, seed: int, label: int | None = None) -> Inputs:
+    rng = np.random.default_rng(seed)
+    labels = rng.integers(0, 3, n) if label is None else np.full(n, label)
+    return Inputs(
+        f"s{seed}",
+        rng.normal(size=(n, 2, 8, 12)).astype(np.float32),
+        rng.normal(size=(n, 6)).astype(np.float32),
+        rng.random(n).astype(np.float32),
+        labels,
+    )
+
+
+def test_windows_are_a_second_every_half_second_within_a_session():
+    sessions = [inputs(23, 1, label=0), inputs(15, 2, label=2)]
+    packed = Packed.of(sessions)
+    assert packed.starts.tolist() == [0, 5, 10, 23, 28]
+    labels = packed.batch(packed.starts)[3]
+    assert labels.shape == (5, 10)
+    assert (labels[:3] == 0).all() and (labels[3:] == 2).all()  # no window crosses sessions
+
+
+def test_scaling_comes_from_the_training_sessions_alone():
+    train, test = inputs(50, 1), inputs(50, 2)
+    test = Inputs(test.session, test.flow * 10 + 5, test.imu, test.motor * 3, test.labels)
+    scaling = Scaling.fit([train])
+    scaled = scaling.apply(test)
+    assert abs(scaled.flow.mean()) > 2  # the test session's own statistics were not used
+    assert scaling.apply(train).imu.std(axis=0) == pytest.approx(np.ones(6), abs=1e-5)
+    again = Scaling.from_dict(json.loads(json.dumps(scaling.to_dict())))
+    assert (again.apply(test).motor == scaled.motor).all()
+
+
+def test_the_state_carries_across_a_whole_session():
+    """Predicting in chunks with the state carried equals one pass over the session."""
+    torch.manual_seed(0)
+    net = BreathingPhaseNet((8, 12)).eval()
+    session = inputs(250, 4)
+    scaling = Scaling.fit([session])
+    chunked = session_logits(net, scaling, session)
+    s = scaling.apply(session)
+    with torch.no_grad():
+        logits, _ = net(*(torch.from_numpy(a)[None] for a in (s.flow, s.imu, s.motor)))
+    assert chunked == pytest.approx(logits[0].numpy(), abs=1e-5)
