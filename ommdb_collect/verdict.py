@@ -3,7 +3,7 @@ printed when a session ends and stored in its end record, while the participant 
 the chair and a retake costs two minutes.
 
 The checks:
-- every stream has at least 98% of its nominal rate over the recording;
+- every stream has at least 98% of its nominal rate over the recording (`delivering_window`);
 - no stream stalled for more than 1 s;
 - the clock was synchronised;
 - the belt follows the cues: its slope correlates with the cued direction (+1 inhale,
@@ -30,6 +30,7 @@ from ommdb_collect.log.signals import (
 from ommdb_collect.log.vocabulary import PHASES
 
 RATE_SHARE = 0.98
+MAX_TRIM_SHARE = 0.05  # of the window, at each end, where no stream delivered
 STALL_S = 1.0
 CUE_R = 0.3  # belt slope against the cued direction
 CAMERA_R = 0.25  # upper-body motion against the belt
@@ -52,15 +53,18 @@ class Verdict:
 
 
 def delivering_window(window_ns: tuple[int, int], streams: list) -> tuple[int, int]:
-    """The recording window, from the first sample any stream delivered to the last. The
-    readers' start and stop take host time, which a fake rig at 50x multiplies into seconds
-    no stream could fill (all four streams read 97-98% once); a stream that starts late or
-    dies still shows against the others."""
+    """The recording window, from the first sample any stream delivered to the last, trimmed
+    by at most `MAX_TRIM_SHARE` of it at each end. The readers' start and stop take host
+    time, which a fake rig at 50x multiplies into seconds no stream could fill (all four
+    streams read 97-98% once). A stream late or dead still shows against the others, and a
+    rig that stops delivering altogether still shows against the cap."""
     if not streams:
         return window_ns
+    start, end = window_ns
+    most = round((end - start) * MAX_TRIM_SHARE)
     first = min(int(t[0]) for t in streams)
     last = max(int(t[-1]) for t in streams)
-    return max(window_ns[0], first), max(min(window_ns[1], last), max(window_ns[0], first) + 1)
+    return min(max(start, first), start + most), max(min(end, last), end - most)
 
 
 def judge(

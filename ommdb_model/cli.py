@@ -22,7 +22,7 @@ from ommdb_model.flow import release_flows
 from ommdb_model.folds import Fold, folds_of
 from ommdb_model.model_file import SavedModel, load, save
 from ommdb_model.release_data import Release
-from ommdb_model.training import TrainingSettings, fit
+from ommdb_model.training import Trained, TrainingSettings, fit
 
 app = new_app("The paper's breathing-phase model, trained on a release as a reference.")
 CORES = os.cpu_count() or 1
@@ -49,7 +49,9 @@ def _inputs(release: Release, cache: Path, jobs: int) -> dict[str, Inputs]:
     return inputs
 
 
-def _train_fold(fold: Fold, inputs: dict[str, Inputs], settings: TrainingSettings):
+def _train_fold(
+    fold: Fold, inputs: dict[str, Inputs], settings: TrainingSettings
+) -> tuple[Trained, dict[str, np.ndarray], report.FoldResult]:
     def pick(part: list[dict]) -> list[Inputs]:
         return [inputs[s["session"]] for s in part]
 
@@ -91,7 +93,12 @@ def train(
     the_release = Release.open(release)
     plan = folds_of(the_release, folds)[: only_folds or None]
     torch.set_num_threads(jobs)
-    inputs = _inputs(the_release, cache, jobs)
+    used = {s["session"] for f in plan for s in (*f.train, *f.validation, *f.test)}
+    inputs = _inputs(
+        Release(the_release.folder, [s for s in the_release.sessions if s["session"] in used]),
+        cache,
+        jobs,
+    )
     settings = TrainingSettings(
         learning_rate=learning_rate, max_epochs=max_epochs, patience=patience, seed=seed
     )
@@ -162,6 +169,7 @@ def evaluate(
     jobs: JobsOpt = CORES,
 ) -> None:
     """Score a saved fold again on its test sessions."""
+    torch.set_num_threads(jobs)
     saved = load(model)
     the_release = Release.open(release)
     known = {s["session"] for s in the_release.sessions}

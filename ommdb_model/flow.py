@@ -13,6 +13,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 
+from ommdb_model.errors import ModelInputError
 from ommdb_model.release_data import Release
 
 BLOCK = 10  # pixels of the quarter-size frame per flow cell
@@ -20,14 +21,17 @@ FARNEBACK = dict(
     pyr_scale=0.5, levels=3, winsize=9, iterations=3, poly_n=5, poly_sigma=1.1, flags=0
 )
 
-# cached flow is reused only for the same settings
-SETTINGS_TAG = hashlib.sha256(repr((BLOCK, sorted(FARNEBACK.items()))).encode()).hexdigest()[:8]
+DECODE = cv2.IMREAD_REDUCED_GRAYSCALE_4
+# cached flow is reused only for the same settings and OpenCV
+SETTINGS_TAG = hashlib.sha256(
+    repr((BLOCK, DECODE, sorted(FARNEBACK.items()), cv2.__version__)).encode()
+).hexdigest()[:8]
 
 
 def gray_quarter(jpeg: bytes) -> np.ndarray:
-    image = cv2.imdecode(np.frombuffer(jpeg, np.uint8), cv2.IMREAD_REDUCED_GRAYSCALE_4)
+    image = cv2.imdecode(np.frombuffer(jpeg, np.uint8), DECODE)
     if image is None:
-        raise ValueError("a frame is not a JPEG OpenCV can decode")
+        raise ModelInputError("a frame is not a JPEG OpenCV can decode; run `label verify`")
     return image
 
 
@@ -53,10 +57,14 @@ def session_flow(frames: list[bytes]) -> np.ndarray:
 def _flow_file(args: tuple[Path, Path, dict]) -> Path:
     folder, cache, session = args
     release = Release(folder, [])
-    digest = release.file_sha256(f"video/{session['session']}.parquet")
-    path = cache / f"{digest or session['session']}-{SETTINGS_TAG}.npy"
+    video = release.video_path(session)
+    digest = hashlib.sha256(video.read_bytes()).hexdigest()
+    path = cache / f"{digest}-{SETTINGS_TAG}.npy"
     if not path.exists():
-        flow = session_flow(release.frames(session))
+        try:
+            flow = session_flow(release.frames(session))
+        except ModelInputError as e:
+            raise ModelInputError(f"{video}: {e}") from None
         partial = path.with_suffix(f".{os.getpid()}.part")
         with partial.open("wb") as f:
             np.save(f, flow)
@@ -65,8 +73,8 @@ def _flow_file(args: tuple[Path, Path, dict]) -> Path:
 
 
 def release_flows(release: Release, cache: Path, jobs: int) -> dict[str, np.ndarray]:
-    """Every session's flow, from the cache (keyed by the video file's SHA-256) or computed
-    in `jobs` processes."""
+    """Every session's flow, from the cache (keyed by the video file's own SHA-256 and the
+    flow settings) or computed in `jobs` processes."""
     cache.mkdir(parents=True, exist_ok=True)
     work = [(release.folder, cache, s) for s in release.sessions]
     with ProcessPoolExecutor(max_workers=max(1, jobs)) as pool:

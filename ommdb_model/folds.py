@@ -21,6 +21,11 @@ def participant_folds(release: Release) -> list[Fold]:
     fold_of = release.folds("participant")
     by_fold: dict[int, list[dict]] = {}
     for s in release.sessions:
+        if s["participant"] not in fold_of:
+            raise ModelInputError(
+                f"{release.folder}: participant {s['participant']} has no fold in "
+                "splits/participant_folds.tsv; run `label verify` on the release"
+            )
         by_fold.setdefault(fold_of[s["participant"]], []).append(s)
     numbers = sorted(by_fold)
     if len(numbers) < 3:
@@ -52,5 +57,8 @@ def condition_split(release: Release) -> list[Fold]:
 
 
 def folds_of(release: Release, scheme: str) -> list[Fold]:
-    release.folds(scheme)  # an unknown scheme or a missing file is named first
-    return participant_folds(release) if scheme == "participant" else condition_split(release)
+    if scheme == "participant":
+        return participant_folds(release)
+    if scheme == "condition":
+        return condition_split(release)
+    raise ModelInputError(f"--folds {scheme}: use participant or condition")

@@ -42,16 +42,17 @@ def load(path: Path) -> SavedModel:
         saved = torch.load(path, weights_only=True)
         net = BreathingPhaseNet(tuple(saved["flow_shape"]))
         net.load_state_dict(saved["weights"])
+        model = SavedModel(
+            net,
+            Scaling.from_dict(saved["scaling"]),
+            saved["release"],
+            saved["fold"],
+            list(saved["test_sessions"]),
+        )
     except (OSError, RuntimeError, KeyError, TypeError, pickle.UnpicklingError) as e:
         raise ModelInputError(
             f"{path}: not a model saved by `python -m ommdb_model train` ({e.__class__.__name__}); "
             "give a fold's model.pt"
         ) from None
     net.eval()
-    return SavedModel(
-        net,
-        Scaling.from_dict(saved["scaling"]),
-        saved["release"],
-        saved["fold"],
-        list(saved["test_sessions"]),
-    )
+    return model

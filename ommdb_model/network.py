@@ -1,7 +1,7 @@
 """The network of paper 4.3, with the layer widths of the study's sample code: a CNN on the
-flow (16 then 32 channels, fully connected to 150 then 50 features), one IMU layer shared by
-acceleration and angular velocity (10 features), and the motor value, into a one-layer LSTM
-with 50 hidden units that labels every frame."""
+flow (16 then 32 channels, fully connected to 150 then 50 features), an IMU part whose first
+layer is shared by acceleration and angular velocity (then one layer to 10 features), and
+the motor value, into a one-layer LSTM with 50 hidden units that labels every frame."""
 
 from __future__ import annotations
 

@@ -64,8 +64,18 @@ class Release:
         return {r["session"]: r["split"] for r in rows}
 
     def rows(self, session: dict) -> SessionRows:
-        table = pq.read_table(self.folder / "data" / f"{session['session']}.parquet")
+        path = self.folder / "data" / f"{session['session']}.parquet"
+        if not path.is_file():
+            raise ModelInputError(f"{path}: missing; run `label verify` on the release")
+        table = pq.read_table(path)
         column = {n: table.column(n).to_numpy() for n in table.column_names}
+        missing = [
+            c for c in (*IMU_COLUMNS, "t", "motor_mm", "phase3", "belt_force_n") if c not in column
+        ]
+        if missing:
+            raise ModelInputError(
+                f"{path}: no column {missing[0]}; rebuild the release with `label build`"
+            )
         return SessionRows(
             session=session["session"],
             participant=session["participant"],
@@ -82,13 +92,7 @@ class Release:
 
     def frames(self, session: dict) -> list[bytes]:
         """The JPEG at each row; a release's video file is row for row with its data file."""
+        if not self.video_path(session).is_file():
+            raise ModelInputError(f"{self.video_path(session)}: missing; run `label verify`")
         table = pq.read_table(self.video_path(session), columns=["frame"])
         return [f["bytes"] for f in table.column("frame").to_pylist()]
-
-    def file_sha256(self, relative: str) -> str | None:
-        """The release's own checksum of a file, which keys the flow cache."""
-        for line in (self.folder / "SHA256SUMS").read_text().splitlines():
-            digest, _, name = line.partition("  ")
-            if name == relative:
-                return digest
-        return None

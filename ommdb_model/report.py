@@ -57,7 +57,7 @@ def summary(folds: list[FoldResult]) -> dict:
     return {
         "mean_macro_f1": mean,
         "best_naive_baseline": naive,
-        "ratio_to_best_naive": mean / naive if naive else None,
+        "ratio_to_best_naive": mean / naive if naive else float("nan"),
     }
 
 

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import copy
 import time
-from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -59,7 +58,6 @@ def fit(
     train: list[Inputs],
     validation: list[Inputs],
     settings: TrainingSettings = TrainingSettings(),
-    log: Callable[[str], None] = lambda _: None,
 ) -> Trained:
     torch.manual_seed(settings.seed)
     rng = np.random.default_rng(settings.seed)
@@ -87,7 +85,6 @@ def fit(
         with torch.no_grad():
             val_loss = _epoch_loss(net, validation_data, validation_data.starts, 256, None)
         trained.history.append((train_loss, val_loss))
-        log(f"epoch {epoch}: train loss {train_loss:.4f}, validation loss {val_loss:.4f}")
         if val_loss < best:
             best, best_weights, waited = val_loss, copy.deepcopy(net.state_dict()), 0
             trained.best_epoch = epoch

@@ -109,7 +109,7 @@ def lag(
     if either_sign:
         scores = np.abs(scores)
     best = int(np.argmax(scores))
-    if scores[best] < MIN_PEAK_R.get(pair, 0.9) or best in (0, len(taus) - 1):
+    if scores[best] < MIN_PEAK_R[pair] or best in (0, len(taus) - 1):
         return Lag(pair, None, float(scores[best]))
     y0, y1, y2 = scores[best - 1 : best + 2]
     curvature = y0 - 2 * y1 + y2

@@ -80,5 +80,7 @@ def test_the_rate_window_is_where_the_streams_delivered():
     assert delivering_window(window, all_late) == (2 * s, 99 * s - s // 10)
     one_dead = [np.arange(0, 100 * s, s), np.arange(0, 50 * s, s)]
     assert delivering_window(window, one_dead) == (0, 99 * s)
+    all_dead = [np.arange(0, 50 * s, s), np.arange(10 * s, 50 * s, s)]
+    assert delivering_window(window, all_dead) == (0, 95 * s)  # trimmed 5% at most
     assert delivering_window(window, [np.array([-5 * s, 200 * s])]) == window
     assert delivering_window(window, []) == window

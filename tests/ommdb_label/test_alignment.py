@@ -54,7 +54,7 @@ def camera_belt(data, person):
     return found
 
 
-# On the 36 table sessions of the fake study, 15 Hz of frames measured every unshifted
+# On the 24 not-breathing-table sessions of the fake study, 15 Hz of frames measured every unshifted
 # session within 7 ms (docs/dataset-format.md, "Alignment").
 WITHIN_MS = 10
 

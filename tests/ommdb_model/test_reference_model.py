@@ -8,18 +8,20 @@ import json
 import subprocess
 import sys
 
-import cv2
 import numpy as np
 import pytest
-import torch
 from sklearn.metrics import confusion_matrix, f1_score
 
-from ommdb_model.evaluation import scores, session_logits
-from ommdb_model.features import IGNORED, Inputs, Scaling
-from ommdb_model.flow import session_flow
-from ommdb_model.network import BreathingPhaseNet
-from ommdb_model.windows import Packed
-from tests.ommdb_label.test_verify_faults import truth_labeled_release
+torch = pytest.importorskip("torch", reason="the model extra: pip install -e '.[model]'")
+cv2 = pytest.importorskip("cv2", reason="the model extra: pip install -e '.[model]'")
+
+from ommdb_model.evaluation import scores, session_logits  # noqa: E402
+from ommdb_model.features import IGNORED, Inputs, Scaling  # noqa: E402
+from ommdb_model.flow import session_flow  # noqa: E402
+from ommdb_model.network import BreathingPhaseNet  # noqa: E402
+from ommdb_model.training import TrainingSettings, fit  # noqa: E402
+from ommdb_model.windows import Packed  # noqa: E402
+from tests.ommdb_label.test_verify_faults import truth_labeled_release  # noqa: E402
 
 PEOPLE = {
     "611": ("breathing-table", "yes"),
@@ -162,6 +164,9 @@ def test_scaling_comes_from_the_training_sessions_alone():
     assert scaling.apply(train).imu.std(axis=0) == pytest.approx(np.ones(6), abs=1e-5)
     again = Scaling.from_dict(json.loads(json.dumps(scaling.to_dict())))
     assert (again.apply(test).motor == scaled.motor).all()
+    trained = fit([train], [test], TrainingSettings(max_epochs=1))
+    assert trained.scaling.flow_mean == scaling.flow_mean  # not the validation session's
+    assert (trained.scaling.imu_std == scaling.imu_std).all()
 
 
 def test_the_state_carries_across_a_whole_session():
@@ -175,3 +180,26 @@ def test_the_state_carries_across_a_whole_session():
     with torch.no_grad():
         logits, _ = net(*(torch.from_numpy(a)[None] for a in (s.flow, s.imu, s.motor)))
     assert chunked == pytest.approx(logits[0].numpy(), abs=1e-5)
+
+
+def test_the_flow_cache_is_keyed_by_the_video_itself(release, tmp_path):
+    """Two releases with the same session names (the same pseudonym key) but other frames
+    must not share cached flow."""
+    import shutil
+
+    import pyarrow.parquet as pq
+
+    from ommdb_model.flow import release_flows
+    from ommdb_model.release_data import Release
+
+    other = tmp_path / "other"
+    shutil.copytree(release, other)
+    video = sorted((other / "video").glob("*.parquet"))[0]
+    table = pq.read_table(video)
+    pq.write_table(table.take(list(range(table.num_rows))[::-1]), video)  # frames reversed
+    cache = tmp_path / "cache"
+    first = release_flows(Release.open(release), cache, 1)
+    second = release_flows(Release.open(other), cache, 1)
+    name = video.stem
+    assert not np.array_equal(first[name], second[name])
+    assert all(np.array_equal(first[n], second[n]) for n in first if n != name)
