@@ -15,14 +15,14 @@ steps over +-0.5 s and refined by a parabola through the peak. It is positive wh
 stream's stamps are late. A peak below the pair's `MIN_PEAK_R` or at the edge of the search,
 or under 60 s of overlap, is "not measurable": never a pass or a fail on its own.
 
-The picture moves in steps of whole pixels on the fake rig (and in JPEG's coarse steps on a
-real one), so the camera's timing lives in when each step happens: 15 Hz of frames places a
-table session within 7 ms, where 5 Hz left errors of 15 ms. Camera against belt counts only
-at r >= 0.975. Where something else moves the picture (the lap's sway, the robot breathing
-in step with the participant), its peaks reached r 0.93-0.965 and sat up to 150 ms off on
-unshifted sessions: the regression cannot part two signals that move together. Those
-sessions are measured by the IMU against the camera's shake, whose fast motion places the
-lag within 5 ms at r >= 0.9 (docs/dataset-format.md, "Alignment").
+The picture moves in steps of whole pixels on the fake rig, so the camera's timing lives in
+when each step happens: 15 Hz of frames places a table session within 7 ms, where 5 Hz left
+errors of 15 ms. Camera against belt counts only at r >= 0.975. Where something else moves
+the picture (the lap's sway, the robot breathing in step with the participant), its peaks
+reached r 0.93-0.965 and sat up to 150 ms off on unshifted sessions: the regression cannot
+part two signals that move together. In the lap, the IMU against the camera's shake, whose
+fast motion places the lag within 5 ms at r >= 0.9, measures instead
+(docs/dataset-format.md, "Alignment").
 """
 
 from __future__ import annotations
