@@ -52,8 +52,6 @@ class Release:
     def folds(self, scheme: str) -> dict[str, str | int]:
         """participant -> fold (0..4) for `participant`, session -> split for `condition`."""
         name = {"participant": "participant_folds.tsv", "condition": "condition_folds.tsv"}
-        if scheme not in name:
-            raise ModelInputError(f"--folds {scheme}: use participant or condition")
         path = self.folder / "splits" / name[scheme]
         if not path.is_file():
             raise ModelInputError(f"{path}: missing; rebuild the release with `label build`")

@@ -24,6 +24,9 @@ def test_a_clean_cycle_passes_untouched():
     )
     assert c.issues == []
     assert [r.label for r in c.regions] == ["inhale", "top-hold", "exhale", "bottom-hold"]
+    # cleaning.py:132 `r.label == DEVIANCE` -> `<=`: "bottom-hold" < "deviance" would be
+    # copied into the deviance list (and kept out of agreement and training labels)
+    assert c.deviance == []
 
 
 def test_overlap_goes_to_the_later_region():

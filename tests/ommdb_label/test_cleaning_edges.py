@@ -1,23 +1,10 @@
 """Edges of cleaning annotations that the other tests left open: each test names, in a comment, the
-changed line of ommdb_label/cleaning.py it catches (mutation testing, docs/mutation-testing.md)."""
+changed line of ommdb_label/cleaning.py it catches (mutation testing, docs/mutation-testing.md).
+The clean cycle's deviance check is in test_cleaning.py."""
 
 from ommdb_label.cleaning import clean
 from ommdb_label.phases import Region
 from tests.ommdb_label.test_cleaning import kinds, region
-
-
-def test_a_clean_cycle_has_no_deviance():
-    # cleaning.py:132 `r.label == DEVIANCE` -> `<=`: "bottom-hold" < "deviance" would be
-    # copied into the deviance list (and kept out of agreement and training labels)
-    c = clean(
-        [
-            region(0, 4, "Inhale"),
-            region(4, 8, "Top Hold"),
-            region(8, 12, "Exhale"),
-            region(12, 16, "Bottom Hold"),
-        ]
-    )
-    assert c.deviance == []
 
 
 def test_other_results_of_the_task_are_neither_regions_nor_issues():

@@ -12,6 +12,7 @@ from ommdb_collect.log.reader import SessionLog
 from ommdb_label.release import verify as verify_module
 from ommdb_label.release.verify import verify_release
 from tests.ommdb_label.test_verify_faults import (  # noqa: F401
+    assert_planted_fault_named,
     first_data,
     release,
     rewrite,
@@ -193,13 +194,7 @@ PLANTS |= MORE_PLANTS
 
 @pytest.mark.parametrize("plant", list(PLANTS), ids=list(PLANTS))
 def test_each_further_check_names_its_planted_fault(release, tmp_path, plant):  # noqa: F811
-    copy = tmp_path / release.name
-    shutil.copytree(release, copy)
-    assert verify_release(copy) == []  # a sound copy
-    make, says = PLANTS[plant]
-    make(copy)
-    problems = verify_release(copy)
-    assert any(says in p for p in problems), problems
+    assert_planted_fault_named(release, tmp_path, *PLANTS[plant])
 
 
 def test_a_two_letter_user_name_is_searched_for(release, tmp_path, monkeypatch):  # noqa: F811

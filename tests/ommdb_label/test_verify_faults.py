@@ -147,15 +147,19 @@ PLANTS = {
 }
 
 
-@pytest.mark.parametrize("plant", list(PLANTS), ids=list(PLANTS))
-def test_each_check_names_its_planted_fault(release, tmp_path, plant):
+def assert_planted_fault_named(release, tmp_path, make, says) -> None:
+    """A sound copy of the release verifies clean; with the fault planted, verify says `says`."""
     copy = tmp_path / release.name
     shutil.copytree(release, copy)
     assert verify_release(copy) == []  # a sound copy
-    make, says = PLANTS[plant]
     make(copy)
     problems = verify_release(copy)
     assert any(says in p for p in problems), problems
+
+
+@pytest.mark.parametrize("plant", list(PLANTS), ids=list(PLANTS))
+def test_each_check_names_its_planted_fault(release, tmp_path, plant):
+    assert_planted_fault_named(release, tmp_path, *PLANTS[plant])
 
 
 @pytest.mark.parametrize("seed", range(5))
