@@ -5,6 +5,9 @@ Sessions are copies of four recorded 90 s fake sessions (one per condition, 4444
 participant ids, each labeled with its fake participant's truth; three in four participants
 consent to video. `--profile` prints where one 16-session build spends its time.
 
+First, alignment's camera signal on one session beside the previous way of computing it
+(Pillow's draft decode and a shift search per frame), which must give the same values.
+
 .venv/bin/python bench/bench_build.py [--profile] [--sizes 16,32,64]
 """
 
@@ -12,8 +15,10 @@ from __future__ import annotations
 
 import argparse
 import cProfile
+import io
 import os
 import pstats
+import resource
 import shutil
 import tempfile
 import time
@@ -21,9 +26,12 @@ from pathlib import Path
 
 import numpy as np
 from fake_sessions import record  # beside this script
+from PIL import Image
 
+from ommdb_collect.log.alignment import FRAMES_EVERY
 from ommdb_collect.log.layout import SessionId
 from ommdb_collect.log.session import load_session
+from ommdb_collect.log.signals import MAX_SHIFT, SCALE, breathing_motion
 from ommdb_label.cleaning import Cleaned
 from ommdb_label.label_store import write_labels
 from ommdb_label.phases import DEVIANCE
@@ -62,12 +70,64 @@ def prepare(base: Path, data: Path, sessions: int) -> None:
     (data / "release.toml").write_text(TOML)
 
 
-def timed_build(data: Path, out: Path, jobs: int) -> float:
-    start = time.perf_counter()
+def pillow_motion(frames: list[bytes | None], every: int) -> np.ndarray:
+    """The signal as the previous round computed it: the baseline."""
+
+    def profile(jpeg: bytes) -> np.ndarray:
+        image = Image.open(io.BytesIO(jpeg))
+        image.draft("L", (image.width // SCALE, image.height // SCALE))
+        pixels = np.asarray(image.convert("L"), dtype=float)
+        width = pixels.shape[1]
+        gradient = np.diff(pixels[:, width // 4 : 3 * width // 4].mean(axis=1))
+        return gradient - gradient.mean()
+
+    def shift(reference: np.ndarray, other: np.ndarray) -> float:
+        n = len(reference)
+        scores = [
+            np.dot(reference[max(0, -k) : n - max(0, k)], other[max(0, k) : n - max(0, -k)])
+            for k in range(-MAX_SHIFT, MAX_SHIFT + 1)
+        ]
+        best = int(np.argmax(scores))
+        offset = 0.0
+        if 0 < best < len(scores) - 1:
+            a, b, c = scores[best - 1 : best + 2]
+            offset = 0.5 * (a - c) / (a - 2 * b + c) if a - 2 * b + c else 0.0
+        return best - MAX_SHIFT + offset
+
+    reference = profile(frames[0])
+    used = [i for i in range(0, len(frames), every) if frames[i] is not None]
+    return -np.array([shift(reference, profile(frames[i])) for i in used]) * SCALE
+
+
+def signal_side_by_side(base: Path) -> None:
+    session = load_session(base, SessionId.parse("300_breathing-lap_4444"), frames=True)
+    start = time.process_time()
+    _, motion = breathing_motion(session.frames, FRAMES_EVERY)
+    now = time.process_time() - start
+    start = time.process_time()
+    previous = pillow_motion(session.frames, FRAMES_EVERY)
+    before = time.process_time() - start
+    assert np.allclose(motion, previous, rtol=0, atol=1e-9), "the signal changed"
+    print(
+        f"signal: {len(motion)} frames, simplejpeg and array shifts {now * 1e3:.0f} ms; "
+        f"Pillow draft and a shift per frame (baseline) {before * 1e3:.0f} ms; "
+        f"{before / now:.2f}x, values identical"
+    )
+
+
+def cpu_seconds() -> float:
+    """This process's CPU and its ended workers'."""
+    own, workers = (resource.getrusage(w) for w in (resource.RUSAGE_SELF, resource.RUSAGE_CHILDREN))
+    return own.ru_utime + own.ru_stime + workers.ru_utime + workers.ru_stime
+
+
+def timed_build(data: Path, out: Path, jobs: int) -> tuple[float, float]:
+    """(wall seconds, CPU seconds) of one build."""
+    start, cpu = time.perf_counter(), cpu_seconds()
     report = build_release(data, out, "1.0.0", KEY, jobs=jobs)
     elapsed = time.perf_counter() - start
     assert not report.problems, report.problems[:3]
-    return elapsed
+    return elapsed, cpu_seconds() - cpu
 
 
 def main() -> None:
@@ -79,6 +139,7 @@ def main() -> None:
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
         record_base(root / "base")
+        signal_side_by_side(root / "base")
         if args.profile:
             prepare(root / "base", root / "p", 16)
             profiler = cProfile.Profile()
@@ -90,10 +151,12 @@ def main() -> None:
             data = root / f"d{n}"
             prepare(root / "base", data, n)
             for jobs in (1, 2):
-                seconds = timed_build(data, root / f"out{n}-{jobs}", jobs)
+                seconds, cpu = timed_build(data, root / f"out{n}-{jobs}", jobs)
                 figures[jobs].append((n, seconds))
-                print(f"build: {n:3d} sessions, --jobs {jobs}: {seconds:6.1f} s")
+                print(f"build: {n:3d} sessions, --jobs {jobs}: {seconds:6.1f} s ({cpu:.1f} s CPU)")
         for jobs, points in figures.items():
+            if len(points) < 2:  # one size was measured, not fitted
+                continue
             n, s = np.array(points).T
             slope, fixed = np.polyfit(n, s, 1)
             print(

@@ -23,7 +23,7 @@ from ommdb_label.errors import LabelError
 app = new_app("Label OMMDB sessions and build the dataset release.")
 DEFAULT_PROJECT = "OMMDB breathing phases"
 # what the `label` extra brings (pyproject.toml); the robot's light install has none of it
-LABEL_EXTRA = ("label_studio_sdk", "pyarrow", "mlcroissant", "datasets")
+LABEL_EXTRA = ("label_studio_sdk", "pyarrow", "mlcroissant", "datasets", "threadpoolctl")
 
 DataOpt = Annotated[Path, typer.Option("--data", help="data folder")]
 UrlOpt = Annotated[

@@ -56,6 +56,6 @@ def test_the_base_install_records_without_the_labeling_stack(tmp_path):
     assert built.returncode == 1
     assert built.stderr.strip().splitlines() == [
         "error: label needs the 'label' extra (label_studio_sdk, pyarrow, mlcroissant, "
-        "datasets missing): pip install 'ommdb-toolkit[label]'"
+        "datasets, threadpoolctl missing): pip install 'ommdb-toolkit[label]'"
     ]
     assert not (tmp_path / "out").exists()

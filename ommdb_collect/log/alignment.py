@@ -32,7 +32,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from ommdb_collect.log.session import Session
-from ommdb_collect.log.signals import breathing_motion, residual, smooth
+from ommdb_collect.log.signals import breathing_motion, residual, row_correlations, smooth
 
 SEARCH_S = 0.5
 STEP_S = 0.005
@@ -102,9 +102,8 @@ def lag(
     regressors = [x, *(c[inside] for c in confounds or [])]
     a_left = residual(a[inside], *regressors)
     taus = np.arange(-SEARCH_S, SEARCH_S + STEP_S / 2, STEP_S)
-    scores = np.array(
-        [_r(a_left, residual(np.interp(x - tau, base, b), *regressors)) for tau in taus]
-    )
+    shifted = np.interp(x[np.newaxis, :] - taus[:, np.newaxis], base, b)  # a row per tau
+    scores = row_correlations(residual(shifted, *regressors), a_left)
     scores = np.nan_to_num(scores, nan=-1.0)  # a flat stretch of a signal, not a peak
     if either_sign:
         scores = np.abs(scores)
@@ -115,12 +114,6 @@ def lag(
     curvature = y0 - 2 * y1 + y2
     offset = 0.5 * (y0 - y2) / curvature if curvature else 0.0
     return Lag(pair, float((taus[best] + offset * STEP_S) * 1e3), float(y1))
-
-
-def _r(a: np.ndarray, b: np.ndarray) -> float:
-    if np.std(a) == 0 or np.std(b) == 0:
-        return 0.0
-    return float(np.corrcoef(a, b)[0, 1])
 
 
 def _camera_motion(session: Session) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]] | None:

@@ -21,3 +21,7 @@ class UnsynchronisedClockError(LogError):
 
 class MissingStreamError(LogError):
     """A stream a reader needs is missing from the session or empty."""
+
+
+class UnreadableFrameError(LogError):
+    """A camera frame in a log that its JPEG decoder refuses."""

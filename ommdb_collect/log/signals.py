@@ -3,49 +3,63 @@ correlation that says whether two streams show the same breathing.
 
 `breathing_motion` is how far the participant's upper body moves up and down: one signal,
 used by the post-session verdict (is breathing visible?) and by the release's alignment check
-(camera against belt). Each frame is decoded at a quarter of its size (JPEG's own DCT
+(camera against belt). Each frame is decoded in grey at a quarter of its size (JPEG's own DCT
 scaling, cheap even on a Pi). The row profile of the picture's middle half (mean intensity
 per row, as a gradient) is compared with the first frame's. The vertical shift that best
 lines the two up, refined below a pixel by a parabola through the peak, is the upper body's
 displacement (up is positive, in full-size pixels). A still background does not move the
-profile; a person does."""
+profile; a person does.
+
+simplejpeg decodes, as it encodes for picamera2: the same libjpeg-turbo as Pillow's draft
+mode, pixel for pixel, without Pillow's header parsing in Python per frame. That was a third
+of the release build's alignment time (docs/benchmarks.md)."""
 
 from __future__ import annotations
 
-import io
-
 import numpy as np
-from PIL import Image
+import simplejpeg
+
+from ommdb_collect.log.errors import UnreadableFrameError
 
 SCALE = 4  # decode at 1/4 size
 MAX_SHIFT = 6  # rows at 1/4 size: 24 px at full size, more than a breath moves a body
 
 
-def _profile(jpeg: bytes) -> np.ndarray:
-    image = Image.open(io.BytesIO(jpeg))
-    image.draft("L", (image.width // SCALE, image.height // SCALE))
-    pixels = np.asarray(image.convert("L"), dtype=float)
-    width = pixels.shape[1]
-    rows = pixels[:, width // 4 : 3 * width // 4].mean(axis=1)
-    gradient = np.diff(rows)
-    return gradient - gradient.mean()
+def _rows(index: int, jpeg: bytes) -> np.ndarray:
+    """Mean intensity per row of the picture's middle half, at 1/4 size."""
+    try:
+        height, width, *_ = simplejpeg.decode_jpeg_header(jpeg)
+        pixels = simplejpeg.decode_jpeg(
+            jpeg, colorspace="GRAY", min_height=height // SCALE, min_width=width // SCALE
+        )[:, :, 0]
+    except ValueError as e:
+        raise UnreadableFrameError(f"camera frame {index}: {e}") from e
+    middle = pixels.shape[1] // 4
+    return pixels[:, middle : 3 * middle].mean(axis=1)
 
 
-def _shift(reference: np.ndarray, profile: np.ndarray) -> float:
-    """Rows `profile` lies below `reference`, sub-row by a parabola through the best match."""
+def _profiles(rows: np.ndarray) -> np.ndarray:
+    """Each row profile as a gradient less its mean: what moves, not how bright."""
+    gradient = np.diff(rows, axis=-1)
+    return gradient - gradient.mean(axis=-1, keepdims=True)
+
+
+def _shifts(reference: np.ndarray, profiles: np.ndarray) -> np.ndarray:
+    """Rows each of `profiles` lies below `reference`, sub-row by a parabola through the best
+    match."""
     n = len(reference)
-    scores = np.array(
+    scores = np.column_stack(
         [
-            np.dot(reference[max(0, -k) : n - max(0, k)], profile[max(0, k) : n - max(0, -k)])
+            profiles[:, max(0, k) : n - max(0, -k)] @ reference[max(0, -k) : n - max(0, k)]
             for k in range(-MAX_SHIFT, MAX_SHIFT + 1)
         ]
     )
-    best = int(np.argmax(scores))
-    offset = 0.0
-    if 0 < best < len(scores) - 1:
-        a, b, c = scores[best - 1 : best + 2]
-        denominator = a - 2 * b + c
-        offset = 0.5 * (a - c) / denominator if denominator else 0.0
+    best = np.argmax(scores, axis=1)
+    inner = np.clip(best, 1, 2 * MAX_SHIFT - 1)
+    a, b, c = (scores[np.arange(len(best)), inner + d] for d in (-1, 0, 1))
+    denominator = a - 2 * b + c
+    refined = (best == inner) & (denominator != 0)
+    offset = np.divide(0.5 * (a - c), denominator, out=np.zeros(len(best)), where=refined)
     return best - MAX_SHIFT + offset
 
 
@@ -55,9 +69,9 @@ def breathing_motion(frames: list[bytes | None], every: int = 3) -> tuple[np.nda
     used = np.array([i for i in range(0, len(frames), every) if frames[i] is not None], int)
     if len(used) == 0:
         return used, np.empty(0)
-    reference = _profile(frames[0])
-    shifts = np.array([_shift(reference, _profile(frames[i])) for i in used])
-    return used, -shifts * SCALE
+    reference = _profiles(_rows(0, frames[0]))
+    profiles = _profiles(np.array([_rows(i, frames[i]) for i in used]))
+    return used, -_shifts(reference, profiles) * SCALE
 
 
 def smooth(values: np.ndarray, window: int) -> np.ndarray:
@@ -71,10 +85,11 @@ def smooth(values: np.ndarray, window: int) -> np.ndarray:
 
 
 def residual(y: np.ndarray, *regressors: np.ndarray) -> np.ndarray:
-    """`y` less what a least-squares fit on the regressors (and a constant) explains."""
-    design = np.column_stack([*regressors, np.ones(len(y))])
-    coefficients, *_ = np.linalg.lstsq(design, y, rcond=None)
-    return y - design @ coefficients
+    """`y` (or each row of it) less what a least-squares fit on the regressors (and a
+    constant) explains."""
+    design = np.column_stack([*regressors, np.ones(np.shape(y)[-1])])
+    coefficients, *_ = np.linalg.lstsq(design, np.transpose(y), rcond=None)
+    return y - np.transpose(design @ coefficients)
 
 
 def correlation(a: np.ndarray, b: np.ndarray) -> float:
@@ -82,6 +97,14 @@ def correlation(a: np.ndarray, b: np.ndarray) -> float:
     if len(a) < 3 or np.std(a) == 0 or np.std(b) == 0:
         return 0.0
     return float(np.corrcoef(a, b)[0, 1])
+
+
+def row_correlations(rows: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Pearson's r of each row against `b`, 0 where either side does not vary."""
+    rows = rows - rows.mean(axis=1, keepdims=True)
+    b = b - b.mean()
+    norms = np.linalg.norm(rows, axis=1) * np.linalg.norm(b)
+    return np.divide(rows @ b, norms, out=np.zeros(len(rows)), where=norms > 0)
 
 
 def lagged_correlations(a: np.ndarray, b: np.ndarray, max_lag: int) -> np.ndarray:

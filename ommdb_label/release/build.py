@@ -20,9 +20,15 @@ from pathlib import Path
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
+from threadpoolctl import threadpool_limits
 
 from ommdb_collect.log.alignment import BOUND_MS, PAIRS, Lag, session_lags
-from ommdb_collect.log.errors import LogError, MissingStreamError, UnsynchronisedClockError
+from ommdb_collect.log.errors import (
+    LogError,
+    MissingStreamError,
+    UnreadableFrameError,
+    UnsynchronisedClockError,
+)
 from ommdb_collect.log.layout import SessionId, list_sessions
 from ommdb_collect.log.participants import read_participants
 from ommdb_collect.log.session import load_session
@@ -130,7 +136,7 @@ def _one(
         return f"unreadable camera frame ({e})"
     try:
         lags = session_lags(loaded)
-    except OSError:  # Pillow on a frame it cannot decode: the frames are in memory already
+    except UnreadableFrameError:  # the frames are in memory already
         lags = []  # not measurable; the session's data are not in doubt
     if table.num_rows < MIN_ROWS:
         return f"too short ({table.num_rows} rows at 10 Hz)"
@@ -241,7 +247,7 @@ def _sessions(
     if jobs <= 1 or len(work) < 2:  # in this process: what a test can watch
         results = [_one(*args) for args in work]
     else:  # sessions in worker processes: decoding is CPU work that threads would serialise
-        with ProcessPoolExecutor(max_workers=jobs) as pool:
+        with ProcessPoolExecutor(max_workers=jobs, initializer=_one_thread) as pool:
             results = list(pool.map(_one, *zip(*work, strict=True)))
     if not any(isinstance(r, _Built) for r in results):
         raise InputError(
@@ -264,6 +270,12 @@ def _sessions(
                 if g.state() == "flagged"
             ]
     return built
+
+
+def _one_thread() -> None:
+    """A worker per core: numpy's BLAS threads spin against the other workers (with them,
+    --jobs 2 took 10% longer, docs/benchmarks.md)."""
+    threadpool_limits(1)
 
 
 def _umask() -> int:

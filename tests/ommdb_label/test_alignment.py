@@ -147,3 +147,34 @@ def test_the_imu_against_the_shake_places_a_lap_session(tmp_path, shift, expecte
     session = load_session(tmp_path, SessionId.parse("201_breathing-lap_323"), frames=True)
     (found,) = [g for g in session_lags(session) if g.pair == "imu-camera"]
     assert found.lag_ms == pytest.approx(expected_ms, abs=WITHIN_MS) and found.peak_r > 0.9
+
+
+def test_a_frame_that_cannot_be_decoded_leaves_the_session_in_without_a_lag(data, tmp_path):
+    """The session's data are not in doubt, only its alignment: it is built, not measured."""
+    from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
+
+    from ommdb_collect.log import topics
+    from tests.log_surgery import copy_log
+
+    copy = tmp_path / "data"
+    shutil.copytree(data, copy)
+    log = copy / "raw" / "811" / f"811_{CONDITION}_4444.mcap"
+    seen = []
+
+    def truncate_frame_100(topic, log_time, publish_time, payload):
+        if topic == topics.CAMERA:
+            seen.append(publish_time)
+            if len(seen) == 101:  # frame 100, one alignment reads
+                image = CompressedImage.FromString(payload)
+                image.data = image.data[: len(image.data) // 3]
+                payload = image.SerializeToString()
+        return log_time, publish_time, payload
+
+    log.rename(tmp_path / "original.mcap")
+    copy_log(tmp_path / "original.mcap", log, truncate_frame_100)
+    report = build_release(copy, tmp_path / "out", "1.0.0", KEY.encode(), jobs=1)
+    rows = pq.read_table(report.root / "sessions.parquet").to_pylist()
+    assert len(rows) == 3
+    states = sorted(r["alignment"] for r in rows)
+    assert states == ["flagged", "flagged", "not measurable"]
+    assert sorted(r["lag_camera_belt_ms"] is None for r in rows) == [False, False, True]

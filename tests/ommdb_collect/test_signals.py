@@ -1,0 +1,46 @@
+"""The camera's breathing signal on pictures whose motion is known: a textured band moved by
+whole pixels, encoded by Pillow (an encoder independent of the decoder under test)."""
+
+from __future__ import annotations
+
+import io
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from ommdb_collect.log.errors import UnreadableFrameError
+from ommdb_collect.log.signals import breathing_motion
+
+HEIGHT, WIDTH = 360, 640
+
+
+def picture(up_px: int) -> bytes:
+    """A grey scene with a band of horizontal stripes, raised by `up_px` full-size pixels."""
+    rows = np.arange(HEIGHT)[:, None] + up_px
+    band = (rows > 120) & (rows < 260)
+    pixels = np.where(band, 128 + 60 * np.sin(rows / 7.0), 40).astype(np.uint8)
+    out = io.BytesIO()
+    Image.fromarray(np.repeat(pixels, WIDTH, axis=1)).save(out, "JPEG", quality=90)
+    return out.getvalue()
+
+
+def test_the_motion_is_how_far_the_picture_moved_up():
+    moves = [0, 2, 4, 8, 12, 4, -4, -8]
+    used, motion = breathing_motion([picture(m) for m in moves], every=1)
+    assert used.tolist() == list(range(len(moves)))
+    assert motion == pytest.approx(moves, abs=1.0)
+    assert np.corrcoef(motion, moves)[0, 1] > 0.99
+
+
+def test_missing_frames_are_skipped_and_every_nth_taken():
+    frames = [picture(0), picture(2), None, picture(6), picture(8), picture(10), picture(4)]
+    used, motion = breathing_motion(frames, every=2)
+    assert used.tolist() == [0, 4, 6]  # 2 is missing; 1, 3 and 5 are not taken
+    assert motion == pytest.approx([0, 8, 4], abs=1.0)
+
+
+def test_a_frame_the_decoder_refuses_is_named():
+    frames = [picture(0), picture(2), picture(4)[:5000]]
+    with pytest.raises(UnreadableFrameError, match="camera frame 2: "):
+        breathing_motion(frames, every=1)
