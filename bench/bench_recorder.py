@@ -17,6 +17,7 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
 from mcap.reader import make_reader
 from mcap.writer import CompressionType, Writer
 
@@ -78,10 +79,16 @@ def prepared(seconds: float) -> list[ReplayDevice]:
     return devices
 
 
+def thread_cpu(threads: list[threading.Thread]) -> dict[str, float]:
+    """CPU seconds each running thread has used, by name (its own clock, to the ns)."""
+    return {t.name: time.clock_gettime(time.pthread_getcpuclockid(t.ident)) for t in threads}
+
+
 def record(
     devices: list[ReplayDevice], seconds: float, sync: Callable
-) -> tuple[float, float, Path]:
-    """(CPU seconds, wall seconds) of recording, and the log."""
+) -> tuple[float, float, Path, dict[str, float]]:
+    """(CPU seconds, wall seconds) of recording, the log, and each recorder thread's CPU
+    seconds up to the stop."""
     clock = SystemClock()
     path = Path(tempfile.mkdtemp()) / "replay.mcap"
     with path.open("wb") as f:
@@ -92,14 +99,16 @@ def record(
         cpu, wall = time.process_time(), time.perf_counter()
         recorder.start()
         clock.sleep_until(clock.monotonic_ns() + round((seconds + 0.1) * 1e9))
+        threads = thread_cpu(recorder.threads)
         recorder.stop()
         log.finish()
-        return time.process_time() - cpu, time.perf_counter() - wall, path
+        return time.process_time() - cpu, time.perf_counter() - wall, path, threads
 
 
-def devices_alone(devices: list[ReplayDevice], seconds: float) -> float:
+def devices_alone(devices: list[ReplayDevice], seconds: float) -> tuple[float, float]:
     """CPU seconds of the replaying devices read by one thread each, their samples dropped:
-    what handing over samples costs without any recorder, to take from the recorder's."""
+    what handing over samples costs without any recorder, to take from the recorder's; and
+    of those threads alone, up to the stop."""
     clock = SystemClock()
     for d in devices:
         d.begin(clock.monotonic_ns() + 100_000_000, clock.realtime_ns() + 100_000_000)
@@ -114,10 +123,51 @@ def devices_alone(devices: list[ReplayDevice], seconds: float) -> float:
     for t in threads:
         t.start()
     clock.sleep_until(clock.monotonic_ns() + round((seconds + 0.1) * 1e9))
+    readers = sum(thread_cpu(threads).values())
     stop.set()
     for t in threads:
         t.join()
-    return time.process_time() - cpu
+    return time.process_time() - cpu, readers
+
+
+class Probe:
+    """A thread that asks for the GIL every 2 ms, as a driver stamping a sample in Python
+    does, and notes how late it got it: what the writer's batches cost a driver's stamps."""
+
+    def __init__(self) -> None:
+        self.late_ns: list[int] = []
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="probe")
+
+    def _run(self) -> None:
+        while not self._stop.is_set():
+            due = time.monotonic_ns() + 2_000_000
+            time.sleep(0.002)
+            self.late_ns.append(time.monotonic_ns() - due)
+
+    def __enter__(self) -> Probe:
+        self._thread.start()
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        self._stop.set()
+        self._thread.join()
+
+    def summary(self) -> str:
+        late = np.array(self.late_ns) / 1e3
+        return (
+            f"median {np.median(late):.0f} us, p99 {np.percentile(late, 99):.0f} us, "
+            f"max {late.max():.0f} us over {len(late)} wakes"
+        )
+
+
+def probed(devices: list[ReplayDevice], seconds: float) -> tuple[str, str]:
+    """The probe's lateness beside the recorder, and beside the devices alone (baseline)."""
+    with Probe() as beside_recorder:
+        record(devices, seconds, lambda s: s.flush())
+    with Probe() as beside_devices:
+        devices_alone(devices, seconds)
+    return beside_recorder.summary(), beside_devices.summary()
 
 
 def bare(path: Path, paced: bool) -> tuple[float, int]:
@@ -167,13 +217,13 @@ def main() -> None:
 
     # CPU time on a shared VM varies by up to 2x from run to run: the least of a few is the cost
     runs = [record(devices, args.seconds, timed_sync) for _ in range(args.repeat)]
-    cpu, wall, path = min(runs)
-    nosync_cpu = min(
-        record(devices, args.seconds, lambda s: s.flush())[0] for _ in range(args.repeat)
-    )
+    cpu, wall, path, _ = min(runs, key=lambda r: r[0])
+    nosync = [record(devices, args.seconds, lambda s: s.flush()) for _ in range(args.repeat)]
+    nosync_cpu = min(r[0] for r in nosync)
     bare_cpu, n = min(bare(path, paced=False) for _ in range(args.repeat))
     paced_cpu = min(bare(path, paced=True)[0] for _ in range(args.repeat))
-    device_cpu = min(devices_alone(devices, args.seconds) for _ in range(args.repeat))
+    alone = [devices_alone(devices, args.seconds) for _ in range(args.repeat)]
+    device_cpu, alone_readers = min(a[0] for a in alone), min(a[1] for a in alone)
     share = cpu / wall
     print(f"recorder: {n} messages, {path.stat().st_size / 1e6:.1f} MB, {wall:.1f} s wall")
     print(f"recorder: bare mcap.Writer, tight loop:    {bare_cpu * 1e3:7.1f} ms CPU (baseline)")
@@ -196,12 +246,30 @@ def main() -> None:
         f"recorder's own {own * 1e3:.1f} ms is {own / bare_cpu:5.2f}x the tight bare writer, "
         f"{own / wall:.2%} of one core"
     )
+    # the same from each thread's own clock: the harness's main thread and the interpreter's
+    # start-up noise drop out, and the writer's CPU is read exactly
+    for label, measured in (("with fsync", runs), ("without fsync", nosync)):
+        writer = min(r[3]["writer"] for r in measured)
+        readers = min(sum(v for k, v in r[3].items() if k != "writer") for r in measured)
+        own_threads = writer + readers - alone_readers
+        print(
+            f"recorder: by thread, {label}: writer {writer * 1e3:.1f} ms, readers "
+            f"{readers * 1e3:.1f} ms against the devices' own threads' {alone_readers * 1e3:.1f} "
+            f"ms: own {own_threads * 1e3:.1f} ms, {own_threads / bare_cpu:.2f}x the tight bare "
+            "writer"
+        )
+    with_recorder, without = probed(devices, args.seconds)
+    print(
+        "recorder: a thread sleeping 2 ms at a time, how late it wakes beside the recorder: "
+        f"{with_recorder}"
+    )
+    print(f"recorder: the same beside the devices alone (baseline): {without}")
     print(
         f"recorder: fsync: {synced['n'] // args.repeat} calls a run, "
         f"{synced['s'] / synced['n'] * 1e3:.2f} ms each, "
         f"{(cpu - nosync_cpu) / cpu:.0%} of the recorder's CPU"
     )
-    for _cpu, _wall, log in runs:
+    for log in [r[2] for r in runs + nosync]:
         os.remove(log)
 
 

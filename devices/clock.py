@@ -124,11 +124,10 @@ class ManualClock:
         return True
 
 
-_MAX_WAIT_S = 0.05
-
-
 def _wait(remaining_s, stop: threading.Event | None) -> bool:
-    """Sleep in short slices so a stop request is seen within about 50 ms of host time."""
+    """Sleep until `remaining_s()` is spent, in one wait (a set `stop` ends it at once) that
+    is renewed only if the host woke early: a wake-up every 50 ms cost a sleeping thread more
+    CPU than the work it waited for (docs/benchmarks.md, the recorder's own cost)."""
     while True:
         left = remaining_s()
         if stop is not None and stop.is_set():
@@ -136,6 +135,6 @@ def _wait(remaining_s, stop: threading.Event | None) -> bool:
         if left <= 0:
             return True
         if stop is None:
-            time.sleep(min(left, _MAX_WAIT_S))
-        elif stop.wait(min(left, _MAX_WAIT_S)):
+            time.sleep(left)
+        elif stop.wait(left):
             return False

@@ -1,5 +1,11 @@
 """The recorder: one reader thread per device, a bounded queue each, one writer thread.
 
+A reader only stamps each sample's arrival and queues it; the writer encodes and writes the
+queued samples in one batch a flush (about a second), or sooner when a queue is half full.
+Work done in short bursts after every wake-up cost this VM 5-10 times what the same work
+costs in a batch (docs/benchmarks.md, the recorder's own cost). The writer lets the device
+threads run every few messages, so a driver never waits long to stamp a sample.
+
 A slow disk fills the queues instead of stalling a device; what a full queue drops is counted,
 shows as a gap in the channel's `sequence`, and is reported as a session event every flush.
 Cues, events and tracking never pass a bounded queue: they are few and must not be lost.
@@ -20,12 +26,13 @@ from __future__ import annotations
 
 import queue
 import threading
+import time
 from collections import deque
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
-from devices.base import DeviceError, NoticeBoard, SensorDevice
+from devices.base import DeviceError, NoticeBoard, Sample, SensorDevice
 from devices.clock import Clock, seconds_to_ns
 from ommdb_collect.log.rates import mean_rate_hz
 from ommdb_collect.log.records import CueRecord, EventRecord, time_json
@@ -42,9 +49,10 @@ HEAVY_BYTES = 1000  # a device whose samples are bigger keeps only their times
 FLUSH_INTERVAL_S = 1.0
 RETRY_AFTER_S = 0.5
 JOIN_TIMEOUT_S = 3.0
-_WRITER_IDLE_S = 0.05  # host seconds between the writer's passes; only stop() wakes it sooner
+YIELD_EVERY = 16  # messages the writer encodes before it lets a device thread stamp a sample
 
 Message = tuple[str, int, int, int, bytes]  # topic, sequence, log ns, publish ns, data
+Queued = tuple[int, int, Sample]  # sequence, log ns, the sample as the device handed it over
 
 
 @dataclass
@@ -113,9 +121,10 @@ class Recorder:
             if getattr(d, "bytes_per_sample", 0) <= HEAVY_BYTES:
                 self.stats[d.name].keep_history(HISTORY_S)
         self.cues: list[Cue] = []  # as the runner sent them, for the live view
-        self._queues: dict[str, queue.Queue[Message]] = {
-            d.name: queue.Queue(maxsize=queue_size) for d in self.devices
-        }
+        # one reader appends, the writer pops: a deque needs no lock for that (the GIL orders it)
+        self._queues: dict[str, deque[Queued]] = {d.name: deque() for d in self.devices}
+        self._queue_size = queue_size
+        self._wake_at = max(1, queue_size // 2)  # queued samples that wake the writer early
         self._events: queue.SimpleQueue[Message] = queue.SimpleQueue()
         self._event_seq = {CUE: 0, EVENT: 0}
         self._seq_lock = threading.Lock()
@@ -151,6 +160,11 @@ class Recorder:
             if self.failure is None:
                 self.failure = reason
         self.session_stop.set()
+
+    @property
+    def threads(self) -> list[threading.Thread]:
+        """The readers and the writer, for benchmarks that take each one's CPU."""
+        return [*self._readers, self._writer]
 
     # -- lifecycle ------------------------------------------------------------------------------
     def start(self) -> None:
@@ -204,14 +218,12 @@ class Recorder:
                 )
             if sample is None:
                 break
-            log_ns = self.clock.realtime_ns()
-            record = to_record(sample.value)
-            data = record.encode(sample.taken_ns)
-            try:
-                q.put_nowait((record.topic, sequence, log_ns, sample.taken_ns, data))
-            except queue.Full:
+            if len(q) >= self._queue_size:
                 stats.dropped += 1
             else:
+                q.append((sequence, self.clock.realtime_ns(), sample))
+                if len(q) >= self._wake_at:
+                    self._wake.set()
                 self._check_gap(stats, sample.taken_ns)
                 stats.received += 1
                 stats.first_ns = stats.first_ns or sample.taken_ns
@@ -245,9 +257,13 @@ class Recorder:
             last_flush = self.clock.monotonic_ns()
             while True:
                 finishing = self._stop_writer.is_set()
-                wrote = self._drain()
+                woken = self._wake.is_set()  # by stop(), or by a queue half full
+                self._wake.clear()
                 now = self.clock.monotonic_ns()
-                if now - last_flush >= self.flush_interval_ns or finishing:
+                flush_due = now - last_flush >= self.flush_interval_ns or finishing
+                if woken or flush_due:
+                    self._drain()
+                if flush_due:
                     self._report_drops()
                     self._report_notices()
                     self._drain()
@@ -258,24 +274,28 @@ class Recorder:
                         self._fail(problem)
                 if finishing:
                     return
-                if not wrote:
-                    self._wake.wait(_WRITER_IDLE_S)
-                    self._wake.clear()
+                self.clock.sleep_until(last_flush + self.flush_interval_ns, self._wake)
+        except _SampleError as e:
+            self._fail(str(e))
         except Exception as e:  # a full or failing disk: stop the session, keep the devices safe
             self._fail(f"error: writing the log failed ({type(e).__name__}: {e})")
 
-    def _drain(self) -> int:
-        n = 0
-        sources: list[Any] = [self._events, *self._queues.values()]
-        for q in sources:
-            while True:
-                try:
-                    msg = q.get_nowait()
-                except queue.Empty:
-                    break
-                self.log.write(*msg)
-                n += 1
-        return n
+    def _drain(self) -> None:
+        """Write what the queues hold: events as they were encoded, samples encoded now."""
+        while True:
+            try:
+                self.log.write(*self._events.get_nowait())
+            except queue.Empty:
+                break
+        written = 0
+        for name, q in self._queues.items():
+            while q:
+                sequence, log_ns, sample = q.popleft()
+                topic, data = _encoded(name, sample)
+                self.log.write(topic, sequence, log_ns, sample.taken_ns, data)
+                written += 1
+                if written % YIELD_EVERY == 0:
+                    time.sleep(0)  # hands the GIL to a device thread waiting for it
 
     def _report_notices(self) -> None:
         for name, board in self.other_notices:
@@ -293,3 +313,17 @@ class Recorder:
                     device=name,
                     dropped=new,
                 )
+
+
+class _SampleError(Exception):
+    """A device's sample the log has no record for: a driver bug."""
+
+
+def _encoded(device: str, sample: Sample) -> tuple[str, bytes]:
+    try:
+        record = to_record(sample.value)
+        return record.topic, record.encode(sample.taken_ns)
+    except Exception as e:
+        raise _SampleError(
+            f"error: {device} handed over a sample the log cannot hold ({type(e).__name__}: {e})"
+        ) from e

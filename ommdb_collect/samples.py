@@ -27,12 +27,13 @@ def _tracking(t: Tracking) -> TrackingRecord:
     return TrackingRecord(**asdict(t), synchronised=t.synchronised)
 
 
+# vars(), not asdict(): these are flat, and asdict's deep copy was half of a sample's cost
 ADAPTERS: dict[type, Callable[[Any], Record]] = {
     Frame: lambda f: CameraFrameRecord(f.jpeg),
     ImuReading: lambda r: ImuRecord(
-        r.linear_acceleration, r.angular_velocity, asdict(r.calibration)
+        r.linear_acceleration, r.angular_velocity, dict(vars(r.calibration))
     ),
-    MotorReading: lambda r: MotorRecord(**asdict(r)),
+    MotorReading: lambda r: MotorRecord(**vars(r)),
     BeltReading: lambda r: BeltRecord(r.force_n),
     Tracking: _tracking,
 }

@@ -6,7 +6,7 @@ knows nothing of devices."""
 from __future__ import annotations
 
 import json
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
 from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
@@ -18,8 +18,11 @@ from ommdb_collect.log.vocabulary import NS_PER_S
 Vector = tuple[float, float, float]
 
 
+_JSON = json.JSONEncoder(separators=(",", ":"))  # json.dumps would build one per call
+
+
 def encode_json(payload: dict[str, Any]) -> bytes:
-    return json.dumps(payload, separators=(",", ":")).encode()
+    return _JSON.encode(payload).encode()
 
 
 def time_json(ns: int) -> dict[str, int]:
@@ -62,10 +65,11 @@ class ImuRecord:
 
 @dataclass(frozen=True)
 class _Flat:
-    """A record whose fields are the message's fields, one to one."""
+    """A record whose fields are the message's fields, one to one (plain values, so vars()
+    serves where asdict() would deep-copy them)."""
 
     def encode(self, _taken_ns: int) -> bytes:
-        return encode_json(asdict(self))
+        return encode_json(vars(self))
 
 
 @dataclass(frozen=True)

@@ -107,17 +107,23 @@ def test_a_failing_disk_stops_the_session_with_the_reason(tmp_path):
     assert "No space left" in recorder.failure
 
 
-def test_a_driver_bug_stops_the_session_instead_of_silencing_the_channel(tmp_path):
+def recorded_until_it_stops(path, make_device):
+    """The recorder on one device, run until the session is told to stop."""
     clock = ScaledClock(speed=10)
     stop = threading.Event()
-    path = tmp_path / "bug.mcap"
     with path.open("wb") as f:
         log = SessionLogWriter(f)
-        recorder = Recorder(clock, log, [FastBelt(clock, fail_at=30)], session_stop=stop)
+        recorder = Recorder(clock, log, [make_device(clock)], session_stop=stop)
         recorder.start()
         assert stop.wait(5.0)
         recorder.stop()
         log.finish()
+    return recorder
+
+
+def test_a_driver_bug_stops_the_session_instead_of_silencing_the_channel(tmp_path):
+    path = tmp_path / "bug.mcap"
+    recorder = recorded_until_it_stops(path, lambda clock: FastBelt(clock, fail_at=30))
     assert recorder.failure == "error: belt failed (ZeroDivisionError: a bug in the driver)"
     with SessionLog(path) as read_back:
         events = [
@@ -125,3 +131,63 @@ def test_a_driver_bug_stops_the_session_instead_of_silencing_the_channel(tmp_pat
         ]
         assert len(list(read_back.messages(["/belt/force"]))) == 30
     assert any(e["kind"] == "error" and "ZeroDivisionError" in e["message"] for e in events)
+
+
+class Unloggable(FastBelt):
+    """A driver bug of another kind: from sample 20 on, a value no log record is made from."""
+
+    def read(self, stop):
+        sample = super().read(stop)
+        if sample is not None and sample.value.force_n >= 20:
+            return Sample(sample.taken_ns, "not a reading")
+        return sample
+
+
+def test_a_sample_the_log_cannot_hold_stops_the_session_naming_the_device(tmp_path):
+    path = tmp_path / "unloggable.mcap"
+    recorder = recorded_until_it_stops(path, Unloggable)
+    assert recorder.failure == (
+        "error: belt handed over a sample the log cannot hold (KeyError: <class 'str'>)"
+    )
+    with SessionLog(path) as read_back:
+        forces = [m.data["force_n"] for m in read_back.messages(["/belt/force"])]
+    assert forces == [float(i) for i in range(20)]  # what came before it is in the log
+
+
+def test_a_filling_queue_wakes_the_writer_before_the_flush_is_due(tmp_path):
+    """The writer writes once a flush (1 s) unless a queue is half full: 200 Hz into a queue
+    of 64 fills it in 0.32 s, and nothing may be dropped for waiting."""
+    clock = ScaledClock(speed=1)
+    synced = []
+    path = tmp_path / "filling.mcap"
+    with path.open("wb") as f:
+        log = SessionLogWriter(f, sync=lambda stream: synced.append(clock.monotonic_ns()))
+        recorder = Recorder(clock, log, [FastBelt(clock)], queue_size=64)
+        recorder.start()
+        threading.Event().wait(1.5)
+        recorder.stop()
+        log.finish()
+    stats = recorder.stats["belt"]
+    assert stats.dropped == 0 and stats.received >= 250
+    assert len(synced) == 3  # the flush due at 1 s, stop's and finish's: no more for the wakes
+    with SessionLog(path) as read_back:
+        assert len(list(read_back.messages(["/belt/force"]))) == stats.received
+
+
+def test_the_writer_lets_device_threads_run_every_few_messages(tmp_path, monkeypatch):
+    import ommdb_collect.recorder as recorder_module
+
+    yields = []
+    real_sleep = recorder_module.time.sleep
+    monkeypatch.setattr(recorder_module.time, "sleep", lambda s: (yields.append(s), real_sleep(s)))
+    clock = ScaledClock(speed=1)
+    with (tmp_path / "yields.mcap").open("wb") as f:
+        log = SessionLogWriter(f)
+        recorder = Recorder(clock, log, [FastBelt(clock)])
+        recorder.start()
+        threading.Event().wait(0.5)  # about 100 samples queued, none written yet
+        recorder.stop()
+        log.finish()
+    received = recorder.stats["belt"].received
+    assert received >= 80
+    assert yields.count(0) == received // recorder_module.YIELD_EVERY
