@@ -19,7 +19,9 @@ before the disk is full.
 Threads (docs/architecture.md): each `DeviceStats` is written only by its device's reader
 thread and read, possibly a sample stale, by the writer, the live view and the main thread;
 the log writer is used only by the writer thread until `stop()` has joined it; `failure` is
-set once, under a lock, by whichever thread fails first.
+set once, under a lock, by whichever thread fails first. The writer sleeps on the session's
+clock, so the recorder needs one that runs by itself (`SystemClock`, `ScaledClock`), not a
+`ManualClock`.
 """
 
 from __future__ import annotations
@@ -125,6 +127,7 @@ class Recorder:
         self._queues: dict[str, deque[Queued]] = {d.name: deque() for d in self.devices}
         self._queue_size = queue_size
         self._wake_at = max(1, queue_size // 2)  # queued samples that wake the writer early
+        self._unloggable_devices: set[str] = set()
         self._events: queue.SimpleQueue[Message] = queue.SimpleQueue()
         self._event_seq = {CUE: 0, EVENT: 0}
         self._seq_lock = threading.Lock()
@@ -256,9 +259,9 @@ class Recorder:
         try:
             last_flush = self.clock.monotonic_ns()
             while True:
-                finishing = self._stop_writer.is_set()
                 woken = self._wake.is_set()  # by stop(), or by a queue half full
-                self._wake.clear()
+                self._wake.clear()  # before reading the stop: stop() sets both, stop first
+                finishing = self._stop_writer.is_set()
                 now = self.clock.monotonic_ns()
                 flush_due = now - last_flush >= self.flush_interval_ns or finishing
                 if woken or flush_due:
@@ -275,8 +278,6 @@ class Recorder:
                 if finishing:
                     return
                 self.clock.sleep_until(last_flush + self.flush_interval_ns, self._wake)
-        except _SampleError as e:
-            self._fail(str(e))
         except Exception as e:  # a full or failing disk: stop the session, keep the devices safe
             self._fail(f"error: writing the log failed ({type(e).__name__}: {e})")
 
@@ -289,13 +290,29 @@ class Recorder:
                 break
         written = 0
         for name, q in self._queues.items():
-            while q:
+            for _ in range(len(q)):  # what is queued now: a fast device cannot hold the writer
                 sequence, log_ns, sample = q.popleft()
-                topic, data = _encoded(name, sample)
-                self.log.write(topic, sequence, log_ns, sample.taken_ns, data)
+                try:
+                    record = to_record(sample.value)
+                    data = record.encode(sample.taken_ns)
+                except Exception as e:  # a driver bug: a reading the log has no record for
+                    self._unloggable(name, e)
+                    continue
+                self.log.write(record.topic, sequence, log_ns, sample.taken_ns, data)
                 written += 1
                 if written % YIELD_EVERY == 0:
                     time.sleep(0)  # hands the GIL to a device thread waiting for it
+
+    def _unloggable(self, device: str, error: Exception) -> None:
+        """Stop the session once, naming the device; the log keeps everything else."""
+        if device in self._unloggable_devices:
+            return
+        self._unloggable_devices.add(device)
+        reason = (
+            f"{device} handed over a sample the log cannot hold ({type(error).__name__}: {error})"
+        )
+        self.event("error", f"{reason}; each such sample is left out", device=device)
+        self._fail(f"error: {reason}")
 
     def _report_notices(self) -> None:
         for name, board in self.other_notices:
@@ -313,17 +330,3 @@ class Recorder:
                     device=name,
                     dropped=new,
                 )
-
-
-class _SampleError(Exception):
-    """A device's sample the log has no record for: a driver bug."""
-
-
-def _encoded(device: str, sample: Sample) -> tuple[str, bytes]:
-    try:
-        record = to_record(sample.value)
-        return record.topic, record.encode(sample.taken_ns)
-    except Exception as e:
-        raise _SampleError(
-            f"error: {device} handed over a sample the log cannot hold ({type(e).__name__}: {e})"
-        ) from e

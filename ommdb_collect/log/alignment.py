@@ -31,6 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from ommdb_collect.log.errors import UnreadableFrameError
 from ommdb_collect.log.session import Session
 from ommdb_collect.log.signals import breathing_motion, residual, row_correlations, smooth
 
@@ -42,6 +43,7 @@ MIN_SECONDS = 60.0  # a few breaths can line up at a wrong shift
 BOUND_MS = 50.0  # a larger lag with a clear peak flags the session
 FRAMES_EVERY = 2  # 15 Hz of a 30 fps camera: the picture's steps placed within a frame pair
 PAIRS = ("camera-belt", "imu-motor", "imu-camera")
+BLOCK_VALUES = 2_000_000  # interpolated values in one block of shifts: 16 MB
 
 
 @dataclass(frozen=True)
@@ -59,7 +61,10 @@ class Lag:
 def session_lags(session: Session) -> list[Lag]:
     """Every pair the session's condition can show; the session needs its frames loaded."""
     lags = []
-    camera = _camera_motion(session)
+    try:
+        camera = _camera_motion(session)
+    except UnreadableFrameError:  # the camera's pairs are not measurable; the others are
+        camera = None
     if camera is not None and "belt" in session.streams:
         t, motion, confounds = camera
         belt = session.stream("belt")
@@ -102,8 +107,15 @@ def lag(
     regressors = [x, *(c[inside] for c in confounds or [])]
     a_left = residual(a[inside], *regressors)
     taus = np.arange(-SEARCH_S, SEARCH_S + STEP_S / 2, STEP_S)
-    shifted = np.interp(x[np.newaxis, :] - taus[:, np.newaxis], base, b)  # a row per tau
-    scores = row_correlations(residual(shifted, *regressors), a_left)
+    rows = max(1, BLOCK_VALUES // len(x))  # shifts scored at once: memory flat in a long session
+    scores = np.concatenate(
+        [
+            row_correlations(
+                residual(np.interp(x - block[:, np.newaxis], base, b), *regressors), a_left
+            )
+            for block in np.array_split(taus, -(-len(taus) // rows))
+        ]
+    )
     scores = np.nan_to_num(scores, nan=-1.0)  # a flat stretch of a signal, not a peak
     if either_sign:
         scores = np.abs(scores)

@@ -10,9 +10,10 @@ lines the two up, refined below a pixel by a parabola through the peak, is the u
 displacement (up is positive, in full-size pixels). A still background does not move the
 profile; a person does.
 
-simplejpeg decodes, as it encodes for picamera2: the same libjpeg-turbo as Pillow's draft
-mode, pixel for pixel, without Pillow's header parsing in Python per frame. That was a third
-of the release build's alignment time (docs/benchmarks.md)."""
+simplejpeg decodes (picamera2 depends on it for its software JPEG encoder): the same
+libjpeg-turbo as Pillow's draft mode, pixel for pixel, without Pillow's header parsing in
+Python per frame. That was a third of the release build's alignment time
+(docs/benchmarks.md)."""
 
 from __future__ import annotations
 
@@ -30,12 +31,16 @@ def _rows(index: int, jpeg: bytes) -> np.ndarray:
     try:
         height, width, *_ = simplejpeg.decode_jpeg_header(jpeg)
         pixels = simplejpeg.decode_jpeg(
-            jpeg, colorspace="GRAY", min_height=height // SCALE, min_width=width // SCALE
+            jpeg,
+            colorspace="GRAY",
+            min_height=height // SCALE,
+            min_width=width // SCALE,
+            strict=False,  # as Pillow: a warning (a damaged entropy segment) still decodes
         )[:, :, 0]
     except ValueError as e:
         raise UnreadableFrameError(f"camera frame {index}: {e}") from e
-    middle = pixels.shape[1] // 4
-    return pixels[:, middle : 3 * middle].mean(axis=1)
+    width = pixels.shape[1]
+    return pixels[:, width // 4 : 3 * width // 4].mean(axis=1)
 
 
 def _profiles(rows: np.ndarray) -> np.ndarray:

@@ -23,12 +23,7 @@ import pyarrow.parquet as pq
 from threadpoolctl import threadpool_limits
 
 from ommdb_collect.log.alignment import BOUND_MS, PAIRS, Lag, session_lags
-from ommdb_collect.log.errors import (
-    LogError,
-    MissingStreamError,
-    UnreadableFrameError,
-    UnsynchronisedClockError,
-)
+from ommdb_collect.log.errors import LogError, MissingStreamError, UnsynchronisedClockError
 from ommdb_collect.log.layout import SessionId, list_sessions
 from ommdb_collect.log.participants import read_participants
 from ommdb_collect.log.session import load_session
@@ -134,10 +129,7 @@ def _one(
         return f"unreadable log ({e})"
     except JpegError as e:
         return f"unreadable camera frame ({e})"
-    try:
-        lags = session_lags(loaded)
-    except UnreadableFrameError:  # the frames are in memory already
-        lags = []  # not measurable; the session's data are not in doubt
+    lags = session_lags(loaded)  # a frame it cannot decode: the camera's lags not measurable
     if table.num_rows < MIN_ROWS:
         return f"too short ({table.num_rows} rows at 10 Hz)"
     kappa, double = None, None

@@ -134,11 +134,11 @@ def test_a_driver_bug_stops_the_session_instead_of_silencing_the_channel(tmp_pat
 
 
 class Unloggable(FastBelt):
-    """A driver bug of another kind: from sample 20 on, a value no log record is made from."""
+    """A driver bug of another kind: sample 20 is a value no log record is made from."""
 
     def read(self, stop):
         sample = super().read(stop)
-        if sample is not None and sample.value.force_n >= 20:
+        if sample is not None and sample.value.force_n == 20:
             return Sample(sample.taken_ns, "not a reading")
         return sample
 
@@ -151,7 +151,15 @@ def test_a_sample_the_log_cannot_hold_stops_the_session_naming_the_device(tmp_pa
     )
     with SessionLog(path) as read_back:
         forces = [m.data["force_n"] for m in read_back.messages(["/belt/force"])]
-    assert forces == [float(i) for i in range(20)]  # what came before it is in the log
+        events = [EventRecord.from_payload(m.data) for m in read_back.messages(["/session/event"])]
+    # the writer went on: every other sample, before and after, is in the log
+    received = recorder.stats["belt"].received
+    assert received > 25 and forces == [float(i) for i in range(received) if i != 20]
+    errors = [e.message for e in events if e.kind == "error"]
+    assert errors == [
+        "belt handed over a sample the log cannot hold (KeyError: <class 'str'>); "
+        "each such sample is left out"
+    ]
 
 
 def test_a_filling_queue_wakes_the_writer_before_the_flush_is_due(tmp_path):
@@ -163,13 +171,16 @@ def test_a_filling_queue_wakes_the_writer_before_the_flush_is_due(tmp_path):
     with path.open("wb") as f:
         log = SessionLogWriter(f, sync=lambda stream: synced.append(clock.monotonic_ns()))
         recorder = Recorder(clock, log, [FastBelt(clock)], queue_size=64)
+        start = clock.monotonic_ns()
         recorder.start()
         threading.Event().wait(1.5)
         recorder.stop()
+        seconds = (clock.monotonic_ns() - start) / 1e9
         log.finish()
     stats = recorder.stats["belt"]
     assert stats.dropped == 0 and stats.received >= 250
-    assert len(synced) == 3  # the flush due at 1 s, stop's and finish's: no more for the wakes
+    # one flush a whole second, then stop's and finish's: the early wakes flush nothing
+    assert len(synced) == int(seconds) + 2
     with SessionLog(path) as read_back:
         assert len(list(read_back.messages(["/belt/force"]))) == stats.received
 
@@ -190,4 +201,6 @@ def test_the_writer_lets_device_threads_run_every_few_messages(tmp_path, monkeyp
         log.finish()
     received = recorder.stats["belt"].received
     assert received >= 80
-    assert yields.count(0) == received // recorder_module.YIELD_EVERY
+    # one pass or two (a flush can fall in between): a yield each 16 written in a pass
+    expected = received // recorder_module.YIELD_EVERY
+    assert expected - 1 <= yields.count(0) <= expected

@@ -40,7 +40,13 @@ def test_missing_frames_are_skipped_and_every_nth_taken():
     assert motion == pytest.approx([0, 8, 4], abs=1.0)
 
 
+def test_a_damaged_frame_still_decodes_as_pillow_would():
+    """Cut short in its image data: libjpeg warns and fills the rest, it does not refuse."""
+    used, motion = breathing_motion([picture(0), picture(4), picture(8)[:5000]], every=1)
+    assert used.tolist() == [0, 1, 2] and motion[1] == pytest.approx(4, abs=1.0)
+
+
 def test_a_frame_the_decoder_refuses_is_named():
-    frames = [picture(0), picture(2), picture(4)[:5000]]
+    frames = [picture(0), picture(2), picture(4)[:300]]  # its headers, and no image
     with pytest.raises(UnreadableFrameError, match="camera frame 2: "):
         breathing_motion(frames, every=1)

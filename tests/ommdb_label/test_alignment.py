@@ -166,7 +166,7 @@ def test_a_frame_that_cannot_be_decoded_leaves_the_session_in_without_a_lag(data
             seen.append(publish_time)
             if len(seen) == 101:  # frame 100, one alignment reads
                 image = CompressedImage.FromString(payload)
-                image.data = image.data[: len(image.data) // 3]
+                image.data = image.data[:300]  # its headers, and no image
                 payload = image.SerializeToString()
         return log_time, publish_time, payload
 
