@@ -98,10 +98,10 @@ def residual(y: np.ndarray, *regressors: np.ndarray) -> np.ndarray:
 
 
 def correlation(a: np.ndarray, b: np.ndarray) -> float:
-    """Pearson's r, 0 where either side does not vary."""
-    if len(a) < 3 or np.std(a) == 0 or np.std(b) == 0:
+    """Pearson's r, 0 where either side does not vary or has under 3 samples."""
+    if len(a) < 3:
         return 0.0
-    return float(np.corrcoef(a, b)[0, 1])
+    return float(row_correlations(np.asarray(a, dtype=float)[np.newaxis], b)[0])
 
 
 def row_correlations(rows: np.ndarray, b: np.ndarray) -> np.ndarray:

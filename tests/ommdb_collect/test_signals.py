@@ -50,3 +50,17 @@ def test_a_frame_the_decoder_refuses_is_named():
     frames = [picture(0), picture(2), picture(4)[:300]]  # its headers, and no image
     with pytest.raises(UnreadableFrameError, match="camera frame 2: "):
         breathing_motion(frames, every=1)
+
+
+def test_correlations_agree_with_numpy_and_are_0_where_a_side_is_flat():
+    from ommdb_collect.log.signals import correlation, row_correlations
+
+    rng = np.random.default_rng(3)
+    rows, b = rng.normal(size=(5, 200)), rng.normal(size=200)
+    rows[1] += 2 * b
+    expected = [np.corrcoef(row, b)[0, 1] for row in rows]
+    assert row_correlations(rows, b) == pytest.approx(expected, abs=1e-12)
+    assert correlation(rows[1], b) == pytest.approx(expected[1], abs=1e-12)
+    flat = np.vstack([rows[0], np.full(200, 7.0)])
+    assert row_correlations(flat, b)[1] == 0.0 and correlation(b, np.ones(200)) == 0.0
+    assert correlation(b[:2], b[:2]) == 0.0  # under 3 samples
