@@ -1,10 +1,12 @@
 """The recorder: one reader thread per device, a bounded queue each, one writer thread.
 
-A reader only stamps each sample's arrival and queues it; the writer encodes and writes the
-queued samples in one batch a flush (about a second), or sooner when a queue is half full.
-Work done in short bursts after every wake-up cost this VM 5-10 times what the same work
-costs in a batch (docs/benchmarks.md, the recorder's own cost). The writer lets the device
-threads run every few messages, so a driver never waits long to stamp a sample.
+A reader only stamps each sample's arrival, queues it and keeps what the live view shows (the
+count, the last sample times, the belt's recent readings); the writer encodes and writes the
+queued samples in one batch a flush (about a second), or sooner when a queue is half full,
+and does everything else a sample needs there: stall checks and the devices' notices. Work
+done in short bursts after every wake-up cost this VM 5-10 times what the same work costs in
+a batch (docs/benchmarks.md, the recorder's own cost). The writer lets the device threads
+run every few messages, so a driver never waits long to stamp a sample.
 
 A slow disk fills the queues instead of stalling a device; what a full queue drops is counted,
 shows as a gap in the channel's `sequence`, and is reported as a session event every flush.
@@ -13,15 +15,16 @@ Cues, events and tracking never pass a bounded queue: they are few and must not 
 A stream whose samples are further apart than twice its period (at least 0.5 s) has
 **stalled**: a `stall` event gives the gap's start and end, and the end record counts them.
 Gaps are measured between sample times, not arrival times, so a reader that wakes late does
-not count as a stall of the data. After every flush, `space_check` may stop the session
-before the disk is full.
+not count as a stall of the data; the writer finds them as it writes the samples, so a
+stall is known within a flush of its end. After every flush, `space_check` may stop the
+session before the disk is full.
 
-Threads (docs/architecture.md): each `DeviceStats` is written only by its device's reader
-thread and read, possibly a sample stale, by the writer, the live view and the main thread;
-the log writer is used only by the writer thread until `stop()` has joined it; `failure` is
-set once, under a lock, by whichever thread fails first. The writer sleeps on the session's
-clock, so the recorder needs one that runs by itself (`SystemClock`, `ScaledClock`), not a
-`ManualClock`.
+Threads (docs/architecture.md): a `DeviceStats`'s reading fields are written only by its
+device's reader thread, its stall fields only by the writer; any thread may read them,
+possibly a sample stale. The log writer is used only by the writer thread until `stop()`
+has joined it; `failure` is set once, under a lock, by whichever thread fails first. The
+writer sleeps on the session's clock, so the recorder needs one that runs by itself
+(`SystemClock`, `ScaledClock`), not a `ManualClock`.
 """
 
 from __future__ import annotations
@@ -66,6 +69,7 @@ class DeviceStats:
     errors: int = 0
     first_ns: int | None = None
     last_ns: int | None = None
+    checked_ns: int | None = None  # the last sample the writer has checked for a gap
     stalls: int = 0
     longest_stall_s: float = 0.0
     reading_since_ns: int | None = None  # when its reader began waiting for the first sample
@@ -112,7 +116,8 @@ class Recorder:
         self.started_ns = 0
         self.stopped_ns = 0
         self.session_stop = session_stop or threading.Event()
-        self.other_notices = list(other_notices)  # e.g. the speaker's, drained every flush
+        # the devices' notices and those of other parts (the speaker's), drained every flush
+        self._boards = [(d.name, d.notices) for d in devices] + list(other_notices)
         self._started = False
         self.failure: str | None = None
         self.log = log
@@ -187,14 +192,13 @@ class Recorder:
             t.join(JOIN_TIMEOUT_S)
             if t.is_alive():  # a read that ignores the stop request (a hung USB device)
                 self.event("warning", f"{t.name} did not stop within {JOIN_TIMEOUT_S:g} s")
-        for stats in self.stats.values():  # a stream still silent when recording stopped
-            self._check_gap(stats, self.stopped_ns)
         self._stop_writer.set()
         self._wake.set()
         self._writer.join()
 
     # -- threads --------------------------------------------------------------------------------
     def _read_loop(self, device: SensorDevice) -> None:
+        """Stamp, queue, count: each line here runs cold after a wake-up, once a sample."""
         stats, q, stop = self.stats[device.name], self._queues[device.name], self._stop_readers
         stats.reading_since_ns = self.clock.realtime_ns()
         sequence = 0
@@ -212,13 +216,6 @@ class Recorder:
                 self.event("error", f"{device.name}: {type(e).__name__}: {e}", device=device.name)
                 self._fail(f"error: {device.name} failed ({type(e).__name__}: {e})")
                 break
-            for notice in device.notices.drain():
-                self.event(
-                    notice.kind,
-                    f"{device.name}: {notice.message}",
-                    device=device.name,
-                    **notice.fields,
-                )
             if sample is None:
                 break
             if len(q) >= self._queue_size:
@@ -227,7 +224,6 @@ class Recorder:
                 q.append((sequence, self.clock.realtime_ns(), sample))
                 if len(q) >= self._wake_at:
                     self._wake.set()
-                self._check_gap(stats, sample.taken_ns)
                 stats.received += 1
                 stats.first_ns = stats.first_ns or sample.taken_ns
                 stats.last_ns = sample.taken_ns
@@ -236,9 +232,9 @@ class Recorder:
             sequence += 1
 
     def _check_gap(self, stats: DeviceStats, now_ns: int) -> None:
-        """A stall if nothing came from `stats`'s device between its last sample (or the
-        start) and `now_ns`: called by its reader thread, or by `stop()` once it has ended."""
-        since = stats.last_ns if stats.last_ns is not None else stats.reading_since_ns
+        """A stall if nothing came from `stats`'s device between the last sample the writer
+        checked (or the reader's start) and `now_ns`: a sample's time, or the stop's."""
+        since = stats.checked_ns if stats.checked_ns is not None else stats.reading_since_ns
         if since is None:
             return
         gap_ns = now_ns - since
@@ -266,6 +262,9 @@ class Recorder:
                 flush_due = now - last_flush >= self.flush_interval_ns or finishing
                 if woken or flush_due:
                     self._drain()
+                if finishing:  # a stream still silent when recording stopped
+                    for stats in self.stats.values():
+                        self._check_gap(stats, self.stopped_ns)
                 if flush_due:
                     self._report_drops()
                     self._report_notices()
@@ -290,8 +289,11 @@ class Recorder:
                 break
         written = 0
         for name, q in self._queues.items():
+            stats = self.stats[name]
             for _ in range(len(q)):  # what is queued now: a fast device cannot hold the writer
                 sequence, log_ns, sample = q.popleft()
+                self._check_gap(stats, sample.taken_ns)
+                stats.checked_ns = sample.taken_ns
                 try:
                     record = to_record(sample.value)
                     data = record.encode(sample.taken_ns)
@@ -315,7 +317,7 @@ class Recorder:
         self._fail(f"error: {reason}")
 
     def _report_notices(self) -> None:
-        for name, board in self.other_notices:
+        for name, board in self._boards:
             for n in board.drain():
                 self.event(n.kind, f"{name}: {n.message}", device=name, **n.fields)
 
