@@ -9,6 +9,7 @@ import json
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
 
+import orjson
 from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
 from google.protobuf.timestamp_pb2 import Timestamp
 
@@ -18,11 +19,11 @@ from ommdb_collect.log.vocabulary import NS_PER_S
 Vector = tuple[float, float, float]
 
 
-_JSON = json.JSONEncoder(separators=(",", ":"))  # json.dumps would build one per call
-
-
 def encode_json(payload: dict[str, Any]) -> bytes:
-    return _JSON.encode(payload).encode()
+    """orjson: half the stdlib's cost on the recorder's writer, where every sample is encoded
+    (docs/benchmarks.md). A NaN reading becomes null, which Foxglove parses and the read
+    model reads back as NaN; the stdlib's bare NaN is not JSON."""
+    return orjson.dumps(payload)
 
 
 def time_json(ns: int) -> dict[str, int]:
