@@ -1,10 +1,18 @@
 """The recorder's own cost at real speed: a session's samples replayed at their real rates
 through the real `Recorder` and `SessionLogWriter`, by devices that hand over prepared samples
 (taken beforehand from the fake rig on a manual clock), against the bare `mcap.Writer` writing
-the same messages with nothing else. CPU is the process's, so the replaying devices' sleeps
-and wake-ups count against the recorder, as a real driver's would.
+the same messages with nothing else (mcap's defaults: zstd, 1 MiB chunks).
 
-.venv/bin/python bench/bench_recorder.py [--seconds 20] [--repeat 3]
+Two comparisons, each like for like. At real rates, the recorder's own CPU (its threads, less
+what the devices' reads take on them) against the bare writer woken on the recorder's
+schedule, once a flush interval, to write what has come: on this VM the same writing costs
+2-3x more done in wake-ups than in a tight loop, so a tight baseline would charge the
+machine's wake-ups to the recorder. In a tight loop, the writer's work (encode, write, close
+a chunk each second of samples) against the bare writer's tight loop. The cross figure, real
+rates against the tight loop, is printed too, and the bare writer with the log's 8 MiB chunks
+(one chunk a run, where the log must close one a second).
+
+.venv/bin/python bench/bench_recorder.py [--seconds 20] [--repeat 5]
 """
 
 from __future__ import annotations
@@ -15,23 +23,28 @@ import tempfile
 import threading
 import time
 from collections.abc import Callable
+from dataclasses import dataclass
 from pathlib import Path
 
 import numpy as np
 from mcap.reader import make_reader
+from mcap.records import Message
 from mcap.writer import CompressionType, Writer
 
 from devices.base import DeviceInfo, NoticeBoard, Sample
-from devices.clock import ManualClock, SystemClock
+from devices.clock import ManualClock, SystemClock, seconds_to_ns
 from ommdb_collect.fake_rig import fake_rig
 from ommdb_collect.log.channels import channel_specs
 from ommdb_collect.log.writer import CHUNK_SIZE, SessionLogWriter, durable
-from ommdb_collect.recorder import Recorder
+from ommdb_collect.recorder import FLUSH_INTERVAL_S, Recorder
+from ommdb_collect.samples import to_record
 from protocols.conditions import parse_condition
 
 
 class ReplayDevice:
-    """Hands over prepared samples at their times (offsets from `start`) on the real clock."""
+    """Hands over prepared samples at their times (offsets from `start`) on the real clock,
+    and counts the CPU its reads take on the reading thread's clock, so that a reader's own
+    cost is its thread's CPU less that, within one run."""
 
     def __init__(self, name: str, rate_hz: float, samples: list[tuple[int, object]]) -> None:
         self.name, self.nominal_rate_hz, self._samples = name, rate_hz, samples
@@ -40,14 +53,23 @@ class ReplayDevice:
         self._clock = SystemClock()
         self._start_mono = self._start_real = 0
         self._next = 0
+        self.read_cpu_s = 0.0
 
     def begin(self, start_mono: int, start_real: int) -> None:
         self._start_mono, self._start_real, self._next = start_mono, start_real, 0
+        self.read_cpu_s = 0.0
 
     def open(self) -> DeviceInfo:
         return DeviceInfo(f"replay {self.name}", "0")
 
     def read(self, stop: threading.Event) -> Sample | None:
+        cpu = time.thread_time()
+        try:
+            return self._next_sample(stop)
+        finally:
+            self.read_cpu_s += time.thread_time() - cpu
+
+    def _next_sample(self, stop: threading.Event) -> Sample | None:
         if self._next >= len(self._samples):
             stop.wait()
             return None
@@ -84,11 +106,24 @@ def thread_cpu(threads: list[threading.Thread]) -> dict[str, float]:
     return {t.name: time.clock_gettime(time.pthread_getcpuclockid(t.ident)) for t in threads}
 
 
-def record(
-    devices: list[ReplayDevice], seconds: float, sync: Callable
-) -> tuple[float, float, Path, dict[str, float]]:
-    """(CPU seconds, wall seconds) of recording, the log, and each recorder thread's CPU
-    seconds up to the stop."""
+@dataclass
+class Recorded:
+    """One recording's CPU seconds: the process's, and the recorder's threads' own."""
+
+    process_s: float
+    wall_s: float
+    writer_s: float
+    readers_s: float  # the reader threads', less what the devices' reads took on them
+    path: Path
+
+    @property
+    def own_s(self) -> float:
+        return self.writer_s + self.readers_s
+
+
+def record(devices: list[ReplayDevice], seconds: float, sync: Callable) -> Recorded:
+    """Record `seconds` of the devices' samples; each thread's CPU is read just before the
+    stop, from its own clock, so the harness's main thread and start-up noise drop out."""
     clock = SystemClock()
     path = Path(tempfile.mkdtemp()) / "replay.mcap"
     with path.open("wb") as f:
@@ -100,15 +135,18 @@ def record(
         recorder.start()
         clock.sleep_until(clock.monotonic_ns() + round((seconds + 0.1) * 1e9))
         threads = thread_cpu(recorder.threads)
+        reads = sum(d.read_cpu_s for d in devices)
         recorder.stop()
         log.finish()
-        return time.process_time() - cpu, time.perf_counter() - wall, path, threads
+    readers = sum(v for k, v in threads.items() if k != "writer") - reads
+    return Recorded(
+        time.process_time() - cpu, time.perf_counter() - wall, threads["writer"], readers, path
+    )
 
 
-def devices_alone(devices: list[ReplayDevice], seconds: float) -> tuple[float, float]:
+def devices_alone(devices: list[ReplayDevice], seconds: float) -> float:
     """CPU seconds of the replaying devices read by one thread each, their samples dropped:
-    what handing over samples costs without any recorder, to take from the recorder's; and
-    of those threads alone, up to the stop."""
+    what handing over samples costs without any recorder."""
     clock = SystemClock()
     for d in devices:
         d.begin(clock.monotonic_ns() + 100_000_000, clock.realtime_ns() + 100_000_000)
@@ -123,11 +161,10 @@ def devices_alone(devices: list[ReplayDevice], seconds: float) -> tuple[float, f
     for t in threads:
         t.start()
     clock.sleep_until(clock.monotonic_ns() + round((seconds + 0.1) * 1e9))
-    readers = sum(thread_cpu(threads).values())
     stop.set()
     for t in threads:
         t.join()
-    return time.process_time() - cpu, readers
+    return time.process_time() - cpu
 
 
 class Probe:
@@ -161,116 +198,171 @@ class Probe:
         )
 
 
-def probed(devices: list[ReplayDevice], seconds: float) -> tuple[str, str]:
-    """The probe's lateness beside the recorder, and beside the devices alone (baseline)."""
+def probed(devices: list[ReplayDevice], seconds: float) -> tuple[str, str, float]:
+    """The probe's lateness beside the recorder, and beside the devices alone (baseline);
+    and the devices' CPU alone."""
     with Probe() as beside_recorder:
-        record(devices, seconds, lambda s: s.flush())
+        os.remove(record(devices, seconds, lambda s: s.flush()).path)
     with Probe() as beside_devices:
-        devices_alone(devices, seconds)
-    return beside_recorder.summary(), beside_devices.summary()
+        device_cpu = devices_alone(devices, seconds)
+    return beside_recorder.summary(), beside_devices.summary(), device_cpu
 
 
-def bare(path: Path, paced: bool) -> tuple[float, int]:
-    """CPU seconds of a bare mcap Writer writing the log's messages again, nothing else: in a
-    tight loop, or `paced`, one thread sleeping until each message's time as it would have
-    to at real rates."""
+MCAP_CHUNK_SIZE = 1024 * 1024  # mcap.Writer's default
+Logged = list[tuple[str, Message]]  # topic, and the message as the log holds it
+
+
+def logged(path: Path) -> Logged:
+    """The log's messages in time order, as a bare writer would be handed them."""
     with path.open("rb") as f:
-        messages = sorted(
-            ((c.topic, m) for _s, c, m in make_reader(f).iter_messages(log_time_order=False)),
-            key=lambda tm: tm[1].log_time,
-        )
+        reader = make_reader(f)
+        messages = [(c.topic, m) for _s, c, m in reader.iter_messages(log_time_order=False)]
+    return sorted(messages, key=lambda tm: tm[1].log_time)
+
+
+def bare(messages: Logged, wake_every_s: float, chunk_size: int = MCAP_CHUNK_SIZE) -> float:
+    """CPU seconds (this thread's) of a bare mcap Writer writing `messages`, nothing else, with
+    mcap's defaults (zstd) but for `chunk_size`: in a tight loop (`wake_every_s` 0), or at
+    real rates, woken every `wake_every_s` to write what has come by then, as a writer must
+    that is handed messages as they happen."""
     clock = SystemClock()
     first = messages[0][1].log_time
     start = clock.monotonic_ns()
+    period = seconds_to_ns(wake_every_s)
     with tempfile.TemporaryFile() as out:
-        cpu = time.process_time()
-        w = Writer(out, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD)
+        cpu = time.thread_time()
+        w = Writer(out, chunk_size=chunk_size, compression=CompressionType.ZSTD)
         w.start()
         ids = {}
         for spec in channel_specs():
             schema = w.register_schema(spec.schema_name, spec.schema_encoding, spec.schema_data)
             ids[spec.topic] = w.register_channel(spec.topic, spec.message_encoding, schema)
+        due = start
         for topic, m in messages:
-            if paced:
-                clock.sleep_until(start + m.log_time - first)
+            while period and m.log_time - first > due - start:
+                due += period
+                clock.sleep_until(due)
             w.add_message(ids[topic], m.log_time, m.data, m.publish_time, m.sequence)
         w.finish()
         out.flush()
-        return time.process_time() - cpu, len(messages)
+        return time.thread_time() - cpu
+
+
+def writer_work(devices: list[ReplayDevice]) -> float:
+    """CPU seconds (this thread's) of the recorder's writing with no waiting: every sample
+    encoded by the recorder's adapters and written through `SessionLogWriter`, a chunk closed
+    every flush interval of sample time, as the writer thread does at real rates."""
+    samples = sorted(
+        ((offset, value) for d in devices for offset, value in d._samples), key=lambda s: s[0]
+    )
+    base = 1_000_000_000_000_000_000  # offsets are from the session's start, and may be < 0
+    interval = seconds_to_ns(FLUSH_INTERVAL_S)
+    with tempfile.TemporaryFile() as f:
+        cpu = time.thread_time()
+        log = SessionLogWriter(f, sync=lambda s: s.flush())
+        next_flush = samples[0][0] + interval
+        for sequence, (offset, value) in enumerate(samples):
+            if offset >= next_flush:
+                log.flush()
+                next_flush += interval
+            record = to_record(value)
+            stamp = base + offset
+            log.write(record.topic, sequence, stamp, stamp, record.encode(stamp))
+        log.finish()
+        return time.thread_time() - cpu
+
+
+def ratios(pairs: list[tuple[float, float]]) -> str:
+    """Each run's figure over its baseline from the same run: their median and range."""
+    r = sorted(a / b for a, b in pairs)
+    return f"{np.median(r):.2f}x (runs {r[0]:.2f}-{r[-1]:.2f}x)"
 
 
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--seconds", type=float, default=20.0)
-    parser.add_argument("--repeat", type=int, default=3, help="runs of each; the least CPU counts")
+    parser.add_argument("--repeat", type=int, default=5, help="runs of each, interleaved")
     args = parser.parse_args()
     devices = prepared(args.seconds)
     counts = ", ".join(f"{d.name} {len(d._samples)}" for d in devices)
     print(f"recorder: {args.seconds:g} s of a breathing-lap session at real rates ({counts})")
-    synced = {"n": 0, "s": 0.0}
+    fsync = {"n": 0, "wall": 0.0, "cpu": 0.0}
 
-    def timed_sync(stream) -> None:
-        start = time.perf_counter()
+    def timed_sync(stream) -> None:  # called on the writer thread: its clock is the writer's
+        wall, cpu = time.perf_counter(), time.thread_time()
         durable(stream)
-        synced["n"] += 1
-        synced["s"] += time.perf_counter() - start
+        fsync["n"] += 1
+        fsync["wall"] += time.perf_counter() - wall
+        fsync["cpu"] += time.thread_time() - cpu
 
-    # CPU time on a shared VM varies by up to 2x from run to run: the least of a few is the cost
-    runs = [record(devices, args.seconds, timed_sync) for _ in range(args.repeat)]
-    cpu, wall, path, _ = min(runs, key=lambda r: r[0])
-    nosync = [record(devices, args.seconds, lambda s: s.flush()) for _ in range(args.repeat)]
-    nosync_cpu = min(r[0] for r in nosync)
-    bare_cpu, n = min(bare(path, paced=False) for _ in range(args.repeat))
-    paced_cpu = min(bare(path, paced=True)[0] for _ in range(args.repeat))
-    alone = [devices_alone(devices, args.seconds) for _ in range(args.repeat)]
-    device_cpu, alone_readers = min(a[0] for a in alone), min(a[1] for a in alone)
-    share = cpu / wall
-    print(f"recorder: {n} messages, {path.stat().st_size / 1e6:.1f} MB, {wall:.1f} s wall")
-    print(f"recorder: bare mcap.Writer, tight loop:    {bare_cpu * 1e3:7.1f} ms CPU (baseline)")
+    first = record(devices, args.seconds, lambda s: s.flush())
+    messages = logged(first.path)
     print(
-        f"recorder: bare mcap.Writer, paced:         {paced_cpu * 1e3:7.1f} ms CPU (baseline), "
-        f"{paced_cpu / wall:.2%} of one core"
+        f"recorder: {len(messages)} messages, {first.path.stat().st_size / 1e6:.1f} MB a run; "
+        f"{args.repeat} runs, each figure beside its baseline from the same run"
+    )
+    os.remove(first.path)
+    # at real rates: one recording, then the bare writer on the same schedule, run by run, so
+    # that the host's load, which moves CPU time by up to 2x on this VM, moves both alike
+    at_rate: list[tuple[Recorded, float, float]] = []
+    one_chunk: list[float] = []  # the bare writer with the log's chunk size: one chunk a run
+    for _ in range(args.repeat):
+        synced_before = fsync["cpu"]
+        run = record(devices, args.seconds, timed_sync)
+        os.remove(run.path)
+        at_rate.append((run, fsync["cpu"] - synced_before, bare(messages, FLUSH_INTERVAL_S)))
+        one_chunk.append(bare(messages, FLUSH_INTERVAL_S, CHUNK_SIZE))
+    tight = [(writer_work(devices), bare(messages, 0)) for _ in range(args.repeat * 3)]
+    runs, _, bare_at_rate = zip(*at_rate, strict=True)
+    least = min(runs, key=lambda r: r.own_s)
+    print(
+        f"recorder: Recorder + SessionLogWriter with fsync, devices included: "
+        f"{min(r.process_s for r in runs) * 1e3:.1f} ms CPU in {least.wall_s:.1f} s, "
+        f"{min(r.process_s / r.wall_s for r in runs):.2%} of one core"
     )
     print(
-        f"recorder: Recorder + SessionLogWriter:     {cpu * 1e3:7.1f} ms CPU  "
-        f"ratio {cpu / bare_cpu:5.2f}x tight, {cpu / paced_cpu:5.2f}x paced; "
-        f"{share:.2%} of one core"
+        f"recorder: at real rates: bare mcap.Writer woken every {FLUSH_INTERVAL_S:g} s, its "
+        f"default {MCAP_CHUNK_SIZE >> 20} MiB chunks (baseline) {min(bare_at_rate) * 1e3:.1f} "
+        f"ms; with the log's {CHUNK_SIZE >> 20} MiB, one chunk a run: "
+        f"{min(one_chunk) * 1e3:.1f} ms"
     )
     print(
-        f"recorder: the same without fsync:          {nosync_cpu * 1e3:7.1f} ms CPU  "
-        f"ratio {nosync_cpu / bare_cpu:5.2f}x tight, {nosync_cpu / paced_cpu:5.2f}x paced"
+        f"recorder: at real rates: the recorder's own (writer "
+        f"{least.writer_s * 1e3:.1f} ms + readers {least.readers_s * 1e3:.1f} ms, their "
+        f"devices' reads left out) {least.own_s * 1e3:.1f} ms, "
+        f"{least.own_s / least.wall_s:.2%} of one core"
     )
-    own = cpu - device_cpu
     print(
-        f"recorder: the replaying devices alone:     {device_cpu * 1e3:7.1f} ms CPU; the "
-        f"recorder's own {own * 1e3:.1f} ms is {own / bare_cpu:5.2f}x the tight bare writer, "
-        f"{own / wall:.2%} of one core"
+        "recorder: at real rates, the recorder's own over the bare writer: "
+        f"{ratios([(r.own_s, b) for r, _, b in at_rate])}; without fsync "
+        f"{ratios([(r.own_s - s, b) for r, s, b in at_rate])}; over the one-chunk writer "
+        f"{ratios([(r.own_s, b) for (r, _, _), b in zip(at_rate, one_chunk, strict=True)])}"
     )
-    # the same from each thread's own clock: the harness's main thread and the interpreter's
-    # start-up noise drop out, and the writer's CPU is read exactly
-    for label, measured in (("with fsync", runs), ("without fsync", nosync)):
-        writer = min(r[3]["writer"] for r in measured)
-        readers = min(sum(v for k, v in r[3].items() if k != "writer") for r in measured)
-        own_threads = writer + readers - alone_readers
-        print(
-            f"recorder: by thread, {label}: writer {writer * 1e3:.1f} ms, readers "
-            f"{readers * 1e3:.1f} ms against the devices' own threads' {alone_readers * 1e3:.1f} "
-            f"ms: own {own_threads * 1e3:.1f} ms, {own_threads / bare_cpu:.2f}x the tight bare "
-            "writer"
-        )
-    with_recorder, without = probed(devices, args.seconds)
+    synced = [s for _, s, _ in at_rate]
+    print(
+        f"recorder: fsync: {fsync['n'] // args.repeat} calls a run, "
+        f"{fsync['wall'] / fsync['n'] * 1e3:.2f} ms each; its CPU {min(synced) * 1e3:.1f}-"
+        f"{max(synced) * 1e3:.1f} ms a run, "
+        f"{np.median([s / r.own_s for r, s, _ in at_rate]):.0%} of the recorder's own"
+    )
+    print(
+        f"recorder: in a tight loop: bare mcap.Writer (baseline) "
+        f"{min(b for _, b in tight) * 1e3:.1f} ms; the writer's work (encode, write, a chunk "
+        f"a second) {min(w for w, _ in tight) * 1e3:.1f} ms: {ratios(tight)}"
+    )
+    print(
+        "recorder: across: the recorder's own at real rates over the tight bare writer: "
+        f"{least.own_s / min(b for _, b in tight):.2f}x; the bare writer woken every "
+        f"{FLUSH_INTERVAL_S:g} s over itself in a tight loop: "
+        f"{min(bare_at_rate) / min(b for _, b in tight):.2f}x"
+    )
+    with_recorder, without, device_cpu = probed(devices, args.seconds)
+    print(f"recorder: the replaying devices alone: {device_cpu * 1e3:.1f} ms CPU")
     print(
         "recorder: a thread sleeping 2 ms at a time, how late it wakes beside the recorder: "
         f"{with_recorder}"
     )
     print(f"recorder: the same beside the devices alone (baseline): {without}")
-    print(
-        f"recorder: fsync: {synced['n'] // args.repeat} calls a run, "
-        f"{synced['s'] / synced['n'] * 1e3:.2f} ms each, "
-        f"{(cpu - nosync_cpu) / cpu:.0%} of the recorder's CPU"
-    )
-    for log in [r[2] for r in runs + nosync]:
-        os.remove(log)
 
 
 if __name__ == "__main__":
