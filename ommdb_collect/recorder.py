@@ -1,12 +1,12 @@
 """The recorder: one reader thread per device, a bounded queue each, one writer thread.
 
 A reader only stamps each sample's arrival, queues it and keeps what the live view shows (the
-count, the last sample times, the belt's recent readings); the writer encodes and writes the
-queued samples in one batch a flush (about a second), or sooner when a queue is half full,
-and does everything else a sample needs there: stall checks and the devices' notices. Work
-done in short bursts after every wake-up cost this VM 5-10 times what the same work costs in
-a batch (docs/benchmarks.md, the recorder's own cost). The writer lets the device threads
-run every few messages, so a driver never waits long to stamp a sample.
+count, the last sample times, the light devices' recent readings); the writer encodes and
+writes the queued samples in one batch a flush (about a second), or sooner when a queue is
+half full, and does everything else a sample needs there: stall checks and the devices'
+notices. Work done in short bursts after every wake-up cost this VM 5-10 times what the same
+work costs in a batch (docs/benchmarks.md, the recorder's own cost). The writer lets the
+device threads run every few messages, so a driver never waits long to stamp a sample.
 
 A slow disk fills the queues instead of stalling a device; what a full queue drops is counted,
 shows as a gap in the channel's `sequence`, and is reported as a session event every flush.
