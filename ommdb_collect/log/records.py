@@ -22,8 +22,9 @@ Vector = tuple[float, float, float]
 def encode_json(payload: dict[str, Any]) -> bytes:
     """orjson: half the stdlib's cost on the recorder's writer, where every sample is encoded
     (docs/benchmarks.md). A NaN reading becomes null, which Foxglove parses and the read
-    model reads back as NaN; the stdlib's bare NaN is not JSON."""
-    return orjson.dumps(payload)
+    model reads back as NaN; the stdlib's bare NaN is not JSON. orjson refuses numpy's
+    scalars unless told, and a driver may well hand over a numpy float."""
+    return orjson.dumps(payload, option=orjson.OPT_SERIALIZE_NUMPY)
 
 
 def time_json(ns: int) -> dict[str, int]:

@@ -39,3 +39,16 @@ def test_every_value_reads_back_exactly(record):
         assert payload["calibration"] == record.calibration
     else:
         assert payload == vars(record)
+
+
+def test_numpy_values_from_a_driver_are_written_as_plain_numbers():
+    # planted: orjson without OPT_SERIALIZE_NUMPY refuses numpy.float64, and this fails
+    payload = strict_json(
+        MotorRecord(np.int64(2048), np.float64(12.5), 2100, np.float32(13.0)).encode(0)
+    )
+    assert payload == {
+        "position_ticks": 2048,
+        "position_mm": 12.5,
+        "goal_ticks": 2100,
+        "goal_mm": 13.0,
+    }
