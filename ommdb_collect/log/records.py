@@ -20,7 +20,7 @@ Vector = tuple[float, float, float]
 
 
 def encode_json(payload: dict[str, Any]) -> bytes:
-    """orjson: half the stdlib's cost on the recorder's writer, where every sample is encoded
+    """orjson: 60% of the stdlib's cost on the recorder's writer, where every sample is encoded
     (docs/benchmarks.md). A NaN reading becomes null, which Foxglove parses and the read
     model reads back as NaN; the stdlib's bare NaN is not JSON. orjson refuses numpy's
     scalars unless told, and a driver may well hand over a numpy float."""
