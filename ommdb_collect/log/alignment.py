@@ -16,9 +16,9 @@ stream's stamps are late. A peak below the pair's `MIN_PEAK_R` or at the edge of
 or under 60 s of overlap, is "not measurable": never a pass or a fail on its own.
 
 The picture moves in steps of whole pixels on the fake rig, so the camera's timing lives in
-when each step happens: 15 Hz of frames places a table session within 7 ms, where 5 Hz left
-errors of 15 ms. Camera against belt counts only at r >= 0.975. Where something else moves
-the picture (the lap's sway, the robot breathing in step with the participant), its peaks
+when each step happens: 15 Hz of frames placed 34 unshifted table sessions at -4 to +16 ms
+(mean +4). Camera against belt counts only at r >= 0.975. Where something else moves the
+picture (the lap's sway, the robot breathing in step with the participant), its peaks
 reached r 0.93-0.965 and sat up to 150 ms off on unshifted sessions: the regression cannot
 part two signals that move together. In the lap, the IMU against the camera's shake, whose
 fast motion places the lag within 5 ms at r >= 0.9, measures instead

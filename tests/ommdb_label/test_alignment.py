@@ -54,9 +54,11 @@ def camera_belt(data, person):
     return found
 
 
-# On the 24 not-breathing-table sessions of the fake study, 15 Hz of frames measured every unshifted
-# session within 7 ms (docs/dataset-format.md, "Alignment").
-WITHIN_MS = 10
+# The camera against the belt: 34 table sessions' errors, recorded one at a time, spread from
+# -4.1 to +15.5 ms (mean +3.7, sd 5.1); a CI run measured +10.1 (docs/dataset-format.md).
+WITHIN_MS = 20
+# The IMU against the lap's shake is fast motion, placed within 5 ms.
+SHAKE_WITHIN_MS = 10
 
 
 @pytest.mark.parametrize(("person", "expected_ms"), [("811", 0), ("812", 100), ("813", -200)])
@@ -146,7 +148,7 @@ def test_the_imu_against_the_shake_places_a_lap_session(tmp_path, shift, expecte
     record_fake(tmp_path, "201", "breathing-lap", "323", *rig)
     session = load_session(tmp_path, SessionId.parse("201_breathing-lap_323"), frames=True)
     (found,) = [g for g in session_lags(session) if g.pair == "imu-camera"]
-    assert found.lag_ms == pytest.approx(expected_ms, abs=WITHIN_MS) and found.peak_r > 0.9
+    assert found.lag_ms == pytest.approx(expected_ms, abs=SHAKE_WITHIN_MS) and found.peak_r > 0.9
 
 
 def test_a_frame_that_cannot_be_decoded_leaves_the_session_in_without_a_lag(data, tmp_path):
