@@ -17,7 +17,7 @@ import pytest
 
 from devices.belt import GoDirectBelt
 from devices.clock import ScaledClock
-from devices.fake.camera import FakeCamera
+from devices.fake.camera import BUFFER_COUNT, FakeCamera
 from devices.fake.motor import FakeBodyMotor
 from devices.imu import Bno055Imu
 from devices.simulation.scene import SyntheticScene
@@ -191,7 +191,13 @@ def test_stalls_and_dropouts_leave_the_other_streams_recording(tmp_path):
     """A camera that delivers nothing for 2 s, a belt cable pulled for 3 s, an IMU whose I2C
     fails for 1 s: each is a logged stall or dropout, and the motor records throughout."""
     clock = ScaledClock(speed=10)
-    camera = FakeCamera(clock, SyntheticScene(), lambda _t: (0, 0, 0), stall_s=(2.0, 4.0))
+    # buffers scaled with the speed, as the fake rig gives them. With picamera2's 6, a host
+    # pausing the reader 50 ms just before the stall dropped the frames before it: 2.267 s,
+    # as a loaded full run once measured
+    buffers = BUFFER_COUNT * 10
+    camera = FakeCamera(
+        clock, SyntheticScene(), lambda _t: (0, 0, 0), buffer_count=buffers, stall_s=(2.0, 4.0)
+    )
     camera.open()
     belt = GoDirectBelt(clock, library=FakeGoDirectLibrary([FakeGdxRb(clock, unplug_at=(40, 3.0))]))
     bus = FakeI2C(Bno055Registers(lambda: ((0.1, 0.0, 0.2), (0.0, 0.01, 0.0))))
