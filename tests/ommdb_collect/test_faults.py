@@ -76,7 +76,10 @@ def test_durable_flushes_python_then_fsyncs_the_descriptor(tmp_path, monkeypatch
 
 
 def test_the_recorder_syncs_on_the_flush_interval(tmp_path):
-    clock = ScaledClock(speed=20)
+    """A sync is stamped when it ends, after that flush's drain: a gap is the interval plus
+    the difference of two flushes' work. A 6 ms host pause in one flush at 20x made the gaps
+    1.12 then 0.89 s in CI, so each gap has a work margin, and their mean is held tight."""
+    clock = ScaledClock(speed=10)
     synced: list[int] = []
     with (tmp_path / "s.mcap").open("wb") as f:
         log = SessionLogWriter(f, sync=lambda stream: synced.append(clock.monotonic_ns()))
@@ -87,7 +90,8 @@ def test_the_recorder_syncs_on_the_flush_interval(tmp_path):
     flushes = synced[:-1]  # the last sync is the one `finish` makes
     gaps = [(b - a) / 1e9 for a, b in itertools.pairwise(flushes)]
     assert 9 <= len(synced) <= 12
-    assert all(0.95 <= g <= 1.6 for g in gaps), gaps  # one second of session time apart
+    assert all(0.8 <= g <= 1.6 for g in gaps), gaps  # one second of session time apart
+    assert 0.98 <= sum(gaps) / len(gaps) <= 1.2, gaps
 
 
 # -- disk space -------------------------------------------------------------------------------
