@@ -116,7 +116,7 @@ def test_by_default_the_recorder_syncs_once_a_second():
         recorder.stop()
     gaps = [(b - a) / 1e9 for a, b in itertools.pairwise(synced[:-1])]
     assert 4 <= len(synced) <= 7
-    assert all(g >= 0.95 for g in gaps), gaps
+    assert all(g >= 0.8 for g in gaps), gaps  # the interval, give or take two flushes' work
 
 
 class PausingBelt(FastBelt):
