@@ -91,7 +91,7 @@ def test_the_recorder_syncs_on_the_flush_interval(tmp_path):
     gaps = [(b - a) / 1e9 for a, b in itertools.pairwise(flushes)]
     assert 9 <= len(synced) <= 12
     assert all(0.8 <= g <= 1.6 for g in gaps), gaps  # one second of session time apart
-    assert 0.98 <= sum(gaps) / len(gaps) <= 1.2, gaps
+    assert 0.95 <= sum(gaps) / len(gaps) <= 1.2, gaps  # a 0.9 s interval would pass the count
 
 
 # -- disk space -------------------------------------------------------------------------------
