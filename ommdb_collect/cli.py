@@ -233,7 +233,8 @@ def status(
         print(json.dumps(report.as_dict()))
         return
     table = Table(title=f"study in {data}")
-    for col in ("participant", "recorded", "usable", "incomplete", "retaken", "labeled", "x2"):
+    columns = ("participant", "recorded", "usable", "incomplete", "retaken", "labeled", "x2")
+    for col in (*columns, "on cue"):
         table.add_column(col, justify="left" if col == "participant" else "right")
     for r in report.participants:
         table.add_row(
@@ -244,6 +245,7 @@ def status(
             str(r.retaken),
             str(r.labeled),
             str(r.double_labeled),
+            "-" if r.on_cue_share is None else f"{r.on_cue_share:.0%}",
         )
     out.print(table)
     totals = Table(title="per condition and cadence")

@@ -18,6 +18,7 @@ from devices.fake.motor import FakeBodyMotor
 from devices.fake.shifted import Shifted
 from devices.fake.speaker import FakeSpeaker
 from devices.simulation.belt_artefacts import BeltArtefacts
+from devices.simulation.departures import STYLES
 from devices.simulation.egomotion import LapMotion
 from devices.simulation.participant import Instruction, ParticipantTraits, SimulatedParticipant
 from devices.simulation.scene import SyntheticScene
@@ -71,6 +72,8 @@ class FakeSettings:
     host_chrony: bool = False  # True: track and check this host's real chrony instead
     hard_belt: bool = False  # True: a noisy, drifting, bumped belt on an uneven breather
     shift_ms: dict[str, float] = field(default_factory=dict)  # device: its stamps this late
+    follows_cue: float = 1.0  # the chance that the participant follows the cue
+    off_cue_styles: tuple[str, ...] = STYLES  # how one who does not departs from it
 
 
 def fake_rig(
@@ -85,7 +88,7 @@ def fake_rig(
     settings = settings or FakeSettings()
     person_seed = participant_seed(participant)
     rng = np.random.default_rng(person_seed)
-    traits = ParticipantTraits.sample(rng)
+    traits = ParticipantTraits.sample(rng, settings.follows_cue, settings.off_cue_styles)
     fit = BeltFit(
         baseline_n=float(rng.uniform(2.5, 6.0)),
         gain_n=float(rng.uniform(4.0, 9.0)),
@@ -147,7 +150,8 @@ def fake_rig(
         simulated_clock=simulated,
         description={
             "rig": "fake",
-            "participant_traits": traits.__dict__,
+            "participant_traits": asdict(traits),
+            "off_cue_styles": list(traits.departures.styles),
             "belt_fit": fit.__dict__,
             "session_seed": session_seed,
             "fake": asdict(settings),

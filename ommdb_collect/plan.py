@@ -119,6 +119,7 @@ class Take:
     path: Path
     completed: bool
     usable: bool | None  # the verdict, None when the log has none
+    on_cue_share: float | None = None  # how much of it the participant followed the cue
 
 
 @dataclass(frozen=True)
@@ -159,10 +160,12 @@ def takes_of(data_dir: Path, session: SessionId) -> tuple[Take, ...]:
             with SessionLog(path) as log:
                 meta = log.metadata
             completed = bool(meta and meta.completed)
-            usable = meta.verdict.get("usable") if meta and meta.verdict else None
+            verdict = (meta.verdict if meta else None) or {}
+            usable = verdict.get("usable")
+            share = verdict.get("measures", {}).get("on_cue_share")
         except LogError:
-            completed, usable = False, None  # cut off: `collect recover` it
-        takes.append(Take(path, completed, usable))
+            completed, usable, share = False, None, None  # cut off: `collect recover` it
+        takes.append(Take(path, completed, usable, share))
         take += 1
     return tuple(takes)
 

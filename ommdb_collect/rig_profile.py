@@ -44,6 +44,7 @@ from devices.camera import PiCamera
 from devices.clock import Clock
 from devices.imu import Bno055Imu
 from devices.motor import DynamixelBodyMotor, MotorCalibration
+from devices.simulation.departures import STYLES
 from devices.speaker import AplaySpeaker
 from ommdb_collect.clock_sync import ChronyTracking
 from ommdb_collect.errors import ProfileError
@@ -179,8 +180,20 @@ def fake_settings(path: Path) -> FakeSettings | None:
             for f in fields(FakeSettings)
             if isinstance(f.default, bool)
         }
+        follows = float(o.number("follows_cue", 1.0, 0.0, 1.0))
+        styles = o.remaining.pop("off_cue_styles", list(STYLES))
+        if (
+            not isinstance(styles, list)
+            or not styles
+            or not all(isinstance(v, str) and v in STYLES for v in styles)
+        ):
+            raise ValueError(f"off_cue_styles = {styles!r}: want a list of {', '.join(STYLES)}")
         return FakeSettings(
-            camera_stall_s=stall, shift_ms={k: float(v) for k, v in shift.items()}, **flags
+            camera_stall_s=stall,
+            shift_ms={k: float(v) for k, v in shift.items()},
+            follows_cue=follows,
+            off_cue_styles=tuple(styles),
+            **flags,
         )
 
     return _build(path, "fake", profile["fake"], make)

@@ -26,6 +26,7 @@ class ParticipantRow:
     retaken: int = 0  # sessions with more than one take
     labeled: int = 0
     double_labeled: int = 0
+    on_cue_share: float | None = None  # mean over their usable sessions' verdicts
 
 
 @dataclass
@@ -51,6 +52,7 @@ def study_status(data_dir: Path) -> StudyStatus:
         key=str,
     )
     rows: dict[str, ParticipantRow] = {}
+    shares: dict[str, list[float]] = {}
     recorded: Counter[str] = Counter()
     for base in base_sessions:
         row = rows.setdefault(base.participant, ParticipantRow(base.participant))
@@ -63,6 +65,8 @@ def study_status(data_dir: Path) -> StudyStatus:
         row.recorded += 1
         recorded[f"{base.condition} {base.cadence}"] += 1
         row.usable += complete[-1].usable is not False
+        if complete[-1].on_cue_share is not None:
+            shares.setdefault(base.participant, []).append(complete[-1].on_cue_share)
         kept = SessionId.parse(complete[-1].path.stem)  # the take a release would use
         labels = _annotators(data_dir, kept)
         row.labeled += labels >= 1
@@ -78,6 +82,8 @@ def study_status(data_dir: Path) -> StudyStatus:
             status.missing_from_release.append(
                 f"participant {participant}: no row in {PARTICIPANTS_FILE}"
             )
+    for participant, values in shares.items():
+        rows[participant].on_cue_share = round(sum(values) / len(values), 3)
     status.participants = [rows[p] for p in sorted(rows)]
     planned = _planned(data_dir)
     for key in sorted(set(planned) | set(recorded)):

@@ -6,11 +6,14 @@ The checks:
 - every stream has at least 98% of its nominal rate over the recording (`delivering_window`);
 - no stream stalled for more than 1 s;
 - the clock was synchronised;
-- the belt follows the cues: its slope correlates with the cued direction (+1 inhale,
-  -1 exhale, 0 holds), at the participant's lag (0-1.5 s);
+- the belt shows breathing: power in the breathing band, whatever the participant breathed.
+  How much of the session they followed the cue is measured and reported, never a reason:
+  a participant who breathes off the cue gives data, not a fault (docs/study-day.md);
 - the camera sees breathing: the upper body's vertical motion (`log.signals`) correlates with
   the belt within 1 s of lag, once the robot's own body motion, which moves the camera, is
-  regressed out (paper 6.1: some participants' chests did not move visibly in the frame).
+  taken out (paper 6.1: some participants' chests did not move visibly in the frame).
+Where the evidence cannot settle a check (too few frames, no breathing on the belt to compare
+the camera with), the verdict says `not judged` instead of advising a retake.
 """
 
 from __future__ import annotations
@@ -21,19 +24,16 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from ommdb_collect.log.session import Session
-from ommdb_collect.log.signals import (
-    breathing_motion,
-    lagged_correlations,
-    residual,
-    smooth,
-)
+from ommdb_collect.log.signals import breathing_motion, lagged_correlations, smooth
 from ommdb_collect.log.vocabulary import PHASES
 
 RATE_SHARE = 0.98
 MAX_TRIM_SHARE = 0.05  # of the window, at each end, where no stream delivered
 STALL_S = 1.0
-CUE_R = 0.3  # belt slope against the cued direction
+BREATHING_SWING_N = 0.15  # the belt's breathing-band sd below which it shows no breathing
 CAMERA_R = 0.25  # upper-body motion against the belt
+MIN_CAMERA_S = 20.0  # fewer seconds of frames than this: the camera is not judged
+ON_CUE_SLOPE = 0.35  # a cued move's mean slope (over the belt's 90th percentile) to follow it
 RATED = ("camera", "imu", "motor", "belt")
 DIRECTION = {"inhale": 1.0, "top-hold": 0.0, "exhale": -1.0, "bottom-hold": 0.0}
 
@@ -43,10 +43,17 @@ class Verdict:
     usable: bool
     reasons: list[str] = field(default_factory=list)
     measures: dict[str, float] = field(default_factory=dict)
+    not_judged: list[str] = field(default_factory=list)  # checks the evidence could not settle
 
     @property
     def line(self) -> str:
-        return "usable" if self.usable else "retake advised: " + "; ".join(self.reasons)
+        if not self.usable:
+            return "retake advised: " + "; ".join(self.reasons)
+        notes = []
+        if "on_cue_share" in self.measures:
+            notes.append(f"on the cue for {self.measures['on_cue_share']:.0%} of the session")
+        notes += [f"not judged: {n}" for n in self.not_judged]
+        return "usable" + (f" ({'; '.join(notes)})" if notes else "")
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -73,8 +80,25 @@ def judge(
     window_ns: tuple[int, int],
     synchronised: bool,
 ) -> Verdict:
-    reasons: list[str] = []
-    measures: dict[str, float] = {}
+    verdict = Verdict(True)
+    _judge_rates(verdict, session, nominal_hz, window_ns)
+    for e in session.events:
+        if e.event.kind == "stall" and e.event.fields.get("duration_s", 0) > STALL_S:
+            verdict.reasons.append(
+                f"{e.event.fields['device']} stalled for {e.event.fields['duration_s']:.1f} s"
+            )
+    if not synchronised:
+        verdict.reasons.append("clock not synchronised")
+    breathing = "belt" in session.streams and _judge_belt(verdict, session)
+    if session.frames:
+        _judge_camera(verdict, session, breathing)
+    verdict.usable = not verdict.reasons
+    return verdict
+
+
+def _judge_rates(
+    verdict: Verdict, session: Session, nominal_hz: Mapping[str, float], window_ns: tuple[int, int]
+) -> None:
     rated = [session.streams[n].times_ns for n in RATED if len(session.streams.get(n) or ())]
     start, end = delivering_window(window_ns, rated)
     seconds = (end - start) / 1e9
@@ -83,69 +107,144 @@ def judge(
             continue
         stream = session.streams.get(name)
         share = (len(stream) if stream else 0) / max(nominal_hz[name] * seconds, 1e-9)
-        measures[f"{name}_rate_share"] = round(share, 4)
+        verdict.measures[f"{name}_rate_share"] = round(share, 4)
         if share < RATE_SHARE:
-            reasons.append(f"{name} at {share:.1%} of its {nominal_hz[name]:g} Hz")
-    for e in session.events:
-        if e.event.kind == "stall" and e.event.fields.get("duration_s", 0) > STALL_S:
-            reasons.append(
-                f"{e.event.fields['device']} stalled for {e.event.fields['duration_s']:.1f} s"
-            )
-    if not synchronised:
-        reasons.append("clock not synchronised")
-    belt_ok = "belt" in session.streams
-    if belt_ok and session.cues:
-        r = cue_following(session)
-        measures["belt_cue_r"] = round(r, 3)
-        if r < CUE_R:
-            belt_ok = False  # then the belt is no reference for the camera either
-            reasons.append(
-                f"belt not following the cues (r = {r:.2f}): check the belt is worn and snug "
-                "and the participant hears the chimes"
-            )
-    if session.frames and belt_ok:
-        r = camera_sees_breathing(session)
-        measures["camera_belt_r"] = round(r, 3)
-        if r < CAMERA_R:
-            reasons.append(
-                f"camera does not see breathing motion (r = {r:.2f}): reposition the robot or "
-                "the participant"
-            )
-    return Verdict(not reasons, reasons, measures)
+            verdict.reasons.append(f"{name} at {share:.1%} of its {nominal_hz[name]:g} Hz")
 
 
-def cue_following(session: Session, max_lag_s: float = 1.5) -> float:
-    """The best r of the belt's slope against the cued direction, the belt lagging 0-1.5 s."""
+def _judge_belt(verdict: Verdict, session: Session) -> bool:
+    """Does the belt show breathing? A belt that does is the participant's record, however
+    well they followed the cue: how well is a measure, not a reason to retake."""
+    swing = breathing_swing(session)
+    verdict.measures["belt_breathing_n"] = round(swing, 3)
+    if swing < BREATHING_SWING_N:
+        verdict.reasons.append(
+            f"belt shows no breathing (sd {swing:.2f} N in the breathing band): check the belt "
+            "is worn, snug and switched on"
+        )
+        return False
+    if session.cues:
+        r, lag_s = cue_following(session)
+        verdict.measures["belt_cue_r"] = round(r, 3)
+        verdict.measures["on_cue_share"] = round(on_cue_share(session, lag_s), 3)
+    return True
+
+
+def _judge_camera(verdict: Verdict, session: Session, belt_breathing: bool) -> None:
+    """The camera is judged against the belt, never the cue, so that a participant who
+    breathes off the cue is judged as well as one who follows it."""
+    frames = session.frames or []
+    used = [i for i in range(0, len(frames), 3) if frames[i] is not None]  # as the motion's
+    times = session.streams["camera"].times_ns if "camera" in session.streams else []
+    seconds = (int(times[used[-1]]) - int(times[used[0]])) / 1e9 if len(used) > 1 else 0.0
+    if not belt_breathing:
+        verdict.not_judged.append("camera (no breathing on the belt to compare it with)")
+        return
+    if seconds < MIN_CAMERA_S:
+        verdict.not_judged.append(f"camera ({seconds:.0f} s of frames, under {MIN_CAMERA_S:g})")
+        return
+    r = camera_sees_breathing(session)
+    verdict.measures["camera_belt_r"] = round(r, 3)
+    if r < CAMERA_R:
+        verdict.reasons.append(
+            f"camera does not see breathing motion (r = {r:.2f}): reposition the robot or "
+            "the participant"
+        )
+
+
+def breathing_swing(session: Session) -> float:
+    """The sd of the belt force in the breathing band: smoothed over 0.5 s, less its 15 s
+    trend (a strap settling, a belt's drift)."""
+    belt = session.stream("belt")
+    period_s = _period_s(belt.times_ns)
+    force = belt.column("force_n")
+    band = smooth(force, _odd(0.5 / period_s)) - smooth(force, _odd(15.0 / period_s))
+    return float(np.std(band)) if len(band) > 1 else 0.0
+
+
+def cue_following(session: Session, max_lag_s: float = 1.5) -> tuple[float, float]:
+    """The best r of the belt's slope against the cued direction, and the lag (s) it is at,
+    the belt moving from 1 s before the cue to `max_lag_s` after it."""
     belt = session.stream("belt")
     t = belt.times_ns
-    period_s = float(np.median(np.diff(t))) / 1e9 if len(t) > 1 else 0.05
-    force = smooth(belt.column("force_n"), max(1, round(0.5 / period_s) | 1))
-    slope = np.gradient(force, t / 1e9)
+    period_s = _period_s(t)
+    slope = _slope(belt.column("force_n"), t, period_s)
     codes = session.cue_timeline().at(t)
     cued = codes >= 0
     if cued.sum() < 10:
-        return 0.0
+        return 0.0, 0.0
     direction = np.array([DIRECTION[PHASES[c]] if c >= 0 else 0.0 for c in codes])
-    lags = round(max_lag_s / period_s)
+    early, late = round(1.0 / period_s), round(max_lag_s / period_s)
+    lags = max(early, late)
     # r of slope[i + k] against direction[i]: the belt moves k samples after the cue
-    r = lagged_correlations(slope[cued], direction[cued], lags)
-    return float(r[lags:].max())
+    r = lagged_correlations(slope[cued], direction[cued], lags)[lags - early :]
+    best = int(np.argmax(r))
+    return float(r[best]), (best - early) * period_s
+
+
+def on_cue_share(session: Session, lag_s: float) -> float:
+    """The share of the cued time whose phase the belt shows, at the participant's lag: a
+    cued inhale (exhale) where the force rises (falls) on average, a hold where it stays."""
+    belt = session.stream("belt")
+    t = belt.times_ns
+    slope = _slope(belt.column("force_n"), t, _period_s(t))
+    z = slope / max(float(np.percentile(np.abs(slope), 90)), 1e-12)
+    timeline = session.cue_timeline()
+    followed = total = 0.0
+    lag_ns = round(lag_s * 1e9)
+    for start, end, code in zip(timeline.starts_ns, timeline.ends_ns, timeline.codes, strict=True):
+        inside = (t >= start + lag_ns) & (t < end + lag_ns)
+        if not inside.any():
+            continue
+        direction = DIRECTION[PHASES[code]]
+        mean = float(z[inside].mean())
+        ok = mean * direction >= ON_CUE_SLOPE if direction else abs(mean) < ON_CUE_SLOPE
+        followed += float(end - start) * ok
+        total += float(end - start)
+    return followed / total if total else 0.0
 
 
 def camera_sees_breathing(session: Session, max_lag_s: float = 1.0) -> float:
-    """The best |r| of the upper body's motion against the belt force within `max_lag_s`."""
+    """The best r of the upper body's motion against the belt force within `max_lag_s`,
+    once the robot's own body motion is taken out of the picture's.
+
+    The camera rides on the body, so in a breathing condition the picture moves with the
+    motor, and the participant, who breathes with the robot, moves with it too. Regressing
+    the motor out of both sides (as this once did) takes the shared breathing with it: a clean
+    breathing-lap session read r = 0.23-0.5. So the motion is fitted on the force and the
+    motor together, and only the motor's own part is taken out of the motion: what is left is
+    the participant, seen by the camera, against the belt."""
     camera, belt = session.stream("camera"), session.stream("belt")
     used, motion = breathing_motion(session.frames or [])
     if len(used) < 20:
         return 0.0
     at = camera.times_ns[used]
     force = np.interp(at, belt.times_ns, belt.column("force_n"))
-    regressors = []
-    if "motor" in session.streams:  # the camera rides on the breathing body
+    if "motor" in session.streams:
         motor = session.streams["motor"]
-        regressors.append(np.interp(at, motor.times_ns, motor.column("position_mm")))
-    if regressors:
-        motion, force = residual(motion, *regressors), residual(force, *regressors)
+        body = np.interp(at, motor.times_ns, motor.column("position_mm"))
+        motion = motion - _own_part(motion, force, body)
     step_s = float(np.median(np.diff(at))) / 1e9
     r = lagged_correlations(motion, force, round(max_lag_s / step_s))
-    return float(np.abs(r).max())
+    return float(r.max())
+
+
+def _own_part(y: np.ndarray, x: np.ndarray, nuisance: np.ndarray) -> np.ndarray:
+    """What `nuisance` explains of `y` in a least-squares fit on both `x` and `nuisance`."""
+    if np.ptp(nuisance) == 0:
+        return np.zeros_like(y)
+    design = np.column_stack([x, nuisance, np.ones(len(y))])
+    coefficients, *_ = np.linalg.lstsq(design, y, rcond=None)
+    return coefficients[1] * (nuisance - nuisance.mean())
+
+
+def _slope(force: np.ndarray, t_ns: np.ndarray, period_s: float) -> np.ndarray:
+    return np.gradient(smooth(force, _odd(0.5 / period_s)), t_ns / 1e9)
+
+
+def _period_s(t_ns: np.ndarray) -> float:
+    return float(np.median(np.diff(t_ns))) / 1e9 if len(t_ns) > 1 else 0.05
+
+
+def _odd(n: float) -> int:
+    return max(1, round(n) | 1)

@@ -13,7 +13,7 @@ from ommdb_label.phases import STUDIO_NAMES, Region
 from ommdb_label.segmenter import pre_annotate
 from ommdb_label.studio_config import FROM_NAME, TO_NAME
 
-MODEL_VERSION = "ommdb-belt-fit-segmenter-2"
+MODEL_VERSION = "ommdb-belt-decoder-segmenter-3"
 
 
 def region_results(regions: list[Region]) -> list[dict[str, Any]]:

@@ -16,7 +16,7 @@ import typer
 from ommdb_collect.console import err, new_app, run_app, say
 from ommdb_model import report
 from ommdb_model.errors import ModelInputError
-from ommdb_model.evaluation import predict, scores
+from ommdb_model.evaluation import person_blind, predict, scores
 from ommdb_model.features import Inputs, raw_inputs
 from ommdb_model.flow import release_flows
 from ommdb_model.folds import Fold, folds_of
@@ -64,6 +64,7 @@ def _train_fold(
         scores(
             np.concatenate([s.labels for s in test]),
             np.concatenate([guesses[s.session] for s in test]),
+            person_blind(pick(fold.train), test),
         ),
         trained.best_epoch,
         len(trained.history),
@@ -154,8 +155,9 @@ def _fold_to_disk(
     s = result.scores
     say(
         f"{fold.name}: {len(names)} test sessions, {s.frames} frames: macro F1 "
-        f"{s.macro_f1:.3f} (always hold {s.always_hold:.3f}, random by distribution "
-        f"{s.random_by_distribution:.3f}); best epoch {result.best_epoch} of "
+        f"{s.macro_f1:.3f} (cue + lag {s.cue_lag:.3f}, motor slope {s.motor_slope:.3f}, "
+        f"always hold {s.always_hold:.3f}, random {s.random:.3f}, weighted random "
+        f"{s.weighted_random:.3f}); best epoch {result.best_epoch} of "
         f"{result.epochs}, {result.seconds:.0f} s"
     )
     return result

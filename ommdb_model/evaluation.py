@@ -9,11 +9,13 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from ommdb_label.release.card import macro_f1, naive_baselines
-from ommdb_model.features import IGNORED, Inputs, Scaling
+from ommdb_label.baselines import fit_lag, macro_f1, motor_slope, naive, shifted
+from ommdb_model.features import CUE_TO_THREE, IGNORED, Inputs, Scaling
 from ommdb_model.network import CLASSES, BreathingPhaseNet
 
 CHUNK = 100  # frames per step through the session; the state carries between steps
+ROW_S = 0.1  # the release's grid
+CUE_LAGS = range(round(-1.0 / ROW_S), round(2.0 / ROW_S) + 1)  # cue + lag's search, in rows
 
 
 def session_logits(net: BreathingPhaseNet, scaling: Scaling, session: Inputs) -> np.ndarray:
@@ -39,11 +41,16 @@ class Scores:
     per_class_f1: list[float]  # inhale, hold, exhale
     confusion: np.ndarray  # rows truth, columns prediction
     always_hold: float
-    random_by_distribution: float
+    random: float
+    weighted_random: float
     frames: int
+    cue_lag: float = float("nan")  # the cue shifted by the lag fitted on the training sessions
+    motor_slope: float = float("nan")  # the body's motion, on the breathing conditions' frames
 
 
-def scores(truth: np.ndarray, guess: np.ndarray) -> Scores:
+def scores(truth: np.ndarray, guess: np.ndarray, blind: dict[str, float] | None = None) -> Scores:
+    """The model's scores beside the naive ones, and `blind`: the guesses that read no person
+    (`person_blind`)."""
     keep = truth != IGNORED
     truth, guess = truth[keep], guess[keep]
     confusion = np.zeros((CLASSES, CLASSES), np.int64)
@@ -53,12 +60,38 @@ def scores(truth: np.ndarray, guess: np.ndarray) -> Scores:
         float(2 * confusion[c, c] / (made[c] + meant[c])) if confusion[c, c] else 0.0
         for c in range(CLASSES)
     ]
-    baselines = naive_baselines(truth)
+    baselines = naive(truth)
     return Scores(
         macro_f1(truth, guess),
         per_class,
         confusion,
         baselines["always_hold"],
-        baselines["random_by_distribution"],
+        baselines["random"],
+        baselines["weighted_random"],
         int(keep.sum()),
+        **(blind or {}),
     )
+
+
+def person_blind(train: list[Inputs], test: list[Inputs]) -> dict[str, float]:
+    """Macro F1 on `test` of cue + lag, its lag fitted on `train` alone, and of the motor's
+    slope on the sessions where the body breathes (nan where none does)."""
+    with_cue = [s for s in train if s.cue is not None]
+    lag = fit_lag([(s.labels, s.cue) for s in with_cue], CUE_LAGS)
+    out = {"cue_lag": float("nan"), "motor_slope": float("nan")}
+    scored = [s for s in test if s.cue is not None]
+    if scored:
+        truth = np.concatenate([s.labels for s in scored])
+        guess = np.concatenate([shifted(s.cue, lag) for s in scored])
+        out["cue_lag"] = _f1(truth, guess)
+    breathing = [s for s in test if s.condition.startswith("breathing-")]
+    if breathing:
+        truth = np.concatenate([s.labels for s in breathing])
+        guess = np.concatenate([CUE_TO_THREE[motor_slope(s.motor, ROW_S)] for s in breathing])
+        out["motor_slope"] = _f1(truth, guess)
+    return out
+
+
+def _f1(truth: np.ndarray, guess: np.ndarray) -> float:
+    keep = truth != IGNORED
+    return macro_f1(truth[keep], guess[keep])

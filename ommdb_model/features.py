@@ -10,6 +10,7 @@ import numpy as np
 from ommdb_model.release_data import SessionRows
 
 IGNORED = -1  # the loss and the scores skip rows not labeled inhale, hold or exhale
+CUE_TO_THREE = np.array([0, 1, 2, 1])  # inhale, top hold, exhale, bottom hold -> 3 classes
 
 
 @dataclass(frozen=True)
@@ -19,11 +20,14 @@ class Inputs:
     imu: np.ndarray  # (n, 6)
     motor: np.ndarray  # (n,)
     labels: np.ndarray  # (n,) 0 inhale, 1 hold, 2 exhale, IGNORED
+    cue: np.ndarray | None = None  # (n,) the cued phase in the labels' classes, IGNORED: none
+    condition: str = ""
 
 
 def raw_inputs(rows: SessionRows, flow: np.ndarray) -> Inputs:
     labels = np.where(rows.phase3 >= 0, rows.phase3, IGNORED)
-    return Inputs(rows.session, flow, rows.imu, rows.motor_mm, labels)
+    cue = np.where(rows.cue_phase >= 0, CUE_TO_THREE[np.clip(rows.cue_phase, 0, 3)], IGNORED)
+    return Inputs(rows.session, flow, rows.imu, rows.motor_mm, labels, cue, rows.condition)
 
 
 @dataclass(frozen=True)

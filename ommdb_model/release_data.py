@@ -25,6 +25,7 @@ class SessionRows:
     imu: np.ndarray  # (n, 6): acceleration then angular velocity
     motor_mm: np.ndarray
     phase3: np.ndarray  # 0 inhale, 1 hold, 2 exhale; -2 deviance, -1 unlabeled
+    cue_phase: np.ndarray  # 0 inhale, 1 top hold, 2 exhale, 3 bottom hold; -1 no cue
     belt_force_n: np.ndarray  # shown in the figure, never an input
 
 
@@ -68,7 +69,9 @@ class Release:
         table = pq.read_table(path)
         column = {n: table.column(n).to_numpy() for n in table.column_names}
         missing = [
-            c for c in (*IMU_COLUMNS, "t", "motor_mm", "phase3", "belt_force_n") if c not in column
+            c
+            for c in (*IMU_COLUMNS, "t", "motor_mm", "phase3", "cue_phase", "belt_force_n")
+            if c not in column
         ]
         if missing:
             raise ModelInputError(
@@ -82,6 +85,7 @@ class Release:
             imu=np.stack([column[c] for c in IMU_COLUMNS], axis=1).astype(np.float32),
             motor_mm=column["motor_mm"].astype(np.float32),
             phase3=column["phase3"].astype(np.int64),
+            cue_phase=column["cue_phase"].astype(np.int64),
             belt_force_n=column["belt_force_n"],
         )
 

@@ -37,8 +37,11 @@ class FoldResult:
             "frames": s.frames,
             "macro_f1": s.macro_f1,
             "per_class_f1": dict(zip(NAMES, s.per_class_f1, strict=True)),
+            "cue_lag": s.cue_lag,
+            "motor_slope": s.motor_slope,
             "always_hold": s.always_hold,
-            "random_by_distribution": s.random_by_distribution,
+            "random": s.random,
+            "weighted_random": s.weighted_random,
             "confusion": s.confusion.tolist(),
             "best_epoch": self.best_epoch,
             "epochs": self.epochs,
@@ -51,13 +54,17 @@ def summary(folds: list[FoldResult]) -> dict:
     naive = float(
         max(
             np.mean([f.scores.always_hold for f in folds]),
-            np.mean([f.scores.random_by_distribution for f in folds]),
+            np.mean([f.scores.random for f in folds]),
+            np.mean([f.scores.weighted_random for f in folds]),
         )
     )
+    cue_lag = float(np.mean([f.scores.cue_lag for f in folds]))
     return {
         "mean_macro_f1": mean,
         "best_naive_baseline": naive,
         "ratio_to_best_naive": mean / naive if naive else float("nan"),
+        "mean_cue_lag": cue_lag,
+        "ahead_of_cue_lag": mean - cue_lag,
     }
 
 
@@ -110,23 +117,26 @@ def markdown(run: dict, folds: list[FoldResult]) -> str:
     lines = [
         f"# Reference model on {run['release']} ({run['folds']} folds)",
         "",
-        "| fold | test sessions | frames | macro F1 | inhale | hold | exhale | always hold "
-        "| random | best epoch | seconds |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| fold | test sessions | frames | macro F1 | inhale | hold | exhale | cue + lag "
+        "| motor slope | always hold | random | weighted random | best epoch | seconds |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for f in folds:
         s = f.scores
         lines.append(
             f"| {f.name} | {f.sessions['test']} | {s.frames} | {s.macro_f1:.3f} | "
             + " | ".join(f"{v:.3f}" for v in s.per_class_f1)
-            + f" | {s.always_hold:.3f} | {s.random_by_distribution:.3f} | {f.best_epoch} "
+            + f" | {s.cue_lag:.3f} | {s.motor_slope:.3f} | {s.always_hold:.3f} | {s.random:.3f} "
+            f"| {s.weighted_random:.3f} | {f.best_epoch} "
             f"| {f.seconds:.0f} |"
         )
     total = run["summary"]
     lines += [
         "",
         f"Mean macro F1 {total['mean_macro_f1']:.3f}; best naive baseline "
-        f"{total['best_naive_baseline']:.3f} ({total['ratio_to_best_naive']:.2f}x). "
+        f"{total['best_naive_baseline']:.3f} ({total['ratio_to_best_naive']:.2f}x); "
+        f"cue + lag (the cue shifted by the lag fitted on each fold's training sessions, "
+        f"reading no person) {total['mean_cue_lag']:.3f}. "
         f"Training took {run['train_seconds']:.0f} s on {run['threads']} CPU threads.",
         "",
         "![confusion](confusion.png)",

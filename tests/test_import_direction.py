@@ -16,6 +16,8 @@ def _inside(name: str, package: str) -> bool:
 
 def allowed(importer: str, imported: str) -> bool:
     """May module `importer` import module `imported` (both ours)?"""
+    if importer == "ommdb_label.baselines":  # the model imports it: it must bring nothing
+        return False
     if _inside(importer, "ommdb_collect.log"):
         return _inside(imported, "ommdb_collect.log")
     if _inside(importer, "devices.simulation"):
@@ -38,7 +40,7 @@ def allowed(importer: str, imported: str) -> bool:
         )
     if _inside(importer, "ommdb_model"):  # reads a release's files, not the toolkit's code
         return _inside(imported, "ommdb_model") or imported in (
-            "ommdb_label.release.card",  # the card's naive baselines, computed one way
+            "ommdb_label.baselines",  # the guesses that read no person, computed one way
             "ommdb_collect.console",  # the command lines' one-line errors
         )
     return True

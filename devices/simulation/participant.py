@@ -1,6 +1,7 @@
 """A simulated participant who follows breathing instructions the way people do: late by a
 personal reaction time, to a personal depth, with timing that varies from breath to breath,
-and now and then not at all (a cough, a swallow, a lost count).
+and now and then not at all (a cough, a swallow). Some depart from the cue for stretches of the
+session, in the ways of `departures.py`: their own pace, skipped holds, a lost count.
 
 The participant knows nothing of cadences: it is told to reach a chest level (0 = emptied,
 1 = full) by the end of each instruction, and it keeps the segments it actually breathed, so
@@ -12,11 +13,20 @@ from __future__ import annotations
 import bisect
 import math
 from collections.abc import Sequence
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
 from devices.clock import NS_PER_S
+from devices.simulation.departures import (
+    STYLES,
+    Departures,
+    Step,
+    cued_phases,
+    in_order,
+    restructure,
+    timing_offsets,
+)
 
 RESTING_LEVEL = 0.25
 RESTING_AMPLITUDE = 0.07
@@ -58,16 +68,32 @@ class ParticipantTraits:
     resting_rate_hz: float = 0.25
     depth_sd: float = 0.04  # breath-to-breath spread of the depth
     shallow_rate: float = 0.0  # share of breaths taken at under half the usual depth
+    departures: Departures = field(default_factory=Departures)  # off the cue: departures.py
 
     @classmethod
-    def sample(cls, rng: np.random.Generator) -> ParticipantTraits:
-        return cls(
+    def sample(
+        cls,
+        rng: np.random.Generator,
+        follows_cue: float = 1.0,
+        styles: Sequence[str] = STYLES,
+    ) -> ParticipantTraits:
+        """A person; with probability 1 - `follows_cue`, one who departs from the cue in one
+        or two of `styles`. The departures draw from a child of `rng`, which leaves `rng`
+        where it was: a person who follows keeps the traits they had before departures
+        existed, and so does whatever the caller draws from `rng` next."""
+        traits = cls(
             lag_s=float(rng.uniform(0.2, 0.7)),
             depth=float(rng.uniform(0.7, 1.0)),
             jitter_s=float(rng.uniform(0.05, 0.25)),
             deviance_rate=float(rng.uniform(0.0, 0.06)),
             resting_rate_hz=float(rng.uniform(0.2, 0.3)),
         )
+        if follows_cue >= 1.0:
+            return traits
+        child = rng.spawn(1)[0]
+        if child.random() < follows_cue:
+            return traits
+        return replace(traits, departures=Departures.sample(child, styles))
 
     def harder(self, rng: np.random.Generator) -> ParticipantTraits:
         """The same person breathing as people new to paced breathing do: transitions well
@@ -107,30 +133,36 @@ class SimulatedParticipant:
     def _plan(self, instructions: Sequence[Instruction]) -> list[Segment]:
         rng = np.random.default_rng(self.seed)
         tr = self.traits
-        starts = [
-            max(0.0, ins.start_s + tr.lag_s + rng.normal(0.0, tr.jitter_s)) for ins in instructions
+        phases = cued_phases([i.level for i in instructions])
+        cued = [Step(p, ins.start_s) for p, ins in zip(phases, instructions, strict=True)]
+        offsets = timing_offsets(cued, tr.departures, tr.lag_s)
+        steps = [
+            Step(step.phase, max(0.0, step.start_s + tr.lag_s + off + rng.normal(0.0, tr.jitter_s)))
+            for step, off in zip(cued, offsets, strict=True)
         ]
-        for i in range(1, len(starts)):  # keep order and at least a short phase
-            starts[i] = max(starts[i], starts[i - 1] + 0.3)
-        level, full = RESTING_LEVEL, False
+        steps = in_order(steps)
+        end = instructions[-1].start_s + instructions[-1].duration_s + tr.lag_s if steps else 0.0
+        if tr.departures.styles:
+            departing = np.random.default_rng([self.seed, 1])
+            steps = restructure(steps, end, tr.departures, departing, tr.resting_rate_hz)
+        return self._levels(steps, end, rng)
+
+    def _levels(self, steps: list[Step], end: float, rng: np.random.Generator) -> list[Segment]:
+        """Each step as a segment from the chest level it starts at to the one it reaches."""
+        level = RESTING_LEVEL
         segments = []
-        for i, ins in enumerate(instructions):
-            end = (
-                starts[i + 1]
-                if i + 1 < len(instructions)
-                else ins.start_s + ins.duration_s + tr.lag_s
-            )
-            wants_full = ins.level >= 0.5
-            if wants_full and not full:
-                target, phase = self._breath_in(rng), "inhale"
-            elif full and not wants_full:
-                target, phase = float(np.clip(0.03 + rng.normal(0, 0.02), -0.05, 0.15)), "exhale"
+        for i, step in enumerate(steps):
+            until = steps[i + 1].start_s if i + 1 < len(steps) else end
+            if step.phase == "inhale":
+                target = self._breath_in(rng) * step.depth
+            elif step.phase == "exhale":
+                emptied = float(np.clip(0.03 + rng.normal(0, 0.02), -0.05, 0.15))
+                target = level - step.depth * (level - emptied)
             else:
-                phase = "top-hold" if full else "bottom-hold"
-                target = level + (TOP_LEAK if full else BOTTOM_CREEP)
-            deviant = bool(rng.random() < tr.deviance_rate)
-            segments.append(Segment(starts[i], end, level, target, deviant, phase))
-            level, full = target, wants_full
+                target = level + (TOP_LEAK if step.phase == "top-hold" else BOTTOM_CREEP)
+            deviant = bool(rng.random() < self.traits.deviance_rate)
+            segments.append(Segment(step.start_s, until, level, target, deviant, step.phase))
+            level = target
         last_end = segments[-1].end_s if segments else 0.0
         segments.append(Segment(last_end, last_end + 3.0, level, RESTING_LEVEL, phase="resting"))
         return segments

@@ -80,7 +80,9 @@ def breathing_motion(frames: list[bytes | None], every: int = 3) -> tuple[np.nda
 
 
 def smooth(values: np.ndarray, window: int) -> np.ndarray:
-    """Centred moving average; the ends use the samples they have."""
+    """Centred moving average; the ends use the samples they have. A window longer than
+    the values is cut to them (numpy's "same" would return the window's length)."""
+    window = min(window, len(values) - 1 + len(values) % 2)  # odd, at most len(values)
     if window <= 1 or len(values) == 0:
         return np.asarray(values, dtype=float)
     kernel = np.ones(window)

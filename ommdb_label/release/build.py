@@ -30,7 +30,7 @@ from ommdb_collect.log.session import load_session
 from ommdb_label.agreement import session_agreement
 from ommdb_label.errors import InputError, JpegError
 from ommdb_label.label_store import AnnotatorLabels, session_labels
-from ommdb_label.release.card import card, datasheet, statistics
+from ommdb_label.release.card import BlindInput, card, datasheet, person_blind, statistics
 from ommdb_label.release.croissant import croissant
 from ommdb_label.release.inputs import read_release_toml
 from ommdb_label.release.pseudonyms import age_band, pseudonym
@@ -66,6 +66,9 @@ class _Built:
     kappa: float | None
     video: bool  # False without consent
     phase3: np.ndarray  # for the card's class shares
+    phase4: np.ndarray  # ... and its guesses that read no person: on the cue, cue + lag
+    cue_phase: np.ndarray
+    motor_mm: np.ndarray  # ... motor slope
     hosts: list[str]  # the recording hosts, for the privacy scan
     stalls: list[str]  # streams silent for over STALL_REPORT_S, "device 2.3 s"
     lags: list[Lag]  # alignment measured from the content
@@ -165,6 +168,9 @@ def _one(
         kappa,
         bool(video),
         table.column("phase3").to_numpy().astype(np.int8),
+        table.column("phase4").to_numpy().astype(np.int8),
+        table.column("cue_phase").to_numpy().astype(np.int8),
+        table.column("motor_mm").to_numpy(),
         loaded.hosts_seen,
         [
             f"{e.event.fields.get('device')} {e.event.fields['duration_s']:.1f} s"
@@ -330,6 +336,10 @@ def _shared_files(
         for b in built
     ]
     stats = statistics(session_rows, phase3.astype(int))
+    stats["person_blind"] = person_blind(
+        [BlindInput(b.phase4, b.phase3, b.cue_phase, b.motor_mm, b.condition) for b in built],
+        [str(folds[b.participant]) for b in built],
+    )
     stats["video_sessions"] = sum(1 for b in built if b.video)
     files["README.md"] = card(info, version, stats).encode()
     files["DATASHEET.md"] = datasheet(info, version, stats).encode()

@@ -4,36 +4,18 @@ statistics computed from the release itself, and the paper's naive baselines for
 from __future__ import annotations
 
 from collections import Counter
+from collections.abc import Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
+from ommdb_label.agreement import to_three
+from ommdb_label.baselines import cue_lag, macro_f1, motor_slope, naive
+
+ROW_S = 0.1
+CUE_LAGS = range(round(-1.0 / ROW_S), round(2.0 / ROW_S) + 1)  # cue + lag's search, in rows
+
 CLASSES = ("inhale", "hold", "exhale")
-
-
-def macro_f1(truth: np.ndarray, guess: np.ndarray, classes: int = 3) -> float:
-    scores = []
-    for c in range(classes):
-        tp = np.sum((guess == c) & (truth == c))
-        fp = np.sum((guess == c) & (truth != c))
-        fn = np.sum((guess != c) & (truth == c))
-        scores.append(0.0 if tp == 0 else 2 * tp / (2 * tp + fp + fn))
-    return float(np.mean(scores))
-
-
-def naive_baselines(phase3: np.ndarray, seed: int = 0, runs: int = 10) -> dict[str, float]:
-    """Paper 5.1: always the dominant class, and random draws by the class distribution."""
-    labeled = phase3[phase3 >= 0]
-    if len(labeled) == 0:
-        return {"always_hold": 0.0, "random_by_distribution": 0.0}
-    shares = np.bincount(labeled, minlength=3) / len(labeled)
-    rng = np.random.default_rng(seed)
-    random_f1 = np.mean(
-        [macro_f1(labeled, rng.choice(3, len(labeled), p=shares)) for _ in range(runs)]
-    )
-    return {
-        "always_hold": macro_f1(labeled, np.full(len(labeled), 1)),
-        "random_by_distribution": float(random_f1),
-    }
 
 
 def statistics(sessions: list[dict], phase3: np.ndarray) -> dict:
@@ -49,7 +31,44 @@ def statistics(sessions: list[dict], phase3: np.ndarray) -> dict:
         "shares": shares,
         "deviance_rows": int(np.sum(phase3 == -2)),
         "unlabeled_rows": int(np.sum(phase3 == -1)),
-        "baselines": naive_baselines(phase3),
+        "baselines": naive(phase3),
+    }
+
+
+@dataclass(frozen=True)
+class BlindInput:
+    """One session's columns that the guesses reading no person need."""
+
+    phase4: np.ndarray
+    phase3: np.ndarray
+    cue_phase: np.ndarray
+    motor_mm: np.ndarray
+    condition: str
+
+
+def person_blind(sessions: Sequence[BlindInput], folds: Sequence[str]) -> dict[str, float]:
+    """Macro F1 of cue + lag (each fold's lag fitted on the other folds) and of the motor's
+    slope (breathing conditions), and the share of labeled rows whose phase is the cue's at
+    that lag: how much of the release the participants spent on the cue."""
+    nan = float("nan")
+    if not sessions:
+        return {"cue_lag": nan, "motor_slope": nan, "on_cue_share": nan}
+    lagged = cue_lag([(s.phase4, s.cue_phase) for s in sessions], folds, CUE_LAGS)
+    phase4 = np.concatenate([s.phase4 for s in sessions])
+    guess4 = np.concatenate(lagged)
+    labeled = phase4 >= 0
+    breathing = [s for s in sessions if s.condition.startswith("breathing-")]
+    motor = nan
+    if breathing:
+        truth = np.concatenate([s.phase3 for s in breathing])
+        guess = np.concatenate([to_three(motor_slope(s.motor_mm, ROW_S)) for s in breathing])
+        motor = macro_f1(truth[truth >= 0], guess[truth >= 0])
+    return {
+        "cue_lag": macro_f1(to_three(phase4[labeled]), to_three(guess4[labeled])),
+        "motor_slope": motor,
+        "on_cue_share": float(np.mean(phase4[labeled] == guess4[labeled]))
+        if labeled.any()
+        else nan,
     }
 
 
@@ -113,6 +132,7 @@ def card(info: dict, version: str, stats: dict) -> str:
         for c in conditions
     )
     s, b = stats["shares"], stats["baselines"]
+    blind = stats.get("person_blind") or {}
     video = stats.get("video_sessions", 0)
     return f"""---
 {license_yaml(info)}pretty_name: {info["title"]}
@@ -178,9 +198,14 @@ one = pq.read_table("data/<session>.parquet").to_pandas()
 ## Uses
 
 Training and evaluating models that tell breathing phases from a social robot's own camera
-and motion sensors, on participant-disjoint folds. Naive baselines on these labels (macro F1
-over inhale, hold, exhale): always hold {b["always_hold"]:.2f}, random by the class
-distribution {b["random_by_distribution"]:.2f} (the paper reports 0.15 and 0.34 on its data).
+and motion sensors, on participant-disjoint folds. Guesses that read no person, on these
+labels (macro F1 over inhale, hold, exhale): always hold {b["always_hold"]:.2f}, random
+{b["random"]:.2f}, random weighted by the class distribution {b["weighted_random"]:.2f} (the
+paper reports 0.15, 0.34 and 0.33 on its data); the cue shifted by the lag fitted on the
+other folds {blind.get("cue_lag", float("nan")):.2f}; the robot body's motion read as
+breathing {blind.get("motor_slope", float("nan")):.2f} (breathing conditions). A model that
+reads the participant must beat the last two. The participants' phase was the cue's (at that
+lag) on {blind.get("on_cue_share", float("nan")):.0%} of the labeled rows.
 
 ## Limitations
 

@@ -85,7 +85,7 @@ def test_a_session_that_needs_a_retake_is_offered_one_never_overwritten(tmp_path
     data = tmp_path / "data"
     phase = ("--conditions", "not-breathing-table")
     hidden = tmp_path / "hidden.toml"
-    hidden.write_text("[fake]\nparticipant_in_frame = false\n")
+    hidden.write_text("[fake]\nbelt_worn = false\n")  # a retake at any duration
     first = collect(
         "run",
         "--participant",
@@ -154,6 +154,7 @@ def test_status_counts_sessions_labels_and_what_the_release_would_miss(tmp_path)
     )
     report = json.loads(collect("status", "--data", str(data), "--json").stdout)
     rows = {r["participant"]: r for r in report["participants"]}
+    assert 0.8 <= rows["1"].pop("on_cue_share") <= 1.0  # the fake participant follows the cue
     assert rows["1"] == {
         "participant": "1",
         "recorded": 1,

@@ -64,3 +64,12 @@ def test_correlations_agree_with_numpy_and_are_0_where_a_side_is_flat():
     flat = np.vstack([rows[0], np.full(200, 7.0)])
     assert row_correlations(flat, b)[1] == 0.0 and correlation(b, np.ones(200)) == 0.0
     assert correlation(b[:2], b[:2]) == 0.0  # under 3 samples
+
+
+def test_a_smoothing_window_longer_than_the_values_gives_as_many_values():
+    from ommdb_collect.log.signals import smooth
+
+    values = np.arange(6, dtype=float)
+    assert len(smooth(values, 301)) == 6
+    assert np.allclose(smooth(values, 301), smooth(values, 5))
+    assert list(smooth(np.array([2.0]), 301)) == [2.0]

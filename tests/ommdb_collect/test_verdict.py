@@ -3,6 +3,9 @@ line; a clean fake session is usable."""
 
 from __future__ import annotations
 
+import json
+import re
+
 import pytest
 
 from tests.conftest import REPO_RIGS, record_fake
@@ -26,7 +29,7 @@ def profile(tmp_path, body: str) -> str:
             (),
             "camera does not see breathing motion (r = 0.0",
         ),
-        ("not-breathing-lap", "belt_worn = false", (), "belt not following the cues (r = 0.0"),
+        ("not-breathing-lap", "belt_worn = false", (), "belt shows no breathing (sd 0.0"),
         (
             "not-breathing-table",
             "camera_stall_s = [10.0, 12.0]",
@@ -53,7 +56,7 @@ def test_each_fault_gives_its_reason_and_a_clean_session_is_usable(
     _, metadata, _ = read_raw(data / "raw" / "101" / f"101_{condition}_4444.mcap")
     stored = metadata[-1]["verdict"]
     if reason is None:
-        assert line == "verdict: usable"
+        assert line.startswith("verdict: usable (on the cue for ")
         assert '"usable": true' in stored
     else:
         assert line.startswith("verdict: retake advised: ") and reason in line
@@ -84,3 +87,47 @@ def test_the_rate_window_is_where_the_streams_delivered():
     assert delivering_window(window, all_dead) == (0, 95 * s)  # trimmed 5% at most
     assert delivering_window(window, [np.array([-5 * s, 200 * s])]) == window
     assert delivering_window(window, []) == window
+
+
+def _verdict(data, participant, condition):
+    _, metadata, _ = read_raw(data / "raw" / participant / f"{participant}_{condition}_4444.mcap")
+    return json.loads(metadata[-1]["verdict"])
+
+
+def test_a_participant_off_the_cue_is_usable_and_the_verdict_says_how_much_they_followed(
+    tmp_path,
+):
+    """Clear breathing off the cue is the participant's data, not a fault: usable, with the
+    share on the cue, which is lower than for one who follows it."""
+    data = tmp_path / "data"
+    rig = str(REPO_RIGS / "fake-off-cue.toml")
+    shares = {}
+    for participant, extra in (("101", ()), ("304", ("--rig", rig)), ("302", ("--rig", rig))):
+        done = record_fake(data, participant, "breathing-lap", "4444", "--duration", "60", *extra)
+        line = done.stdout.strip().splitlines()[-1]
+        assert line.startswith("verdict: usable (on the cue for "), line
+        verdict = _verdict(data, participant, "breathing-lap")
+        assert verdict["usable"] and verdict["reasons"] == [] and verdict["not_judged"] == []
+        shares[participant] = verdict["measures"]["on_cue_share"]
+        assert f"{shares[participant]:.0%}" in line
+    assert shares["101"] > 0.9
+    assert shares["302"] < shares["101"] - 0.1 and shares["304"] < shares["101"] - 0.1, shares
+
+
+def test_a_belt_off_advises_a_retake_for_the_belt_and_leaves_the_camera_not_judged(tmp_path):
+    data = tmp_path / "data"
+    rig = ("--rig", profile(tmp_path, "belt_worn = false"))
+    record_fake(data, "101", "breathing-table", "4444", "--duration", "30", *rig)
+    verdict = _verdict(data, "101", "breathing-table")
+    assert len(verdict["reasons"]) == 1 and verdict["reasons"][0].startswith("belt shows no")
+    assert verdict["not_judged"] == ["camera (no breathing on the belt to compare it with)"]
+    assert "on_cue_share" not in verdict["measures"]
+
+
+def test_too_few_frames_leave_the_camera_not_judged_not_retaken(tmp_path):
+    data = tmp_path / "data"
+    done = record_fake(data, "101", "breathing-lap", "4444", "--duration", "8")
+    line = done.stdout.strip().splitlines()[-1]
+    assert line.startswith("verdict: usable (on the cue for ")
+    assert re.search(r"not judged: camera \(1\d s of frames, under 20\)\)$", line), line
+    assert "camera_belt_r" not in _verdict(data, "101", "breathing-lap")["measures"]

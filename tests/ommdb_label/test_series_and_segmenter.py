@@ -10,10 +10,11 @@ from ommdb_collect.log.layout import SessionId, list_sessions
 from ommdb_collect.log.session import load_session
 from ommdb_collect.log.signals import smooth
 from ommdb_label.agreement import discretise
+from ommdb_label.baselines import agreement, shifted
 from ommdb_label.belt_series import belt_series
-from ommdb_label.phases import DEVIANCE, PHASES4, UNLABELED
+from ommdb_label.phases import DEVIANCE, PHASES4, UNLABELED, Region
 from ommdb_label.segmenter import cue_lag, pre_annotate, segment
-from ommdb_label.segmenter_score import agreement, score_session, shifted
+from ommdb_label.segmenter_score import score_session, score_study, session_codes
 from ommdb_label.truth import true_regions
 from tests.conftest import REPO_RIGS, record_fake
 
@@ -140,3 +141,67 @@ def test_shifting_codes():
     codes = np.array([0, 1, 2, 3])
     assert list(shifted(codes, 1)) == [-1, 0, 1, 2]
     assert list(shifted(codes, -2)) == [2, 3, -1, -1]
+
+
+OFF_CUE = [("811", "breathing-lap", "4444"), ("812", "not-breathing-table", "323")]
+OFF_CUE += [("813", "breathing-table", "535"), ("814", "not-breathing-lap", "4444")]
+
+
+@pytest.fixture(scope="module")
+def off_cue(tmp_path_factory):
+    """Participants who depart from the cue, on the harder belt; cue + lag is fitted on the
+    other participants' sessions, as the bench does."""
+    folder = tmp_path_factory.mktemp("off-cue")
+    rig = folder / "hard-off-cue.toml"
+    styles = '["lost-count", "skipped-holds"]'  # the departures that change the phases breathed
+    rig.write_text(f"[fake]\nhard_belt = true\nfollows_cue = 0.0\noff_cue_styles = {styles}\n")
+    data = folder / "data"
+    for participant, condition, cadence in OFF_CUE:
+        record_fake(data, participant, condition, cadence, "--rig", str(rig))
+    return score_study([session_codes(load_session(data, s)) for s in list_sessions(data)])
+
+
+def test_pre_annotations_follow_the_belt_where_the_participant_leaves_the_cue(off_cue):
+    """On the samples where the truth is not the cue at the participant's own lag, the
+    segmenter agrees with the truth by far more than cue + lag: the goal is 10 points, four
+    runs here measured 45-50, and copying the cue's phases (the decoder's prior planted at 30)
+    20. Over whole sessions it stays ahead of the oracle."""
+    assert all(s.styles for s in off_cue) and all(s.off_cue_share > 0.1 for s in off_cue)
+    margin = np.mean([s.segmenter_off - s.cue_lag_off for s in off_cue])
+    assert margin >= 0.35, [(s.session, s.segmenter_off, s.cue_lag_off) for s in off_cue]
+    ahead = [s.segmenter - s.best_shifted_cue for s in off_cue]
+    assert np.mean(ahead) > 0.05 and min(ahead) > -0.01, ahead
+
+
+def test_a_stretch_of_own_breathing_is_read_from_the_belt():
+    """The cue asks 4-4-4-4 throughout; from 16 s to 32 s the person has lost the count and
+    breathes in and out every 4 s with no holds. The segmenter labels that stretch inhale,
+    exhale, inhale, ... (a turn may show as a hold of a few samples) where the cue, at any
+    lag, says otherwise."""
+    t = np.arange(0, 80, 0.05)
+    cue = (t // 4 % 4).astype(int)
+    cycle = ["inhale", "top-hold", "exhale", "bottom-hold"]
+    edges = (
+        [0.0, 4.0, 8.0, 12.0] + [16.0 + 2 * k for k in range(8)] + [32.0 + 4 * k for k in range(13)]
+    )
+    phases = cycle + ["inhale", "exhale"] * 4 + (cycle * 4)[:12]
+    level = {"inhale": (1, 6), "top-hold": (6, 6), "exhale": (6, 1), "bottom-hold": (1, 1)}
+    force = np.ones_like(t)
+    for (a, b), phase in zip(itertools.pairwise(edges), phases, strict=False):
+        inside = (t >= a) & (t < b)
+        lo, hi = level[phase]
+        force[inside] = lo + (hi - lo) * (0.5 - 0.5 * np.cos(np.pi * (t[inside] - a) / (b - a)))
+    force += np.random.default_rng(1).normal(0, 0.05, len(t))
+    regions = segment(t, force, cue)
+    stretch = [r.label for r in regions if r.end_s > 16.5 and r.start_s < 31.5]
+    moves = [label for label in stretch if label in ("inhale", "exhale")]
+    assert moves == ["inhale", "exhale"] * 4, [(r.label, round(r.start_s, 2)) for r in regions]
+    assert all(
+        r.duration_s < 0.5 for r in regions if r.label.endswith("hold") and 17 < r.start_s < 31
+    )
+    truth = discretise(
+        t, [Region(a, b, p) for (a, b), p in zip(itertools.pairwise(edges), phases, strict=False)]
+    )
+    mine = agreement(truth, discretise(t, regions))
+    best_cue = max(agreement(truth, shifted(cue, k)) for k in range(-20, 41))
+    assert mine > 0.93 and mine > best_cue + 0.08, (mine, best_cue)

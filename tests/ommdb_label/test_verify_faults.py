@@ -14,11 +14,11 @@ from sklearn.metrics import f1_score
 
 from ommdb_collect.log.layout import SessionId
 from ommdb_collect.log.session import load_session
+from ommdb_label.baselines import macro_f1, naive
 from ommdb_label.cleaning import Cleaned
 from ommdb_label.label_store import write_labels
 from ommdb_label.phases import DEVIANCE
 from ommdb_label.release.build import build_release
-from ommdb_label.release.card import macro_f1, naive_baselines
 from ommdb_label.release.verify import verify_release
 from ommdb_label.truth import true_regions
 from tests.conftest import record_fake
@@ -171,7 +171,7 @@ def test_macro_f1_and_the_baselines_agree_with_scikit_learn(seed):
         f1_score(truth, guess, average="macro", labels=[0, 1, 2])
     )
     labeled = np.concatenate([truth, [-1, -2, -1]])  # unlabeled and deviance are left out
-    baselines = naive_baselines(labeled)
+    baselines = naive(labeled)
     always = f1_score(
         truth, np.ones_like(truth), average="macro", labels=[0, 1, 2], zero_division=0
     )
@@ -186,7 +186,15 @@ def test_macro_f1_and_the_baselines_agree_with_scikit_learn(seed):
             for _ in range(10)
         ]
     )
-    assert baselines["random_by_distribution"] == pytest.approx(expected)
+    assert baselines["weighted_random"] == pytest.approx(expected)
+    uniform = np.random.default_rng(0)
+    expected = np.mean(
+        [
+            f1_score(truth, uniform.choice(3, len(truth)), average="macro", labels=[0, 1, 2])
+            for _ in range(10)
+        ]
+    )
+    assert baselines["random"] == pytest.approx(expected)
 
 
 def test_a_numeric_id_is_found_where_it_reads_as_an_id_not_as_a_count():
