@@ -13,7 +13,7 @@ Each participant does the 12 sessions of the study (4 conditions x 3 cadences); 
 711 onwards follow the cue, 811 onwards do not. The decoder was tuned on 701-702 and 801-803,
 so none of these.
 
-.venv/bin/python bench/bench_segmenter.py [--participants 4] [--off-cue 4]
+.venv/bin/python bench/bench_segmenter.py [--participants 4] [--off-cue 5]
 """
 
 from __future__ import annotations
@@ -42,7 +42,7 @@ OFF_COLUMNS = ("cue_lag_off", "motor_slope_off", "segmenter_off")
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--participants", type=int, default=4, help="who follow the cue")
-    parser.add_argument("--off-cue", type=int, default=4, help="who depart from it")
+    parser.add_argument("--off-cue", type=int, default=5, help="who depart from it")
     args = parser.parse_args()
     following = [str(711 + i) for i in range(args.participants)]
     departing = [str(811 + i) for i in range(args.off_cue)]

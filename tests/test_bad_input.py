@@ -141,6 +141,22 @@ CASES = [
         write("tmp/bad.toml", "[fake]\ncamera_stall_s = [3]\n"),
     ),
     Case(
+        "run fake profile follows_cue out of range",
+        "collect",
+        ("run", "--rig", "{tmp}/bad.toml", "--yes", "--data", "{data}", *GOOD_RUN),
+        2,
+        "[fake] follows_cue = 1.5: want a number from 0 to 1",
+        write("tmp/bad.toml", "[fake]\nfollows_cue = 1.5\n"),
+    ),
+    Case(
+        "run fake profile unknown off-cue style",
+        "collect",
+        ("run", "--rig", "{tmp}/bad.toml", "--yes", "--data", "{data}", *GOOD_RUN),
+        2,
+        "[fake] off_cue_styles = ['sneezing']: want a list of own-pace, drift, skipped-holds",
+        write("tmp/bad.toml", "[fake]\noff_cue_styles = ['sneezing']\n"),
+    ),
+    Case(
         "run data is a file",
         "collect",
         ("run", "--rig", "fake", "--yes", "--speed", "50", "--data", "{tmp}/file", *GOOD_RUN),

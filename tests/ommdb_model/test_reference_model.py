@@ -203,3 +203,39 @@ def test_the_flow_cache_is_keyed_by_the_video_itself(release, tmp_path):
     name = video.stem
     assert not np.array_equal(first[name], second[name])
     assert all(np.array_equal(first[n], second[n]) for n in first if n != name)
+
+
+def test_the_report_sets_the_guesses_that_read_no_person_beside_the_model(run):
+    """Cue + lag with its lag from the training sessions only, the motor's slope on the
+    breathing conditions' test sessions, and the paper's three naive classifiers."""
+    out, _, done = run
+    folds = [line for line in done.stdout.splitlines() if line.startswith("participant fold")]
+    assert all("cue + lag" in line and "weighted random" in line for line in folds if "F1" in line)
+    results = json.loads((out / "results.json").read_text())
+    for fold in results["fold_results"]:
+        assert 0.0 < fold["cue_lag"] <= 1.0  # fake participants follow the cue, late
+        assert {"always_hold", "random", "weighted_random", "motor_slope"} <= set(fold)
+    assert "cue + lag" in (out / "report.md").read_text()
+    assert results["summary"]["mean_cue_lag"] == pytest.approx(
+        np.mean([f["cue_lag"] for f in results["fold_results"]])
+    )
+
+
+def test_cue_and_lag_is_fitted_on_the_training_sessions_alone():
+    from ommdb_model.evaluation import person_blind
+
+    cue = (np.arange(400) // 40 % 4).astype(int)
+    three = np.array([0, 1, 2, 1])[cue]
+
+    def session(lag: int, condition: str = "not-breathing-table") -> Inputs:
+        labels = np.full(400, IGNORED)
+        labels[lag:] = three[: 400 - lag]
+        base = inputs(400, lag)
+        return Inputs(base.session, base.flow, base.imu, base.motor, labels, three, condition)
+
+    test = session(5)
+    assert person_blind([session(5)], [test])["cue_lag"] == pytest.approx(1.0)
+    assert person_blind([session(15)], [test])["cue_lag"] < 0.85  # the training lag, not 5
+    blind = person_blind([session(5)], [session(5, "breathing-lap")])
+    assert 0 <= blind["motor_slope"] <= 1  # a random body: scored, where the body breathes
+    assert np.isnan(person_blind([session(5)], [test])["motor_slope"])
