@@ -38,7 +38,7 @@ class SessionMetadata:
     clock_synchronised: bool = False
     drops: dict[str, int] = field(default_factory=dict)
     stalls: dict[str, dict[str, float]] = field(default_factory=dict)  # device: count, longest_s
-    verdict: dict[str, Any] = field(default_factory=dict)  # usable, reasons, measures
+    verdict: dict[str, Any] = field(default_factory=dict)  # usable, reasons, measures, not_judged
 
     def to_record(self) -> dict[str, str]:
         out: dict[str, str] = {}
