@@ -23,8 +23,9 @@ from dataclasses import asdict, dataclass, field
 
 import numpy as np
 
+from ommdb_collect.log.alignment import camera_motion
 from ommdb_collect.log.session import Session
-from ommdb_collect.log.signals import breathing_motion, lagged_correlations, smooth
+from ommdb_collect.log.signals import lagged_correlations, smooth
 from ommdb_collect.log.vocabulary import PHASES
 
 RATE_SHARE = 0.98
@@ -206,36 +207,36 @@ def on_cue_share(session: Session, lag_s: float) -> float:
 
 def camera_sees_breathing(session: Session, max_lag_s: float = 1.0) -> float:
     """The best r of the upper body's motion against the belt force within `max_lag_s`,
-    once the robot's own body motion is taken out of the picture's.
+    once what else moves the picture is taken out: the robot's body, on which the camera
+    rides, and in the lap the tilt the IMU measures (`alignment.camera_motion`).
 
-    The camera rides on the body, so in a breathing condition the picture moves with the
-    motor, and the participant, who breathes with the robot, moves with it too. Regressing
-    the motor out of both sides (as this once did) takes the shared breathing with it: a clean
-    breathing-lap session read r = 0.23-0.5. So the motion is fitted on the force and the
-    motor together, and only the motor's own part is taken out of the motion: what is left is
-    the participant, seen by the camera, against the belt."""
-    camera, belt = session.stream("camera"), session.stream("belt")
-    used, motion = breathing_motion(session.frames or [])
-    if len(used) < 20:
+    In a breathing condition the participant breathes with the robot, so the body's motion
+    and the force move together. Regressing the body out of both sides (as this once did)
+    took the shared breathing with it: clean breathing-lap sessions read r = 0.23-0.53. So
+    the motion is fitted on the force and those confounds together, and only the confounds'
+    own parts are taken out of it: what is left is the participant, seen by the camera,
+    against the belt. Without the tilt, the lap's sway alone read r = 0.2 against the belt of
+    a participant out of frame."""
+    camera = camera_motion(session, every=3)
+    if camera is None:
         return 0.0
-    at = camera.times_ns[used]
+    at, motion, confounds = camera
+    belt = session.stream("belt")
     force = np.interp(at, belt.times_ns, belt.column("force_n"))
-    if "motor" in session.streams:
-        motor = session.streams["motor"]
-        body = np.interp(at, motor.times_ns, motor.column("position_mm"))
-        motion = motion - _own_part(motion, force, body)
+    motion = motion - _own_part(motion, force, confounds)
     step_s = float(np.median(np.diff(at))) / 1e9
     r = lagged_correlations(motion, force, round(max_lag_s / step_s))
     return float(r.max())
 
 
-def _own_part(y: np.ndarray, x: np.ndarray, nuisance: np.ndarray) -> np.ndarray:
-    """What `nuisance` explains of `y` in a least-squares fit on both `x` and `nuisance`."""
-    if np.ptp(nuisance) == 0:
+def _own_part(y: np.ndarray, x: np.ndarray, confounds: list[np.ndarray]) -> np.ndarray:
+    """What `confounds` explain of `y` in a least-squares fit on `x` and them together."""
+    moving = [c - c.mean() for c in confounds if np.ptp(c) > 0]
+    if not moving:
         return np.zeros_like(y)
-    design = np.column_stack([x, nuisance, np.ones(len(y))])
+    design = np.column_stack([x, *moving, np.ones(len(y))])
     coefficients, *_ = np.linalg.lstsq(design, y, rcond=None)
-    return coefficients[1] * (nuisance - nuisance.mean())
+    return np.column_stack(moving) @ coefficients[1 : 1 + len(moving)]
 
 
 def _slope(force: np.ndarray, t_ns: np.ndarray, period_s: float) -> np.ndarray:

@@ -25,6 +25,9 @@ INHALE4, TOP_HOLD4, EXHALE4, BOTTOM_HOLD4 = range(4)
 MOTOR_SMOOTHING_S = 0.5
 MOTOR_STILL_MM_S = 0.5  # the body moves 17 mm over 3-5 s: 3-6 mm/s; this is still
 NAIVE_RUNS = 10  # the paper averages its random classifiers over 10 draws
+RELEASE_ROW_S = 0.1  # the release's grid (DESIGN.md 8)
+# cue + lag's search on that grid: from 1 s early to 2 s late, in rows
+RELEASE_LAGS = range(round(-1.0 / RELEASE_ROW_S), round(2.0 / RELEASE_ROW_S) + 1)
 
 
 def macro_f1(truth: np.ndarray, guess: np.ndarray, classes: int = 3) -> float:

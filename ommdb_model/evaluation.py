@@ -9,13 +9,19 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
-from ommdb_label.baselines import fit_lag, macro_f1, motor_slope, naive, shifted
+from ommdb_label.baselines import (
+    RELEASE_LAGS,
+    RELEASE_ROW_S,
+    fit_lag,
+    macro_f1,
+    motor_slope,
+    naive,
+    shifted,
+)
 from ommdb_model.features import CUE_TO_THREE, IGNORED, Inputs, Scaling
 from ommdb_model.network import CLASSES, BreathingPhaseNet
 
 CHUNK = 100  # frames per step through the session; the state carries between steps
-ROW_S = 0.1  # the release's grid
-CUE_LAGS = range(round(-1.0 / ROW_S), round(2.0 / ROW_S) + 1)  # cue + lag's search, in rows
 
 
 def session_logits(net: BreathingPhaseNet, scaling: Scaling, session: Inputs) -> np.ndarray:
@@ -77,7 +83,7 @@ def person_blind(train: list[Inputs], test: list[Inputs]) -> dict[str, float]:
     """Macro F1 on `test` of cue + lag, its lag fitted on `train` alone, and of the motor's
     slope on the sessions where the body breathes (nan where none does)."""
     with_cue = [s for s in train if s.cue is not None]
-    lag = fit_lag([(s.labels, s.cue) for s in with_cue], CUE_LAGS)
+    lag = fit_lag([(s.labels, s.cue) for s in with_cue], RELEASE_LAGS)
     out = {"cue_lag": float("nan"), "motor_slope": float("nan")}
     scored = [s for s in test if s.cue is not None]
     if scored:
@@ -87,7 +93,9 @@ def person_blind(train: list[Inputs], test: list[Inputs]) -> dict[str, float]:
     breathing = [s for s in test if s.condition.startswith("breathing-")]
     if breathing:
         truth = np.concatenate([s.labels for s in breathing])
-        guess = np.concatenate([CUE_TO_THREE[motor_slope(s.motor, ROW_S)] for s in breathing])
+        guess = np.concatenate(
+            [CUE_TO_THREE[motor_slope(s.motor, RELEASE_ROW_S)] for s in breathing]
+        )
         out["motor_slope"] = _f1(truth, guess)
     return out
 

@@ -62,7 +62,7 @@ def session_lags(session: Session) -> list[Lag]:
     """Every pair the session's condition can show; the session needs its frames loaded."""
     lags = []
     try:
-        camera = _camera_motion(session)
+        camera = camera_motion(session)
     except UnreadableFrameError:  # the camera's pairs are not measurable; the others are
         camera = None
     if camera is not None and "belt" in session.streams:
@@ -128,12 +128,15 @@ def lag(
     return Lag(pair, float((taus[best] + offset * STEP_S) * 1e3), float(y1))
 
 
-def _camera_motion(session: Session) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]] | None:
+def camera_motion(
+    session: Session, every: int = FRAMES_EVERY
+) -> tuple[np.ndarray, np.ndarray, list[np.ndarray]] | None:
     """(times, upper-body motion in the picture, what else moves the picture on the robot's
-    clock: the body's position, and in the lap the tilt the IMU integrates)."""
+    clock: the body's position, and in the lap the tilt the IMU integrates), from every
+    `every`-th frame; the verdict uses it too."""
     if not session.frames or "camera" not in session.streams:
         return None
-    used, motion = breathing_motion(session.frames, FRAMES_EVERY)
+    used, motion = breathing_motion(session.frames, every)
     if len(used) < 20:
         return None
     t = session.stream("camera").times_ns[used]

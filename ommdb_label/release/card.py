@@ -10,10 +10,14 @@ from dataclasses import dataclass
 import numpy as np
 
 from ommdb_label.agreement import to_three
-from ommdb_label.baselines import cue_lag, macro_f1, motor_slope, naive
-
-ROW_S = 0.1
-CUE_LAGS = range(round(-1.0 / ROW_S), round(2.0 / ROW_S) + 1)  # cue + lag's search, in rows
+from ommdb_label.baselines import (
+    RELEASE_LAGS,
+    RELEASE_ROW_S,
+    cue_lag,
+    macro_f1,
+    motor_slope,
+    naive,
+)
 
 CLASSES = ("inhale", "hold", "exhale")
 
@@ -53,7 +57,7 @@ def person_blind(sessions: Sequence[BlindInput], folds: Sequence[str]) -> dict[s
     nan = float("nan")
     if not sessions:
         return {"cue_lag": nan, "motor_slope": nan, "on_cue_share": nan}
-    lagged = cue_lag([(s.phase4, s.cue_phase) for s in sessions], folds, CUE_LAGS)
+    lagged = cue_lag([(s.phase4, s.cue_phase) for s in sessions], folds, RELEASE_LAGS)
     phase4 = np.concatenate([s.phase4 for s in sessions])
     guess4 = np.concatenate(lagged)
     labeled = phase4 >= 0
@@ -61,7 +65,9 @@ def person_blind(sessions: Sequence[BlindInput], folds: Sequence[str]) -> dict[s
     motor = nan
     if breathing:
         truth = np.concatenate([s.phase3 for s in breathing])
-        guess = np.concatenate([to_three(motor_slope(s.motor_mm, ROW_S)) for s in breathing])
+        guess = np.concatenate(
+            [to_three(motor_slope(s.motor_mm, RELEASE_ROW_S)) for s in breathing]
+        )
         motor = macro_f1(truth[truth >= 0], guess[truth >= 0])
     return {
         "cue_lag": macro_f1(to_three(phase4[labeled]), to_three(guess4[labeled])),

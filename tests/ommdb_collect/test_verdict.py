@@ -5,9 +5,14 @@ from __future__ import annotations
 
 import json
 import re
+from dataclasses import replace
 
+import numpy as np
 import pytest
 
+from ommdb_collect.log.layout import SessionId
+from ommdb_collect.log.session import load_session
+from ommdb_collect.verdict import judge
 from tests.conftest import REPO_RIGS, record_fake
 from tests.ommdb_collect.mcap_read import read_raw
 
@@ -29,6 +34,12 @@ def profile(tmp_path, body: str) -> str:
             (),
             "camera does not see breathing motion (r = 0.0",
         ),
+        (
+            "breathing-lap",
+            "participant_in_frame = false\nfollows_cue = 0.0",
+            (),
+            "camera does not see breathing motion (r = ",
+        ),  # judged against the belt, not the cue: off the cue and out of frame
         ("not-breathing-lap", "belt_worn = false", (), "belt shows no breathing (sd 0.0"),
         (
             "not-breathing-table",
@@ -44,7 +55,16 @@ def profile(tmp_path, body: str) -> str:
             "clock not synchronised",
         ),
     ],
-    ids=["clean-lap", "clean-table", "out-of-frame", "belt-off", "rate", "stall", "clock"],
+    ids=[
+        "clean-lap",
+        "clean-table",
+        "out-of-frame",
+        "out-of-frame-off-cue",
+        "belt-off",
+        "rate",
+        "stall",
+        "clock",
+    ],
 )
 def test_each_fault_gives_its_reason_and_a_clean_session_is_usable(
     tmp_path, condition, fault, extra, reason
@@ -58,9 +78,13 @@ def test_each_fault_gives_its_reason_and_a_clean_session_is_usable(
     if reason is None:
         assert line.startswith("verdict: usable (on the cue for ")
         assert '"usable": true' in stored
+        # not 0.39-0.53, as when the body's motion was regressed out of the belt too
+        assert json.loads(stored)["measures"]["camera_belt_r"] > 0.6
     else:
         assert line.startswith("verdict: retake advised: ") and reason in line
         assert '"usable": false' in stored and reason in stored
+    if "camera does not see" in (reason or ""):  # the lap's sway alone reads up to 0.15
+        assert json.loads(stored)["measures"]["camera_belt_r"] < 0.2
 
 
 def test_a_shipped_fault_profile_records_its_fault(tmp_path):
@@ -131,3 +155,31 @@ def test_too_few_frames_leave_the_camera_not_judged_not_retaken(tmp_path):
     assert line.startswith("verdict: usable (on the cue for ")
     assert re.search(r"not judged: camera \(1\d s of frames, under 20\)\)$", line), line
     assert "camera_belt_r" not in _verdict(data, "101", "breathing-lap")["measures"]
+
+
+@pytest.fixture(scope="module")
+def follower(tmp_path_factory):
+    data = tmp_path_factory.mktemp("follower") / "data"
+    record_fake(data, "101", "not-breathing-table", "4444", "--duration", "60")
+    return load_session(data, SessionId.parse("101_not-breathing-table_4444"))
+
+
+def with_belt(session, force):
+    belt = session.stream("belt")
+    stream = replace(belt, values=force(session.seconds(belt.times_ns))[:, None])
+    return replace(session, streams={**session.streams, "belt": stream}, frames=None)
+
+
+def test_breathing_at_ones_own_pace_all_session_is_usable_and_a_flat_belt_is_not(follower):
+    """The same session with the belt replaced: a person who never follows the chimes and
+    breathes at 8 breaths a minute throughout (their data: usable, hardly on the cue), and a
+    belt that reads flat (a fault: a belt retake). The cue correlation that the verdict used
+    to judge the belt by reads near 0 for the first too."""
+    own_pace = with_belt(follower, lambda t: 5 + 3 * np.sin(2 * np.pi * t / 7.5))
+    verdict = judge(own_pace, {}, (0, 0), True)
+    assert verdict.usable and verdict.reasons == []
+    assert verdict.measures["on_cue_share"] < 0.5 and verdict.measures["belt_cue_r"] < 0.3
+    following = judge(replace(follower, frames=None), {}, (0, 0), True)
+    assert following.measures["on_cue_share"] > 0.9
+    flat = judge(with_belt(follower, lambda t: 0.3 + 0 * t), {}, (0, 0), True)
+    assert not flat.usable and flat.reasons[0].startswith("belt shows no breathing")
