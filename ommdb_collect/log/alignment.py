@@ -5,7 +5,10 @@ The participant's breathing and the robot's own motion show in several streams a
 their content says how far apart the stamps are.
 
 - **camera against belt**: the upper body's motion in the picture (`signals.breathing_motion`,
-  the verdict's signal, with the robot body's own motion regressed out) against the force;
+  the verdict's signal) against the force, both with what else moves the picture (the robot
+  body, the lap's tilt: `camera_motion`) regressed out: a partial correlation, which places
+  a lag; the verdict, which must judge how well the camera sees, takes only their own parts
+  out of the motion (verdict.py);
 - **IMU against motor**, when the robot breathes: the body's vertical acceleration, as the IMU
   feels it and as the motor's measured positions give it;
 - **IMU against camera**, in the lap: the picture's shake against the IMU's angular velocity.
