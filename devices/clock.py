@@ -3,12 +3,15 @@ real time in tests and at real speed on the robot.
 
 A clock has a monotonic and a realtime reading in nanoseconds (like CLOCK_MONOTONIC and
 CLOCK_REALTIME) and a way to wait until a monotonic instant that a stop event can cut short.
+Threads that wait on a clock are started and joined through it, so that a simulated clock
+(`devices/simulated_time.py`) knows every thread that takes part.
 """
 
 from __future__ import annotations
 
 import threading
 import time
+from collections.abc import Callable
 from typing import Protocol
 
 NS_PER_S = 1_000_000_000
@@ -22,6 +25,27 @@ class Clock(Protocol):
     def sleep_until(self, monotonic_ns: int, stop: threading.Event | None = None) -> bool:
         """Wait until `monotonic_ns`; False when `stop` was set first."""
         ...
+
+    def spawn(self, target: Callable[[], object], name: str) -> threading.Thread:
+        """Start `target` on a daemon thread whose waits this clock knows about."""
+        ...
+
+    def join(self, thread: threading.Thread, timeout_s: float | None = None) -> bool:
+        """Wait for a spawned thread to end; False if it is still running after `timeout_s`."""
+        ...
+
+
+class HostThreads:
+    """Spawn and join for clocks that run by themselves: plain threads."""
+
+    def spawn(self, target: Callable[[], object], name: str) -> threading.Thread:
+        thread = threading.Thread(target=target, name=name, daemon=True)
+        thread.start()
+        return thread
+
+    def join(self, thread: threading.Thread, timeout_s: float | None = None) -> bool:
+        thread.join(timeout_s)
+        return not thread.is_alive()
 
 
 def seconds_to_ns(seconds: float) -> int:
@@ -44,7 +68,7 @@ def realtime_offset_ns(clock: Clock, tries: int = 3) -> int:
     return best
 
 
-class SystemClock:
+class SystemClock(HostThreads):
     """The host's own clocks; realtime is what chrony keeps in sync."""
 
     def monotonic_ns(self) -> int:
@@ -57,7 +81,7 @@ class SystemClock:
         return _wait(lambda: (monotonic_ns - time.monotonic_ns()) / NS_PER_S, stop)
 
 
-class ScaledClock:
+class ScaledClock(HostThreads):
     """Runs `speed` times faster than the host clock from the moment it is made.
 
     Realtime starts at the host's realtime, so logs recorded with it carry plausible dates.
@@ -87,7 +111,7 @@ class ScaledClock:
         )
 
 
-class ManualClock:
+class ManualClock(HostThreads):
     """A clock that moves only when told to or when someone sleeps on it (single-threaded tests).
 
     `sleep_until` jumps straight to the target, so code under test runs instantly while every
