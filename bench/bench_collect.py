@@ -5,8 +5,9 @@
 
 from __future__ import annotations
 
+import contextlib
 import io
-import json
+import os
 import subprocess
 import sys
 import tempfile
@@ -95,59 +96,67 @@ def bench_writer(n: int = 20 * 3600) -> None:
     )
 
 
-def bench_session(speed: float = 50) -> None:
+def record_session(speed: str, folder: str) -> tuple[float, Path]:
+    """One 90 s breathing-lap session from the command line: (wall seconds, its log)."""
+    start = time.perf_counter()
+    subprocess.run(
+        [
+            *(sys.executable, "-m", "ommdb_collect", "run", "--rig", "fake", "--speed", speed),
+            *("--yes", "--condition", "breathing-lap", "--cadence", "4444"),
+            *("--participant", "101", "--data", folder),
+        ],
+        check=True,
+        capture_output=True,
+    )
+    return time.perf_counter() - start, Path(folder) / "raw" / "101" / "101_breathing-lap_4444.mcap"
+
+
+def messages(path: Path) -> list[tuple]:
+    """Every message as the mcap package reads it: topic, sequence, times, payload."""
+    from mcap.reader import make_reader
+
+    with path.open("rb") as f:
+        return [
+            (c.topic, m.sequence, m.log_time, m.publish_time, m.data)
+            for _s, c, m in make_reader(f).iter_messages(log_time_order=False)
+        ]
+
+
+@contextlib.contextmanager
+def cpu_hog(processes: int):
+    """A busy loop on each core, as a loaded CI machine or a second job would be."""
+    hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(processes)]
+    try:
+        yield
+    finally:
+        for h in hogs:
+            h.kill()
+            h.wait()
+
+
+def bench_session() -> None:
+    """A 90 s session (95 s recorded) at 10x, the baseline, against simulated time, idle and
+    under a CPU hog on both cores; simulated time must give the same messages both times."""
     with tempfile.TemporaryDirectory() as tmp:
-        start = time.perf_counter()
-        subprocess.run(
-            [
-                sys.executable,
-                "-m",
-                "ommdb_collect",
-                "run",
-                "--rig",
-                "fake",
-                "--speed",
-                str(speed),
-                "--yes",
-                "--condition",
-                "breathing-lap",
-                "--cadence",
-                "4444",
-                "--participant",
-                "101",
-                "--data",
-                tmp,
-            ],
-            check=True,
-            capture_output=True,
-        )
-        wall = time.perf_counter() - start
-        path = Path(tmp) / "raw" / "101" / "101_breathing-lap_4444.mcap"
-        report = json.loads(
-            subprocess.run(
-                [sys.executable, "-m", "ommdb_collect", "inspect", "--json", str(path)],
-                check=True,
-                capture_output=True,
-                text=True,
-            ).stdout
-        )
+        scaled_s, scaled = record_session("10", f"{tmp}/10x")
+        sim_s, sim = record_session("sim", f"{tmp}/sim")
+        with cpu_hog(os.cpu_count() or 2):
+            loaded_s, loaded = record_session("sim", f"{tmp}/loaded")
+        same = messages(sim) == messages(loaded)
         from ommdb_collect.log.reader import SessionLog
         from ommdb_collect.log.records import CueRecord
 
-        with SessionLog(path) as log:
+        with SessionLog(scaled) as log:
             cues = [CueRecord.from_payload(m.data) for m in log.messages(["/protocol/cue"])]
-        late = [(c.actual_start_ns - c.planned_start_ns) / speed / 1e6 for c in cues]
-    ideal = 95 / speed
+        late = [(c.actual_start_ns - c.planned_start_ns) / 10 / 1e6 for c in cues]
+    print(f"session: 95 s at 10x           wall {scaled_s:5.2f} s (baseline, ideal 9.5 s)")
+    print(f"session: 95 s simulated        wall {sim_s:5.2f} s  ratio {scaled_s / sim_s:5.2f}x")
     print(
-        f"session: 95 s of clock at {speed:g}x: wall {wall:.2f} s, ideal {ideal:.2f} s, "
-        f"ratio {wall / ideal:.2f}x (process start and camera prewarm included)"
+        f"session: 95 s simulated, hogged wall {loaded_s:5.2f} s  ratio "
+        f"{scaled_s / loaded_s:5.2f}x; same messages as idle: {same}"
     )
-    for c in report["channels"]:
-        print(
-            f"session: {c['topic']:<16} {c['count']:5d} msgs {c['mean_rate_hz']:7.2f} Hz "
-            f"largest gap {c['largest_gap_s']:.3f} s"
-        )
-    print(f"session: cue lateness in host ms: median {np.median(late):.2f}, max {np.max(late):.2f}")
+    median, worst = np.median(late), np.max(late)
+    print(f"session: 10x cue lateness in host ms: median {median:.2f}, max {worst:.2f}")
 
 
 if __name__ == "__main__":

@@ -23,7 +23,7 @@ def record(
             subprocess.Popen(
                 [
                     *(sys.executable, "-m", "ommdb_collect", "run", "--rig", rig),
-                    *("--speed", "50", "--yes", "--condition", condition, "--cadence", cadence),
+                    *("--speed", "sim", "--yes", "--condition", condition, "--cadence", cadence),
                     *("--participant", participant, "--data", str(folder), *extra),
                 ],
                 stdout=subprocess.DEVNULL,

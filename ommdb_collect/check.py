@@ -37,19 +37,17 @@ def check_rig(clock: Clock, rig: Rig, seconds: float, max_offset_s: float) -> li
             rows.append(CheckRow("speaker", False, str(e)))
     results: dict[str, CheckRow] = {}
     threads = [
-        threading.Thread(target=_check_device, args=(clock, d, seconds, results), daemon=True)
+        clock.spawn(lambda d=d: _check_device(clock, d, seconds, results), f"check-{d.name}")
         for d in rig.sensors
     ]
     for t in threads:
-        t.start()
-    for t in threads:
-        t.join()
+        clock.join(t)
     return rows + [results[d.name] for d in rig.sensors]
 
 
 def _check_clock(rig: Rig, max_offset_s: float) -> CheckRow:
     try:
-        tracking = rig.simulated_clock.sample() if rig.simulated_clock else read_chrony()
+        tracking = rig.simulated_chrony.sample() if rig.simulated_chrony else read_chrony()
     except ClockError as e:
         if rig.requires_sync:
             return CheckRow("clock", False, str(e))

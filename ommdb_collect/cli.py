@@ -9,38 +9,41 @@ import json
 import math
 import sys
 import threading
-import zlib
+from dataclasses import replace
 from pathlib import Path
-from typing import Annotated, NoReturn
+from typing import Annotated
 
 import typer
 from rich.console import Console
-from rich.live import Live
 from rich.table import Table
 
-from devices.clock import Clock, ScaledClock, SystemClock
 from ommdb_collect.check import check_rig
 from ommdb_collect.clock_sync import DEFAULT_MAX_OFFSET_S
 from ommdb_collect.console import DebugOpt, err, fail, new_app, out, run_app, say, set_debug
-from ommdb_collect.fake_rig import FakeSettings, fake_rig
+from ommdb_collect.errors import UsageError
 from ommdb_collect.inspect import inspect_log
 from ommdb_collect.log.layout import SessionId
 from ommdb_collect.log.reader import SessionLog
 from ommdb_collect.log.recover import recover as recover_log
 from ommdb_collect.log.session import read_session
 from ommdb_collect.log_files import check_host, check_participant
-from ommdb_collect.operator_keys import OperatorMarks
 from ommdb_collect.plan import next_session, parse_conditions, plan_for, plan_status
 from ommdb_collect.plots import plot_session
-from ommdb_collect.progress import progress_view
+from ommdb_collect.progress import live_view
 from ommdb_collect.rig import Rig
-from ommdb_collect.rig_profile import fake_settings, load_rig
-from ommdb_collect.run import RunResult, prepare_rig, record_session, run_session
-from ommdb_collect.signals import stop_on_signals
+from ommdb_collect.rig_choice import check_clock, choose_clock, choose_rig, parse_speed
+from ommdb_collect.run import (
+    RunResult,
+    SessionInputs,
+    prepare_rig,
+    record_session,
+    run_session,
+)
 from ommdb_collect.status import study_status
+from ommdb_collect.stop_signals import stop_on_signals
 from protocols.cadence import DEFAULT_BRIEF_HOLD_S, parse_cadence
 from protocols.conditions import Condition, parse_condition
-from protocols.runner import ProtocolRunner, ProtocolSettings, placement_instruction
+from protocols.runner import ProtocolSettings, placement_instruction
 
 app = new_app("Record OMMDB deep-breathing sessions on the Ommie robot.")
 
@@ -50,117 +53,83 @@ def root(debug: DebugOpt = False) -> None:
     set_debug(debug)
 
 
-def usage(message: str) -> NoReturn:
-    fail(message, code=2)
-
-
 MAX_DURATION_S = 3600.0
-MAX_SPEED = 1000.0
 
 
 def _in_range(option: str, value: float, low: float, high: float, unit: str) -> None:
     """Reject nan, inf, and values outside (low, high]."""
     if not (math.isfinite(value) and low < value <= high):
-        usage(f"{option} must be more than {low:g} and at most {high:g} {unit}, got {value}")
+        raise UsageError(
+            f"{option} must be more than {low:g} and at most {high:g} {unit}, got {value}"
+        )
+
+
+# The options `run` and `record` share, and those only `run` takes.
+ParticipantOpt = Annotated[str, typer.Option(help="participant id, e.g. 101")]
+ConditionOpt = Annotated[
+    str | None,
+    typer.Option(help="not-breathing-table | not-breathing-lap | breathing-table | breathing-lap"),
+]
+CadenceOpt = Annotated[str | None, typer.Option(help="323 | 4444 | 535")]
+NextOpt = Annotated[
+    bool, typer.Option("--next", help="the participant's next planned session (collect plan)")
+]
+ConditionsOpt = Annotated[
+    str | None, typer.Option(help="with --next: the plan's conditions, comma-separated")
+]
+RigOpt = Annotated[str, typer.Option(help="'fake' (the simulated robot) or a rig profile")]
+DataOpt = Annotated[Path, typer.Option(help="data folder; logs go to DATA/raw/<participant>/")]
+DurationOpt = Annotated[float, typer.Option(help="seconds of breathing")]
+SpeedOpt = Annotated[
+    str,
+    typer.Option(
+        help="fake rig only: run its clock this many times faster, or 'sim' for simulated "
+        "time (as fast as the host computes, the same every run)"
+    ),
+]
+BriefHoldOpt = Annotated[
+    float, typer.Option(help="seconds of the brief bottom hold of 323 and 535")
+]
+YesOpt = Annotated[bool, typer.Option("--yes", help="skip the placement prompt")]
+UnsyncedOpt = Annotated[
+    bool, typer.Option("--allow-unsynced", help="record even if chrony is not synchronised")
+]
+MaxOffsetOpt = Annotated[float, typer.Option(help="largest clock offset accepted")]
+MAX_OFFSET_MS = DEFAULT_MAX_OFFSET_S * 1e3
 
 
 @app.command()
 def run(
-    participant: Annotated[str, typer.Option(help="participant id, e.g. 101")],
-    condition: Annotated[
-        str | None,
-        typer.Option(
-            help="not-breathing-table | not-breathing-lap | breathing-table | breathing-lap"
-        ),
-    ] = None,
-    cadence: Annotated[str | None, typer.Option(help="323 | 4444 | 535")] = None,
-    next_: Annotated[
-        bool, typer.Option("--next", help="the participant's next planned session (collect plan)")
-    ] = False,
-    conditions: Annotated[
-        str | None, typer.Option(help="with --next: the plan's conditions, comma-separated")
-    ] = None,
-    rig: Annotated[
-        str, typer.Option(help="'fake' (the simulated robot) or a rig profile")
-    ] = "fake",
-    data: Annotated[
-        Path, typer.Option(help="data folder; logs go to DATA/raw/<participant>/")
-    ] = Path("data"),
-    duration: Annotated[float, typer.Option(help="seconds of breathing")] = 90.0,
-    speed: Annotated[
-        float, typer.Option(help="fake rig only: run its clock this many times faster")
-    ] = 1.0,
-    brief_hold: Annotated[
-        float, typer.Option(help="seconds of the brief bottom hold of 323 and 535")
-    ] = DEFAULT_BRIEF_HOLD_S,
-    yes: Annotated[bool, typer.Option("--yes", help="skip the placement prompt")] = False,
-    allow_unsynced: Annotated[
-        bool, typer.Option("--allow-unsynced", help="record even if chrony is not synchronised")
-    ] = False,
-    max_offset_ms: Annotated[
-        float, typer.Option(help="largest clock offset accepted")
-    ] = DEFAULT_MAX_OFFSET_S * 1e3,
+    participant: ParticipantOpt,
+    condition: ConditionOpt = None,
+    cadence: CadenceOpt = None,
+    next_: NextOpt = False,
+    conditions: ConditionsOpt = None,
+    rig: RigOpt = "fake",
+    data: DataOpt = Path("data"),
+    duration: DurationOpt = 90.0,
+    speed: SpeedOpt = "1",
+    brief_hold: BriefHoldOpt = DEFAULT_BRIEF_HOLD_S,
+    yes: YesOpt = False,
+    allow_unsynced: UnsyncedOpt = False,
+    max_offset_ms: MaxOffsetOpt = MAX_OFFSET_MS,
 ) -> None:
     """Run the protocol for one session and record every stream to an MCAP log."""
     check_participant(participant)
     if next_:
         condition, cadence = _next_planned(data, participant, conditions)
-    for option, value in (("--condition", condition), ("--cadence", cadence)):
-        if value is None:
-            usage(f"Missing option '{option}' (or --next, the plan's next session)")
-    cond = parse_condition(condition)
-    cad = parse_cadence(cadence, brief_hold)
-    _in_range("--duration", duration, 0, MAX_DURATION_S, "seconds")
-    _in_range("--speed", speed, 0, MAX_SPEED, "times real time")
-    _in_range("--max-offset-ms", max_offset_ms, 0, 1000, "ms")
-    clock = _clock(rig, speed)
-    stop = threading.Event()
-    the_rig = _rig(rig, clock, cond, participant, f"{participant}_{condition}_{cadence}", stop)
-    settings = ProtocolSettings(cond, cad, duration)
-    synced = _prepare(the_rig, allow_unsynced, max_offset_ms)
+    settings = _protocol_settings(condition, cadence, brief_hold, duration)
+    seed_id = f"{participant}_{condition}_{cadence}"
+    inputs = _inputs(rig, speed, seed_id, settings.condition, participant, data)
+    synced = _prepare(inputs.rig, allow_unsynced, max_offset_ms)
     if not yes:
-        typer.prompt(placement_instruction(cond), default="", show_default=False, prompt_suffix=" ")
-    live: Live | None = None
-
-    marks: OperatorMarks | None = None
-
-    def on_start(result: RunResult, runner: ProtocolRunner) -> None:
-        nonlocal live, marks
-        if out.is_terminal:
-            live = Live(
-                get_renderable=lambda: progress_view(clock, runner, result.recorder),
-                console=out,
-                refresh_per_second=4,
-            )
-            live.start()
-            started = clock.monotonic_ns()
-            marks = OperatorMarks(
-                result.recorder.event,
-                lambda: (clock.monotonic_ns() - started) / 1e9,
-                sys.stdin.fileno() if sys.stdin.isatty() else None,
-            )
-            marks.start()
-
-    try:
-        with stop_on_signals(stop) as stop_reason:
-            say(f"opening the {the_rig.name} rig's devices", err)  # a Ctrl+C now is handled
-            result = run_session(
-                clock,
-                the_rig,
-                settings,
-                participant,
-                data,
-                stop,
-                stop_reason,
-                synced,
-                speed,
-                on_start,
-            )
-    finally:
-        if marks is not None:
-            marks.stop()
-        if live is not None:
-            live.stop()
+        typer.prompt(
+            placement_instruction(settings.condition), "", show_default=False, prompt_suffix=" "
+        )
+    with stop_on_signals(inputs.stop) as stop_reason, live_view(inputs.clock, out) as on_start:
+        say(f"opening the {inputs.rig.name} rig's devices", err)  # a Ctrl+C now is handled
+        ready = replace(inputs, stop_reason=stop_reason, synchronised=synced)
+        result = run_session(ready, settings, participant, on_start)
     _summary(result)
     if result.verdict is not None:
         say(f"verdict: {result.verdict.line}")
@@ -168,6 +137,17 @@ def run(
         fail(
             f"session {result.session} incomplete ({result.end_reason}); log kept at {result.path}"
         )
+
+
+def _protocol_settings(
+    condition: str | None, cadence: str | None, brief_hold: float, duration: float
+) -> ProtocolSettings:
+    for option, value in (("--condition", condition), ("--cadence", cadence)):
+        if value is None:
+            raise UsageError(f"Missing option '{option}' (or --next, the plan's next session)")
+    cond, cad = parse_condition(condition), parse_cadence(cadence, brief_hold)
+    _in_range("--duration", duration, 0, MAX_DURATION_S, "seconds")
+    return ProtocolSettings(cond, cad, duration)
 
 
 def _next_planned(data: Path, participant: str, conditions: str | None) -> tuple[str, str]:
@@ -259,40 +239,20 @@ def status(
         say(f"  {line}")
 
 
-def _fake(rig: str) -> FakeSettings | None:
-    """The fake rig's settings for `fake` or a `[fake]` profile; None for a real rig."""
-    if rig == "fake":
-        return FakeSettings()
-    path = Path(rig)
-    if path.suffix != ".toml" and not path.exists():
-        usage(f"unknown rig {rig!r}; use 'fake' or a rig profile (.toml), see docs/pi-setup.md")
-    return fake_settings(path)
-
-
-def _clock(rig: str, speed: float) -> Clock:
-    if speed != 1 and _fake(rig) is None:
-        usage("--speed works only with a fake rig (--rig fake, or a profile with [fake])")
-    return ScaledClock(speed) if speed != 1 else SystemClock()
-
-
-def _rig(
-    rig: str,
-    clock: Clock,
-    condition: Condition,
-    participant: str,
-    seed_text: str,
-    stop: threading.Event,
-) -> Rig:
-    """`fake`, a fake profile or a rig profile; one that cannot be used is a usage error."""
-    settings = _fake(rig)
-    if settings is None:
-        return load_rig(Path(rig), clock)
-    seed = zlib.crc32(seed_text.encode())
-    return fake_rig(clock, condition, participant, seed, stop, settings)
+def _inputs(
+    rig: str, speed: str, session_id: str, condition: Condition, participant: str, data: Path
+) -> SessionInputs:
+    """The clock and rig a session records on, and its stop request (set by signals)."""
+    pace = parse_speed(speed)
+    clock = choose_clock(rig, pace, session_id)
+    stop = threading.Event()
+    the_rig = choose_rig(rig, clock, condition, participant, session_id, stop)
+    return SessionInputs(clock, the_rig, data, stop, lambda: "stopped", False, pace)
 
 
 def _prepare(rig: Rig, allow_unsynced: bool, max_offset_ms: float) -> bool:
     """The clock check both `run` and `record` make, and the rig's warnings shown."""
+    _in_range("--max-offset-ms", max_offset_ms, 0, 1000, "ms")
     synced = prepare_rig(rig, allow_unsynced, max_offset_ms / 1e3)
     for w in rig.warnings:
         say(f"warning: {w}", err)
@@ -321,24 +281,12 @@ def inspect(
         report = inspect_log(log)
     if plot is not None:
         if plot.exists():
-            usage(f"{plot} exists; nothing is overwritten, choose another --plot")
+            raise UsageError(f"{plot} exists; nothing is overwritten, choose another --plot")
         plot_session(read_session([file]), plot)
     if as_json:
         print(json.dumps(report, indent=2))
         return
-    table = Table(title=str(file))
-    for col in ("channel", "count", "rate Hz", "largest gap s", "seq gaps", "span s"):
-        table.add_column(col, justify="left" if col == "channel" else "right")
-    for c in report["channels"]:
-        table.add_row(
-            c["topic"],
-            str(c["count"]),
-            f"{c['mean_rate_hz']:.2f}",
-            f"{c['largest_gap_s']:.3f}",
-            str(c["sequence_gaps"]),
-            f"{c['span_s']:.2f}",
-        )
-    say(table)
+    say(_channel_table(str(file), report["channels"]))
     stalls = report["stalls"]
     say(
         "stalls: " + (", ".join(f"{s['device']} {s['duration_s']:.2f} s" for s in stalls) or "none")
@@ -353,19 +301,33 @@ def inspect(
     out.print(md)
 
 
+def _channel_table(title: str, channels: list[dict]) -> Table:
+    table = Table(title=title)
+    for col in ("channel", "count", "rate Hz", "largest gap s", "seq gaps", "span s"):
+        table.add_column(col, justify="left" if col == "channel" else "right")
+    for c in channels:
+        table.add_row(
+            c["topic"],
+            str(c["count"]),
+            f"{c['mean_rate_hz']:.2f}",
+            f"{c['largest_gap_s']:.3f}",
+            str(c["sequence_gaps"]),
+            f"{c['span_s']:.2f}",
+        )
+    return table
+
+
 @app.command()
 def check(
     rig: Annotated[str, typer.Option(help="'fake' or a rig profile (.toml)")] = "fake",
     seconds: Annotated[float, typer.Option(help="how long to read each device")] = 3.0,
-    max_offset_ms: Annotated[
-        float, typer.Option(help="largest clock offset accepted")
-    ] = DEFAULT_MAX_OFFSET_S * 1e3,
+    max_offset_ms: MaxOffsetOpt = MAX_OFFSET_MS,
 ) -> None:
     """Open each device, read for a few seconds, compare rates, check the clock."""
     _in_range("--seconds", seconds, 0, 60, "s")
     _in_range("--max-offset-ms", max_offset_ms, 0, 1000, "ms")
-    clock = SystemClock()
-    the_rig = _rig(
+    clock = check_clock(rig)
+    the_rig = choose_rig(
         rig, clock, parse_condition("breathing-table"), "check", "check", threading.Event()
     )
     rows = check_rig(clock, the_rig, seconds, max_offset_ms / 1e3)
@@ -399,26 +361,21 @@ def record(
     duration: Annotated[float, typer.Option(help="seconds to record")],
     data: Annotated[Path, typer.Option(help="data folder")] = Path("data"),
     host: Annotated[str | None, typer.Option(help="host name in the file name")] = None,
-    speed: Annotated[float, typer.Option(help="fake rig only: clock speed")] = 1.0,
-    allow_unsynced: Annotated[bool, typer.Option("--allow-unsynced")] = False,
-    max_offset_ms: Annotated[float, typer.Option()] = DEFAULT_MAX_OFFSET_S * 1e3,
+    speed: SpeedOpt = "1",
+    allow_unsynced: UnsyncedOpt = False,
+    max_offset_ms: MaxOffsetOpt = MAX_OFFSET_MS,
 ) -> None:
     """Record a rig with no protocol for an existing session: a second host, e.g. the belt."""
     session = SessionId.parse(session_id)
     if host is not None:
         check_host(host)
     _in_range("--duration", duration, 0, MAX_DURATION_S, "seconds")
-    _in_range("--speed", speed, 0, MAX_SPEED, "times real time")
-    clock = _clock(rig, speed)
-    stop = threading.Event()
-    the_rig = _rig(
-        rig, clock, parse_condition(session.condition), session.participant, session_id, stop
-    )
-    synced = _prepare(the_rig, allow_unsynced, max_offset_ms)
-    with stop_on_signals(stop) as stop_reason:
-        result = record_session(
-            clock, the_rig, session, duration, data, stop, stop_reason, synced, host
-        )
+    condition = parse_condition(session.condition)
+    inputs = _inputs(rig, speed, session_id, condition, session.participant, data)
+    synced = _prepare(inputs.rig, allow_unsynced, max_offset_ms)
+    with stop_on_signals(inputs.stop) as stop_reason:
+        ready = replace(inputs, stop_reason=stop_reason, synchronised=synced)
+        result = record_session(ready, session, duration, host)
     _summary(result)
     if not result.completed:
         fail(f"recording {result.path} incomplete ({result.end_reason})")

@@ -47,10 +47,11 @@ def say_error(console: Console, message: str) -> None:
     say(f"error: {message}", console)
 
 
-def fail(message: str, code: int = 1) -> NoReturn:
-    """One line on stderr and exit `code`: 1 the work failed, 2 bad usage (DESIGN.md 9)."""
+def fail(message: str) -> NoReturn:
+    """One line on stderr and exit 1: the work failed (DESIGN.md 9). Bad usage raises its
+    package's usage error instead (`UsageError`, `LabelUsageError`), which exits 2."""
     say_error(err, message)
-    raise typer.Exit(code)
+    raise typer.Exit(1)
 
 
 def run_app(

@@ -24,6 +24,7 @@ from devices.simulation.participant import Instruction, ParticipantTraits, Simul
 from devices.simulation.scene import SyntheticScene
 from devices.simulation.world import BeltFit, SimulatedWorld
 from ommdb_collect.clock_sync import ChronyTracking, SimulatedTracking
+from ommdb_collect.fake_faults import ProcessFaults, arm
 from ommdb_collect.rig import Rig
 from protocols.cadence import Phase
 from protocols.conditions import Condition, Placement
@@ -74,6 +75,7 @@ class FakeSettings:
     shift_ms: dict[str, float] = field(default_factory=dict)  # device: its stamps this late
     follows_cue: float = 1.0  # the chance that the participant follows the cue
     off_cue_styles: tuple[str, ...] = STYLES  # how one who does not departs from it
+    faults: ProcessFaults = field(default_factory=ProcessFaults)  # a signal or kill at a time
 
 
 def fake_rig(
@@ -140,14 +142,17 @@ def fake_rig(
     else:
         simulated = SimulatedTracking(clock, session_seed + 6, settings.clock_synchronised)
         sensors.append(simulated)
+    faults = settings.faults
+    on_open = [lambda: arm(clock, faults, interrupt)] if faults.any and interrupt else []
     return Rig(
         name="fake",
+        on_open=on_open,
         sensors=sensors,
         speaker=FakeSpeaker(clock),
         body=motor,
         requires_sync=False,
         world=SimulatedParticipantLink(person),
-        simulated_clock=simulated,
+        simulated_chrony=simulated,
         description={
             "rig": "fake",
             "participant_traits": asdict(traits),

@@ -1,21 +1,50 @@
 """The live view of `collect run`, readable at 80 columns: where the protocol is, how each
 stream keeps up right now (rate over the last 2 s, age of its last sample, drops, stalls),
 the clock's offset, and the belt's last 20 s above the cued phases, so the operator sees the
-breathing follow the chimes. A stale stream turns red before the mean rate would show it."""
+breathing follow the chimes. A stale stream turns red before the mean rate would show it.
+
+Once the end chime has played, or the recording stops, the view stays as it was: the devices
+then stop one by one, and a view still drawn would mark every stream stale just as the
+session went well."""
 
 from __future__ import annotations
 
-from rich.console import Group
+import sys
+from collections.abc import Callable, Iterator
+from contextlib import contextmanager
+
+from rich.console import Console, Group
+from rich.live import Live
 from rich.table import Table
 from rich.text import Text
 
 from devices.clock import Clock
+from ommdb_collect.operator_keys import OperatorMarks
 from ommdb_collect.recorder import HISTORY_S, Recorder
+from ommdb_collect.run import RunResult
 from protocols.runner import ProtocolRunner
+
+OnStart = Callable[[RunResult, ProtocolRunner], None]
 
 STRIP_COLUMNS = 60
 BLOCKS = " ▁▂▃▄▅▆▇█"
 CUE_MARKS = {"inhale": "i", "top-hold": "‾", "exhale": "e", "bottom-hold": "_"}
+
+
+class LiveView:
+    """The view's renderable: drawn afresh while the session runs, frozen once it ends."""
+
+    def __init__(self, clock: Clock, runner: ProtocolRunner, recorder: Recorder) -> None:
+        self.clock, self.runner, self.recorder = clock, runner, recorder
+        self.frozen: Group | None = None
+
+    def __call__(self) -> Group:
+        if self.frozen is not None:
+            return self.frozen
+        view = progress_view(self.clock, self.runner, self.recorder)
+        if self.runner.state.phase == "finished" or self.recorder.stopping:
+            self.frozen = view
+        return view
 
 
 def progress_view(clock: Clock, runner: ProtocolRunner, recorder: Recorder) -> Group:
@@ -104,3 +133,34 @@ def _cue_mark(recorder: Recorder, at_ns: int) -> str:
     if current is cues[-1] and at_ns >= current.actual_start_ns + current.planned_duration_s * 1e9:
         return " "
     return CUE_MARKS[current.phase.value]
+
+
+@contextmanager
+def live_view(clock: Clock, console: Console) -> Iterator[OnStart]:
+    """The live view and the operator's keys while a session runs, on a terminal only: yields
+    what the session calls once its runner exists, and stops both however the block ends."""
+    started: list[OperatorMarks | Live] = []
+
+    def on_start(result: RunResult, runner: ProtocolRunner) -> None:
+        if not console.is_terminal:
+            return
+        live = Live(
+            get_renderable=LiveView(clock, runner, result.recorder),
+            console=console,
+            refresh_per_second=4,
+        )
+        live.start()
+        began = clock.monotonic_ns()
+        marks = OperatorMarks(
+            result.recorder.event,
+            lambda: (clock.monotonic_ns() - began) / 1e9,
+            sys.stdin.fileno() if sys.stdin.isatty() else None,
+        )
+        marks.start()
+        started.extend([marks, live])
+
+    try:
+        yield on_start
+    finally:
+        for part in started:
+            part.stop()

@@ -23,8 +23,9 @@ Threads (docs/architecture.md): a `DeviceStats`'s reading fields are written onl
 device's reader thread, its stall fields only by the writer; any thread may read them,
 possibly a sample stale. The log writer is used only by the writer thread until `stop()`
 has joined it; `failure` is set once, under a lock, by whichever thread fails first. The
-writer sleeps on the session's clock, so the recorder needs one that runs by itself
-(`SystemClock`, `ScaledClock`), not a `ManualClock`.
+threads are spawned and joined by the session's clock, so on a `SimulatedClock` they take
+part in simulated time; the writer sleeps on the clock, so a `ManualClock`, which moves only
+when told, cannot drive a recorder.
 """
 
 from __future__ import annotations
@@ -135,15 +136,12 @@ class Recorder:
         self._unloggable_devices: set[str] = set()
         self._events: queue.SimpleQueue[Message] = queue.SimpleQueue()
         self._event_seq = {CUE: 0, EVENT: 0}
-        self._seq_lock = threading.Lock()
+        self._post_lock = threading.Lock()
         self._stop_readers = threading.Event()
         self._stop_writer = threading.Event()
         self._wake = threading.Event()
-        self._readers = [
-            threading.Thread(target=self._read_loop, args=(d,), name=f"read-{d.name}", daemon=True)
-            for d in self.devices
-        ]
-        self._writer = threading.Thread(target=self._write_loop, name="writer", daemon=True)
+        self._readers: list[threading.Thread] = []
+        self._writer: threading.Thread | None = None
         self._reported_drops: dict[str, int] = {d.name: 0 for d in self.devices}
 
     # -- the sink the protocol runner and the CLI talk to -------------------------------------
@@ -155,7 +153,7 @@ class Recorder:
         self._post(EventRecord(kind, message, fields), None)
 
     def _post(self, record: CueRecord | EventRecord, publish_ns: int | None) -> None:
-        with self._seq_lock:  # number, time and queue order agree
+        with self._post_lock:  # number, time and queue order agree
             now = self.clock.realtime_ns()
             seq = self._event_seq[record.topic]
             self._event_seq[record.topic] += 1
@@ -164,23 +162,29 @@ class Recorder:
 
     def _fail(self, reason: str) -> None:
         """A fault the session cannot survive: record why (the first one) and stop."""
-        with self._seq_lock:
+        with self._post_lock:
             if self.failure is None:
                 self.failure = reason
         self.session_stop.set()
 
     @property
     def threads(self) -> list[threading.Thread]:
-        """The readers and the writer, for benchmarks that take each one's CPU."""
-        return [*self._readers, self._writer]
+        """The readers and the writer once started, for benchmarks that take their CPU."""
+        return [*self._readers, *([self._writer] if self._writer else [])]
+
+    @property
+    def stopping(self) -> bool:
+        """True from the moment `stop()` is called: no reading is taken after it."""
+        return self._stop_readers.is_set()
 
     # -- lifecycle ------------------------------------------------------------------------------
     def start(self) -> None:
         self._started = True
         self.started_ns = self.clock.realtime_ns()
-        self._writer.start()
-        for t in self._readers:
-            t.start()
+        self._writer = self.clock.spawn(self._write_loop, "writer")
+        self._readers = [
+            self.clock.spawn(lambda d=d: self._read_loop(d), f"read-{d.name}") for d in self.devices
+        ]
 
     def stop(self) -> None:
         """Stop the readers, write everything already queued, flush. Idempotent."""
@@ -189,12 +193,11 @@ class Recorder:
             return
         self.stopped_ns = self.clock.realtime_ns()  # the end of what was recorded
         for t in self._readers:
-            t.join(JOIN_TIMEOUT_S)
-            if t.is_alive():  # a read that ignores the stop request (a hung USB device)
+            if not self.clock.join(t, JOIN_TIMEOUT_S):  # a read that ignores the stop request
                 self.event("warning", f"{t.name} did not stop within {JOIN_TIMEOUT_S:g} s")
         self._stop_writer.set()
         self._wake.set()
-        self._writer.join()
+        self.clock.join(self._writer)
 
     # -- threads --------------------------------------------------------------------------------
     def _read_loop(self, device: SensorDevice) -> None:

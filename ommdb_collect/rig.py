@@ -2,8 +2,9 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any, Protocol
+from typing import Any, Protocol, Self
 
 from devices.base import DeviceError, DeviceInfo, NoticeBoard, SensorDevice
 from protocols.runner import Body, Speaker
@@ -30,10 +31,22 @@ class Rig:
     body: Body | None
     requires_sync: bool
     serves_time: bool = False  # this host is the lab's time server: no offset bound here
-    simulated_clock: SimulatedClock | None = None  # the fake rig's chrony, instead of the host's
+    simulated_chrony: SimulatedChrony | None = None  # the fake rig's, instead of the host's
     world: SimulatedParticipantLink | None = None  # the fake rig's simulated participant
     warnings: list[str] = field(default_factory=list)
     description: dict[str, Any] = field(default_factory=dict)
+    on_open: list[Callable[[], None]] = field(default_factory=list)  # the fake rig's faults
+    devices: dict[str, DeviceInfo] = field(default_factory=dict, init=False)
+    _open: bool = field(default=False, init=False, repr=False)
+
+    def __enter__(self) -> Self:
+        """`with rig:` opens every device for the block and closes them after it, however it
+        ends; `close()` inside the block closes them early, once."""
+        self.devices = self.open()
+        return self
+
+    def __exit__(self, *_exc: object) -> None:
+        self.close()
 
     def open(self) -> dict[str, DeviceInfo]:
         """Open every device, or none: one that fails closes those opened before it."""
@@ -48,10 +61,17 @@ class Rig:
                 if d.name in opened:
                     d.close()
             raise
+        self._open = True
+        for started in self.on_open:
+            started()
         return opened
 
     def close(self) -> None:
-        """Close every device, even when one of them fails to close."""
+        """Close every device, even when one of them fails to close; a second call does
+        nothing."""
+        if not self._open:
+            return
+        self._open = False
         errors = []
         for d in [*self.sensors, *([self.speaker] if self.speaker else [])]:
             try:
@@ -71,7 +91,7 @@ class Rig:
         return self.world.truth() if self.world is not None else None
 
 
-class SimulatedClock(Protocol):
+class SimulatedChrony(Protocol):
     """A chrony the fake rig simulates, so fake sessions never depend on the host's."""
 
     def sample(self) -> Any: ...

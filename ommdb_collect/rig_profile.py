@@ -48,8 +48,10 @@ from devices.simulation.departures import STYLES
 from devices.speaker import AplaySpeaker
 from ommdb_collect.clock_sync import ChronyTracking
 from ommdb_collect.errors import ProfileError
+from ommdb_collect.fake_faults import ProcessFaults
 from ommdb_collect.fake_rig import FakeSettings
 from ommdb_collect.rig import Rig
+from ommdb_collect.stop_signals import STOPPING_SIGNAL_NAMES
 from protocols.runner import BODY_TRAVEL_MM
 
 
@@ -188,7 +190,13 @@ def fake_settings(path: Path) -> FakeSettings | None:
             or not all(isinstance(v, str) and v in STYLES for v in styles)
         ):
             raise ValueError(f"off_cue_styles = {styles!r}: want a list of {', '.join(STYLES)}")
+        faults = ProcessFaults(
+            signal_at_s=_session_time(o, "signal_at_s"),
+            signal_name=o.text("signal", "SIGINT", STOPPING_SIGNAL_NAMES),
+            kill_at_s=_session_time(o, "kill_at_s"),
+        )
         return FakeSettings(
+            faults=faults,
             camera_stall_s=stall,
             shift_ms={k: float(v) for k, v in shift.items()},
             follows_cue=follows,
@@ -197,6 +205,13 @@ def fake_settings(path: Path) -> FakeSettings | None:
         )
 
     return _build(path, "fake", profile["fake"], make)
+
+
+def _session_time(o: Settings, key: str) -> float | None:
+    """A fault's session time in seconds, or None when the profile has none."""
+    if key not in o.remaining:
+        return None
+    return float(o.number(key, 0.0, 0.0, 3600.0))
 
 
 def load_rig(path: Path, clock: Clock) -> Rig:

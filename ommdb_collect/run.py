@@ -38,8 +38,22 @@ class RunResult:
     end_reason: str
     recorder: Recorder
     warnings: list[str] = field(default_factory=list)
-    judge: bool = False  # a protocol session ends with a verdict
+    gets_verdict: bool = False  # a protocol session ends with a verdict
     verdict: Verdict | None = None
+
+
+@dataclass(frozen=True)
+class SessionInputs:
+    """What every recorded session runs with, whatever it records: the clock and rig it
+    records on, where the log goes, and how it is asked to stop."""
+
+    clock: Clock
+    rig: Rig
+    data_dir: Path
+    stop: threading.Event
+    stop_reason: Callable[[], str]
+    synchronised: bool
+    speed: float | str = 1.0  # a factor on the host's clock, or "sim"
 
 
 @dataclass(frozen=True)
@@ -53,7 +67,7 @@ class SessionPlan:
     protocol: dict
     synchronised: bool
     host: str
-    speed: float = 1.0
+    speed: float | str = 1.0
 
 
 VERDICT_FRAMES = 1000  # frames the verdict decodes at most: 100 s at 10 Hz, sparser beyond
@@ -74,7 +88,7 @@ def check_clock(rig: Rig, allow_unsynced: bool, max_offset_s: float) -> tuple[bo
     """(synchronised, warnings); raises SessionError when the session must not start."""
     bound = math.inf if rig.serves_time else max_offset_s
     try:
-        tracking = rig.simulated_clock.sample() if rig.simulated_clock else read_chrony()
+        tracking = rig.simulated_chrony.sample() if rig.simulated_chrony else read_chrony()
         problem = check_tracking(tracking, bound)
     except ClockError as e:
         if not rig.requires_sync:
@@ -88,18 +102,13 @@ def check_clock(rig: Rig, allow_unsynced: bool, max_offset_s: float) -> tuple[bo
 
 
 def run_session(
-    clock: Clock,
-    rig: Rig,
+    inputs: SessionInputs,
     settings: ProtocolSettings,
     participant: str,
-    data_dir: Path,
-    stop: threading.Event,
-    stop_reason: Callable[[], str],
-    synchronised: bool,
-    speed: float = 1.0,
     on_start: Callable[[RunResult, ProtocolRunner], None] | None = None,
 ) -> RunResult:
     """The protocol for one session, recorded to the next free take of its log."""
+    clock, rig, stop = inputs.clock, inputs.rig, inputs.stop
     if rig.speaker is None:
         raise SessionError(f"rig {rig.name!r} has no [speaker]; the protocol needs one for chimes")
     if settings.condition.robot_breathing and rig.body is None:
@@ -111,9 +120,9 @@ def run_session(
         settings.cadence.name,
         settings.duration_s,
         settings.as_dict(),
-        synchronised,
+        inputs.synchronised,
         host_name(),
-        speed,
+        inputs.speed,
     )
 
     def protocol(recorder: Recorder, result: RunResult) -> bool:
@@ -136,72 +145,109 @@ def run_session(
         return True
 
     def open_log() -> tuple[SessionId, Path, BinaryIO]:
-        return create_log(data_dir, participant, settings.condition.name, settings.cadence.name)
+        return create_log(
+            inputs.data_dir, participant, settings.condition.name, settings.cadence.name
+        )
 
     seconds = settings.duration_s + settings.countdown_beats * settings.beat_s
-    check_before(data_dir, rig.sensors, seconds + settings.rest_move_s + TAIL_S)
-    return _session(clock, rig, plan, open_log, stop, stop_reason, protocol, data_dir)
+    check_before(inputs.data_dir, rig.sensors, seconds + settings.rest_move_s + TAIL_S)
+    return _session(inputs, plan, open_log, protocol)
 
 
 def record_session(
-    clock: Clock,
-    rig: Rig,
-    session: SessionId,
-    duration_s: float,
-    data_dir: Path,
-    stop: threading.Event,
-    stop_reason: Callable[[], str],
-    synchronised: bool,
-    host: str | None = None,
+    inputs: SessionInputs, session: SessionId, duration_s: float, host: str | None = None
 ) -> RunResult:
     """Record a rig for `duration_s` with no protocol: a second host's share of a session."""
-    host = host or host_name()
+    clock, host = inputs.clock, host or host_name()
     plan = SessionPlan(
-        session.participant, session.condition, session.cadence, duration_s, {}, synchronised, host
+        session.participant,
+        session.condition,
+        session.cadence,
+        duration_s,
+        {},
+        inputs.synchronised,
+        host,
+        inputs.speed,
     )
 
     def wait(_recorder: Recorder, _result: RunResult) -> bool:
-        return clock.sleep_until(clock.monotonic_ns() + seconds_to_ns(duration_s), stop)
+        return clock.sleep_until(clock.monotonic_ns() + seconds_to_ns(duration_s), inputs.stop)
 
-    check_before(data_dir, rig.sensors, duration_s + TAIL_S)
-    return _session(
-        clock,
-        rig,
-        plan,
-        lambda: create_host_log(data_dir, session, host),
-        stop,
-        stop_reason,
-        wait,
-        data_dir,
-    )
+    check_before(inputs.data_dir, inputs.rig.sensors, duration_s + TAIL_S)
+    return _session(inputs, plan, lambda: create_host_log(inputs.data_dir, session, host), wait)
 
 
 def _session(
-    clock: Clock,
-    rig: Rig,
+    inputs: SessionInputs,
     plan: SessionPlan,
     open_log: Callable[[], tuple[SessionId, Path, BinaryIO]],
-    stop: threading.Event,
-    stop_reason: Callable[[], str],
     activity: Activity,
-    data_dir: Path,
 ) -> RunResult:
-    devices = rig.open()
-    if stop.is_set():
-        rig.close()
-        raise SessionError(f"{stop_reason()} before recording started; nothing was written")
+    clock, rig, stop = inputs.clock, inputs.rig, inputs.stop
+    with rig:  # closed however this ends; _finish closes it before the verdict
+        if stop.is_set():
+            raise SessionError(
+                f"{inputs.stop_reason()} before recording started; nothing was written"
+            )
+        session, path, stream = _open_log(open_log)
+        meta = _metadata(clock, rig, plan, session)
+        try:
+            log = SessionLogWriter(stream)
+            log.write_metadata(meta)
+        except OSError as e:  # a disk that filled between the check and the first write
+            _close(stream, path, quietly=True)
+            raise SessionError(
+                f"{path}: cannot write the log ({e.strerror or e}); free disk space"
+            ) from e
+        boards = [(rig.speaker.name, rig.speaker.notices)] if rig.speaker else []
+        recorder = Recorder(
+            clock,
+            log,
+            rig.sensors,
+            session_stop=stop,
+            other_notices=boards,
+            space_check=SpaceWatch(inputs.data_dir),
+        )
+        result = RunResult(
+            session, path, False, "recording", recorder, list(rig.warnings), bool(plan.protocol)
+        )
+        try:
+            for w in rig.warnings:
+                recorder.event("warning", w)
+            recorder.start()
+            ran_to_end = activity(recorder, result)
+            result.completed = ran_to_end and not stop.is_set() and recorder.failure is None
+            result.end_reason = (
+                "completed" if result.completed else (recorder.failure or inputs.stop_reason())
+            )
+        except BaseException as e:
+            result.end_reason = f"error: {type(e).__name__}: {e}"
+            raise
+        finally:
+            try:
+                _finish(clock, rig, recorder, log, meta, result)
+            finally:
+                _close(stream, path)
+    return result
+
+
+def _open_log(
+    open_log: Callable[[], tuple[SessionId, Path, BinaryIO]],
+) -> tuple[SessionId, Path, BinaryIO]:
+    """The next free take's log, created; never one that exists."""
     try:
-        session, path, stream = open_log()
+        return open_log()
     except FileExistsError as e:
-        rig.close()
         raise SessionError(f"{e.filename} exists; nothing is overwritten, use a new take") from e
     except OSError as e:
-        rig.close()
         raise SessionError(
             f"{e.filename or 'the data folder'}: cannot create the session log ({e.strerror}); "
             "choose a writable --data folder"
         ) from e
-    meta = SessionMetadata(
+
+
+def _metadata(clock: Clock, rig: Rig, plan: SessionPlan, session: SessionId) -> SessionMetadata:
+    return SessionMetadata(
         session_id=str(session),
         participant=plan.participant,
         condition=plan.condition,
@@ -211,51 +257,15 @@ def _session(
         rig=rig.name,
         rig_profile=rig.description,
         devices={
-            n: {"model": i.model, "serial": i.serial, **i.details} for n, i in devices.items()
+            n: {"model": i.model, "serial": i.serial, **i.details} for n, i in rig.devices.items()
         },
         host=plan.host,
         software_version=__version__,
         started_ns=clock.realtime_ns(),
-        speed=plan.speed,
+        speed=1.0 if plan.speed == "sim" else float(plan.speed),
+        simulated_time=plan.speed == "sim",
         clock_synchronised=plan.synchronised,
     )
-    try:
-        log = SessionLogWriter(stream)
-        log.write_metadata(meta)
-    except OSError as e:  # a disk that filled between the check and the first write
-        _close(stream, path, quietly=True)
-        rig.close()
-        raise SessionError(
-            f"{path}: cannot write the log ({e.strerror or e}); free disk space"
-        ) from e
-    boards = [(rig.speaker.name, rig.speaker.notices)] if rig.speaker else []
-    recorder = Recorder(
-        clock,
-        log,
-        rig.sensors,
-        session_stop=stop,
-        other_notices=boards,
-        space_check=SpaceWatch(data_dir),
-    )
-    result = RunResult(
-        session, path, False, "recording", recorder, list(rig.warnings), judge=bool(plan.protocol)
-    )
-    try:
-        for w in rig.warnings:
-            recorder.event("warning", w)
-        recorder.start()
-        ran_to_end = activity(recorder, result)
-        result.completed = ran_to_end and not stop.is_set() and recorder.failure is None
-        result.end_reason = "completed" if result.completed else (recorder.failure or stop_reason())
-    except BaseException as e:
-        result.end_reason = f"error: {type(e).__name__}: {e}"
-        raise
-    finally:
-        try:
-            _finish(clock, rig, recorder, log, meta, result)
-        finally:
-            _close(stream, path)
-    return result
 
 
 def _close(stream: BinaryIO, path: Path, quietly: bool = False) -> None:
@@ -309,7 +319,7 @@ def _finish(
         except DeviceError as e:  # an unpowered servo, a vanished belt: still finish the log
             close_error = e
     meta.ended_ns = clock.realtime_ns()
-    if result.judge:
+    if result.gets_verdict:
         result.verdict = _verdict(recorder, result, meta)
         meta.verdict = result.verdict.as_dict()
     meta.completed = result.completed

@@ -18,7 +18,7 @@ from rich.table import Table
 
 from ommdb_collect.console import DebugOpt, err, fail, new_app, out, run_app, say, set_debug
 from ommdb_collect.log.layout import SessionId
-from ommdb_label.errors import LabelError
+from ommdb_label.errors import LabelError, LabelUsageError
 
 app = new_app("Label OMMDB sessions and build the dataset release.")
 DEFAULT_PROJECT = "OMMDB breathing phases"
@@ -80,7 +80,7 @@ def export(
     from ommdb_label.overlap import pick_overlap
 
     if not 0 <= overlap <= 1:
-        fail(f"--overlap must be between 0 and 1, got {overlap}", 2)
+        raise LabelUsageError(f"--overlap must be between 0 and 1, got {overlap}")
     sessions, skipped = completed_sessions(data)
     for line in skipped:
         say(f"skipped {line}", err)
@@ -206,9 +206,9 @@ def build(
     from ommdb_label.release.inputs import pseudonym_key
 
     if not re.fullmatch(r"\d+\.\d+\.\d+", version):
-        fail(f"--version {version!r}: use X.Y.Z, e.g. 1.0.0", 2)
+        raise LabelUsageError(f"--version {version!r}: use X.Y.Z, e.g. 1.0.0")
     if jobs is not None and jobs < 1:
-        fail(f"--jobs must be at least 1, got {jobs}", 2)
+        raise LabelUsageError(f"--jobs must be at least 1, got {jobs}")
     jobs = jobs or os.cpu_count() or 1
     report = build_release(data, out_dir, version, pseudonym_key(), jobs)
     for session, why in report.excluded:
@@ -237,7 +237,9 @@ def verify(
     from ommdb_label.release.verify import verify_release
 
     if not (release / "SHA256SUMS").exists():
-        fail(f"{release}: not a release folder (no SHA256SUMS); pass ommdb-<version>/", 2)
+        raise LabelUsageError(
+            f"{release}: not a release folder (no SHA256SUMS); pass ommdb-<version>/"
+        )
     problems = verify_release(release, data)
     for p in problems:
         say(f"problem: {p}")
@@ -259,7 +261,7 @@ def preview(
 
     sid = SessionId.parse(session)
     if plot.exists():
-        fail(f"{plot} exists; nothing is overwritten, choose another --plot", 2)
+        raise LabelUsageError(f"{plot} exists; nothing is overwritten, choose another --plot")
     labels = session_labels(data).get(str(sid), [])
     rows = plot_preview(load_session(data, sid), labels, plot)
     say(f"wrote {plot}: {', '.join(rows)}")

@@ -10,6 +10,8 @@ class LabelError(Exception):
 
 
 class LabelUsageError(LabelError, ValueError):
+    """A bad option value or argument (exit 2), as `ommdb_collect.errors.UsageError`."""
+
     exit_code = 2
 
 

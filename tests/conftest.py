@@ -34,13 +34,13 @@ def collect_popen(*args: str) -> subprocess.Popen:
 def record_fake(
     data: Path, participant: str, condition: str, cadence: str, *extra: str, env: dict | None = None
 ) -> subprocess.CompletedProcess:
-    """One fake session at 50x (`extra`: e.g. --duration 20); it must succeed."""
+    """One fake session in simulated time (`extra`: e.g. --duration 20); it must succeed."""
     done = collect(
         "run",
         "--rig",
         "fake",
         "--speed",
-        "50",
+        "sim",
         "--yes",
         "--condition",
         condition,

@@ -159,7 +159,7 @@ CASES = [
     Case(
         "run data is a file",
         "collect",
-        ("run", "--rig", "fake", "--yes", "--speed", "50", "--data", "{tmp}/file", *GOOD_RUN),
+        ("run", "--rig", "fake", "--yes", "--speed", "sim", "--data", "{tmp}/file", *GOOD_RUN),
         1,
         "file",
         write("tmp/file", "x"),
@@ -482,6 +482,33 @@ CASES = [
         env=KEY,
     ),
     Case(
+        "build release.toml unknown key",
+        "label",
+        BUILD,
+        1,
+        "release.toml: unknown key 'titel'; valid: title, version_note,",
+        write("release.toml", TOML + 'titel = "a typo"\n'),
+        env=KEY,
+    ),
+    Case(
+        "build release.toml date",
+        "label",
+        BUILD,
+        1,
+        "date_published = datetime.date(2026, 1, 1); want a non-empty string",
+        write("release.toml", TOML + "date_published = 2026-01-01\n"),
+        env=KEY,
+    ),
+    Case(
+        "build release.toml funding table",
+        "label",
+        BUILD,
+        1,
+        "funding = {'agency': 'x'}; want a non-empty string",
+        write("release.toml", TOML + '[funding]\nagency = "x"\n'),
+        env=KEY,
+    ),
+    Case(
         "build release.toml malformed",
         "label",
         BUILD,
@@ -518,7 +545,7 @@ CASES = [
         "label",
         ("verify", "{tmp}/rel"),
         1,
-        "rel: ",
+        "rel: 5 problems",  # the wrong checksum, and the four files a release must have
         write("tmp/rel/SHA256SUMS", "00  README.md\n"),
     ),
 ]

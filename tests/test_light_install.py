@@ -35,7 +35,7 @@ def test_the_base_install_records_without_the_labeling_stack(tmp_path):
     data = tmp_path / "data"
     recorded = run(
         [
-            *(str(bin_dir / "collect"), "run", "--rig", "fake", "--speed", "50", "--yes"),
+            *(str(bin_dir / "collect"), "run", "--rig", "fake", "--speed", "sim", "--yes"),
             *("--condition", "breathing-lap", "--cadence", "4444", "--participant", "101"),
             *("--duration", "10", "--data", str(data)),
         ],

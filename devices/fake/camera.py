@@ -14,6 +14,7 @@ from devices.pacing import Ticker
 from devices.simulation.scene import SyntheticScene
 
 BUFFER_COUNT = 6  # picamera2's default for video configurations
+DELIVERY_NS = 5_000_000  # from a frame's sensor timestamp to its arrival at the reader
 
 
 class FakeCamera:
@@ -59,8 +60,9 @@ class FakeCamera:
             tick = self._ticker.wait(stop)
         if tick is None:
             return None
-        # Exposure jitter of a real sensor: a few microseconds around the nominal period.
-        sensor_ns = tick.monotonic_ns + int(self._rng.normal(0, 20_000))
+        # A frame reaches its reader after its readout, with a real sensor's jitter of a few
+        # microseconds around the nominal period.
+        sensor_ns = tick.monotonic_ns - DELIVERY_NS + int(self._rng.normal(0, 20_000))
         taken_ns = sensor_ns + realtime_offset_ns(self.clock)
         jpeg = self.scene.render(*self.offsets_px(taken_ns))
         return Sample(taken_ns, Frame(jpeg, WIDTH, HEIGHT, sensor_ns))

@@ -35,6 +35,7 @@ class SessionMetadata:
     completed: bool = False
     end_reason: str = "recording"
     speed: float = 1.0
+    simulated_time: bool = False  # recorded on a SimulatedClock (`--speed sim`), not the host's
     clock_synchronised: bool = False
     drops: dict[str, int] = field(default_factory=dict)
     stalls: dict[str, dict[str, float]] = field(default_factory=dict)  # device: count, longest_s

@@ -1,5 +1,3 @@
-import os
-
 import pytest
 
 from ommdb_collect.clock_sync import ClockError, check_tracking, parse_tracking, read_chrony
@@ -37,6 +35,8 @@ def test_reads_the_chronyc_on_path(tmp_path, monkeypatch):
     with pytest.raises(ClockError, match=r"506 Cannot talk to daemon.*systemctl start chrony"):
         read_chrony()
     monkeypatch.setenv("PATH", str(tmp_path / "empty"))
-    with pytest.raises(ClockError, match="chronyc not found"):
+    with pytest.raises(ClockError) as no_chrony:
         read_chrony()
-    assert os.environ["PATH"] == str(tmp_path / "empty")
+    assert str(no_chrony.value) == (
+        "chronyc not found; install chrony (apt install chrony), see docs/pi-setup.md"
+    )

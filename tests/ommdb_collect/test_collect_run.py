@@ -4,7 +4,6 @@ import hashlib
 import io
 import itertools
 import json
-import time
 
 import numpy as np
 import pytest
@@ -43,17 +42,14 @@ METADATA_KEYS = {
     "completed",
     "end_reason",
 }
-SPEED = 50
-RUN = ["run", "--rig", "fake", "--speed", str(SPEED), "--yes"]
-# Host scheduling on a loaded CI machine, in session time (at 50x, one host second is 50 s)
-CUE_LATE_NS = 0.1 * SPEED * 1e9  # a cue's thread wake-up
-START_LATE_NS = 0.25 * SPEED * 1e9  # the first metadata write's fsync and the reader threads
+# Simulated time: every wait ends at its instant, whatever the host's load, so the counts
+# and times below are exact.
+RUN = ["run", "--rig", "fake", "--speed", "sim", "--yes"]
 
 
 @pytest.fixture(scope="module")
 def session(tmp_path_factory):
     data = tmp_path_factory.mktemp("run") / "data"
-    started = time.monotonic()
     done = collect(
         *RUN,
         "--condition",
@@ -65,14 +61,12 @@ def session(tmp_path_factory):
         "--data",
         str(data),
     )
-    wall = time.monotonic() - started
     assert done.returncode == 0, done.stderr
     path = data / "raw" / "101" / "101_breathing-lap_4444.mcap"
     topics, metadata, summary = read_raw(path)
     return {
         "data": data,
         "path": path,
-        "wall": wall,
         "topics": topics,
         "metadata": metadata,
         "summary": summary,
@@ -90,20 +84,24 @@ def in_window(rows, window):
     return [r for r in rows if window[0] <= r[2] < window[1]]
 
 
-def test_runs_well_under_15_s_at_speed_50(session):
-    assert session["wall"] < 15
+def test_the_session_lasts_exactly_countdown_breathing_and_the_return_to_rest(session):
+    final = session["metadata"][-1]
     assert "101_breathing-lap_4444: completed" in session["stdout"]
+    assert int(final["ended_ns"]) - int(final["started_ns"]) == (3 + 90 + 2) * 10**9
 
 
 def test_all_channels_and_rates(session):
     topics = session["topics"]
     assert set(topics) == ALL_TOPICS
     window = cadence_window(topics)
-    assert len(in_window(topics["/camera/image"], window)) >= 0.99 * 2700
-    assert abs(len(in_window(topics["/belt/force"], window)) - 1800) <= 18
-    assert abs(len(in_window(topics["/imu"], window)) - 24 * 90) <= 0.05 * 24 * 90
-    assert abs(len(in_window(topics["/motor/body"], window)) - 21 * 90) <= 0.05 * 21 * 90
-    assert 15 <= len(topics["/clock/tracking"]) <= 30  # every 5 s, plus the tail at 50x
+    # a frame period of 33333333 ns puts the 2701st frame 90 ns inside the 90 s; a sensor's
+    # exposure jitter (20 us) may move the first or the last one out
+    assert 2700 <= len(in_window(topics["/camera/image"], window)) <= 2701
+    assert len(in_window(topics["/belt/force"], window)) == 20 * 90
+    assert len(in_window(topics["/imu"], window)) == 24 * 90
+    assert len(in_window(topics["/motor/body"], window)) == 21 * 90
+    assert len(in_window(topics["/clock/tracking"], window)) == 90 // 5
+    assert len(topics["/clock/tracking"]) == 95 // 5 + 1  # from the first, at recording start
 
 
 def test_camera_frames_are_compressed_images_of_valid_jpegs(session):
@@ -146,8 +144,7 @@ def test_cues_are_exactly_the_4444_schedule(session):
         planned, actual = cue_ns(c)
         assert planned == t0 + round(p.start_s * 1e9)
         assert c["planned_duration_s"] == p.duration_s
-        # never early; late only by host scheduling
-        assert 0 <= actual - planned < CUE_LATE_NS
+        assert actual == planned  # simulated time: a cue is played at its instant
 
 
 def test_session_metadata_complete(session):
@@ -157,7 +154,7 @@ def test_session_metadata_complete(session):
     assert first["completed"] == "false" and first["end_reason"] == "recording"
     assert set(final) >= METADATA_KEYS
     assert final["completed"] == "true" and final["end_reason"] == "completed"
-    assert float(final["speed"]) == 50.0
+    assert final["simulated_time"] == "true" and float(final["speed"]) == 1.0
     assert final["clock_synchronised"] in ("true", "false")
     assert json.loads(final["drops"]) == {
         d: 0 for d in ("camera", "imu", "motor", "belt", "tracking")
@@ -179,7 +176,7 @@ def test_session_metadata_complete(session):
         if e["kind"] == "countdown"
     )
     # the protocol starts as soon as recording does, waiting on no device
-    assert countdown[1] - int(final["started_ns"]) < START_LATE_NS
+    assert countdown[1] == int(final["started_ns"])
     protocol = json.loads(final["protocol"])
     assert protocol["phase_durations_s"] == {
         "inhale": 4,

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import contextlib
 import io
-import itertools
 import os
 import stat
 import subprocess
@@ -16,10 +15,10 @@ from pathlib import Path
 import pytest
 
 from devices.belt import GoDirectBelt
-from devices.clock import ScaledClock
-from devices.fake.camera import BUFFER_COUNT, FakeCamera
+from devices.fake.camera import FakeCamera
 from devices.fake.motor import FakeBodyMotor
 from devices.imu import Bno055Imu
+from devices.simulated_time import SimulatedClock
 from devices.simulation.scene import SyntheticScene
 from ommdb_collect.log.reader import SessionLog
 from ommdb_collect.log.records import EventRecord
@@ -76,22 +75,20 @@ def test_durable_flushes_python_then_fsyncs_the_descriptor(tmp_path, monkeypatch
 
 
 def test_the_recorder_syncs_on_the_flush_interval(tmp_path):
-    """A sync is stamped when it ends, after that flush's drain: a gap is the interval plus
-    the difference of two flushes' work. A 6 ms host pause in one flush at 20x made the gaps
-    1.12 then 0.89 s in CI, so each gap has a work margin, and their mean is held tight."""
-    clock = ScaledClock(speed=10)
+    """In simulated time a flush takes no time: the syncs are exactly a second apart from
+    the writer's start; at the stop come the recorder's last flush, then `finish`'s."""
+    clock = SimulatedClock()
     synced: list[int] = []
     with (tmp_path / "s.mcap").open("wb") as f:
         log = SessionLogWriter(f, sync=lambda stream: synced.append(clock.monotonic_ns()))
         recorder = Recorder(clock, log, [FakeBodyMotor(clock)], flush_interval_s=1.0)
+        start = clock.monotonic_ns()
         recorder.start()
-        clock.sleep_until(clock.monotonic_ns() + 10_000_000_000)
+        clock.sleep_until(start + 10_500_000_000)
         recorder.stop()
-    flushes = synced[:-1]  # the last sync is the one `finish` makes
-    gaps = [(b - a) / 1e9 for a, b in itertools.pairwise(flushes)]
-    assert 9 <= len(synced) <= 12
-    assert all(0.8 <= g <= 1.6 for g in gaps), gaps  # one second of session time apart
-    assert 0.95 <= sum(gaps) / len(gaps) <= 1.2, gaps  # a 0.9 s interval would pass the count
+        log.finish()
+    every_second = [k * 10**9 for k in range(1, 11)]
+    assert [t - start for t in synced] == [*every_second, 10_500_000_000, 10_500_000_000]
 
 
 # -- disk space -------------------------------------------------------------------------------
@@ -133,7 +130,7 @@ def fill(folder: Path, leave_bytes: int) -> Path:
 def test_too_little_space_refuses_before_anything_is_written(tmp_path):
     with small_filesystem(tmp_path / "tiny", 6) as fs:
         data = fs / "data"
-        done = collect(*RUN, "--participant", "101", "--data", str(data), "--speed", "50")
+        done = collect(*RUN, "--participant", "101", "--data", str(data), "--speed", "sim")
         assert done.returncode == 1
         lines = done.stderr.strip().splitlines()
         assert lines[-1].startswith(f"error: {data}: ") and "Traceback" not in done.stderr
@@ -152,6 +149,7 @@ def recording(data: Path):
     return proc, log
 
 
+@pytest.mark.realtime
 def test_a_disk_filling_during_a_session_stops_it_cleanly(tmp_path):
     with small_filesystem(tmp_path / "small", 40) as fs:
         data = fs / "data"
@@ -165,6 +163,7 @@ def test_a_disk_filling_during_a_session_stops_it_cleanly(tmp_path):
         assert metadata[-1]["end_reason"].startswith("disk almost full")
 
 
+@pytest.mark.realtime
 def test_a_full_disk_is_one_line_and_the_log_recovers_once_there_is_room(tmp_path):
     with small_filesystem(tmp_path / "small", 40) as fs:
         data = fs / "data"
@@ -193,20 +192,16 @@ def test_a_full_disk_is_one_line_and_the_log_recovers_once_there_is_room(tmp_pat
 
 def test_stalls_and_dropouts_leave_the_other_streams_recording(tmp_path):
     """A camera that delivers nothing for 2 s, a belt cable pulled for 3 s, an IMU whose I2C
-    fails for 1 s: each is a logged stall or dropout, and the motor records throughout."""
-    clock = ScaledClock(speed=10)
-    # buffers scaled with the speed, as the fake rig gives them. With picamera2's 6, a host
-    # pausing the reader 50 ms just before the stall dropped the frames before it: 2.267 s,
-    # as a loaded full run once measured
-    buffers = BUFFER_COUNT * 10
-    camera = FakeCamera(
-        clock, SyntheticScene(), lambda _t: (0, 0, 0), buffer_count=buffers, stall_s=(2.0, 4.0)
-    )
+    fails for 1 s: each is a logged stall or dropout, and the motor records throughout. In
+    simulated time each stall is exactly its gap: the window plus one sample period (the
+    camera's 1/30 s, the IMU's 1/24 s); the belt's also takes its reconnect attempts."""
+    clock = SimulatedClock()
+    camera = FakeCamera(clock, SyntheticScene(), lambda _t: (0, 0, 0), stall_s=(2.0, 4.0))
     camera.open()
     belt = GoDirectBelt(clock, library=FakeGoDirectLibrary([FakeGdxRb(clock, unplug_at=(40, 3.0))]))
     bus = FakeI2C(Bno055Registers(lambda: ((0.1, 0.0, 0.2), (0.0, 0.01, 0.0))))
     imu = Bno055Imu(clock, bus=bus)
-    imu.open()  # the library's own start-up waits take seconds of this fast clock
+    imu.open()
     belt.open()
     motor = FakeBodyMotor(clock)
     start = clock.monotonic_ns()
@@ -227,15 +222,13 @@ def test_stalls_and_dropouts_leave_the_other_streams_recording(tmp_path):
     stalls = {
         e["fields"]["device"]: e["fields"]["duration_s"] for e in events if e["kind"] == "stall"
     }
-    assert stalls["camera"] == pytest.approx(2.0, abs=0.15)
-    assert 3.0 <= stalls["belt"] <= 9.0 and 0.9 <= stalls["imu"] <= 2.0
-    assert "motor" not in stalls
+    assert stalls == {"camera": 2.033, "imu": 1.042, "belt": 6.0}
     kinds = {(e["fields"].get("device"), e["kind"]) for e in events}
     assert {("belt", "dropout"), ("belt", "reconnect"), ("imu", "dropout")} <= kinds
-    assert counts["/motor/body"] == pytest.approx(21 * 12, rel=0.05)
-    assert counts["/camera/image"] == pytest.approx(30 * 10, rel=0.05)
+    assert counts["/motor/body"] == 21 * 12
+    assert counts["/camera/image"] == 30 * 10 + 1  # 12 s less the 2 s stall, both ends in
     assert recorder.stats["camera"].stalls == 1
-    assert recorder.stats["camera"].longest_stall_s == pytest.approx(2.0, abs=0.15)
+    assert round(recorder.stats["camera"].longest_stall_s, 3) == 2.033
 
 
 def test_a_clean_fake_session_has_no_stalls_and_inspect_counts_them(tmp_path):

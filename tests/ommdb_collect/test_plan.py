@@ -12,7 +12,7 @@ from ommdb_collect.plan import balanced_latin_square, plan_for
 from protocols.conditions import CONDITIONS
 from tests.conftest import collect
 
-FAST = ("--rig", "fake", "--speed", "20", "--yes", "--duration", "12")
+FAST = ("--rig", "fake", "--speed", "sim", "--yes", "--duration", "12")
 
 
 @pytest.mark.parametrize("n", [2, 3, 6, 9, 12])

@@ -1,11 +1,13 @@
-"""`collect inspect --plot` and `label preview --plot` write non-blank PNGs with their panels,
-read back with an independent reader (Pillow)."""
+"""`collect inspect --plot` and `label preview --plot` write PNGs with their panels, read back
+with an independent reader (Pillow): what is drawn is where the session puts it."""
 
 from __future__ import annotations
 
 import numpy as np
+import pytest
 from PIL import Image
 
+from ommdb_collect.plots import PHASE_COLOURS
 from tests.conftest import collect, record_fake
 from tests.ommdb_label.conftest import label
 
@@ -18,6 +20,34 @@ def looks_drawn(path, size) -> None:
     assert (pixels < 100).mean() > 0.005  # lines and text were drawn
 
 
+def tint(hex_colour: str, alpha: float) -> tuple[int, ...]:
+    """A colour drawn at `alpha` over the white page."""
+    rgb = [int(hex_colour[k : k + 2], 16) for k in (1, 3, 5)]
+    return tuple(round(255 - alpha * (255 - c)) for c in rgb)
+
+
+def near(pixels: np.ndarray, colour: tuple[int, ...], tolerance: int = 6) -> np.ndarray:
+    return (np.abs(pixels - np.array(colour)) <= tolerance).all(axis=-1)
+
+
+def stall_band_s(path, span_s: float) -> tuple[list[tuple[int, int]], tuple[float, float]]:
+    """The rows of each panel the red stall band crosses, and its start and end in seconds:
+    columns mapped to time by the camera panel's grey dots, which span the whole session."""
+    with Image.open(path) as image:
+        pixels = np.asarray(image.convert("RGB"), dtype=int)
+    red = near(pixels, tint("#ff0000", 0.3), 12)
+    rows = np.flatnonzero(red.any(axis=1))
+    runs = [(int(r[0]), int(r[-1])) for r in np.split(rows, np.flatnonzero(np.diff(rows) > 1) + 1)]
+    camera = slice(runs[-1][0], runs[-1][1] + 1)
+    dark = (pixels[camera] < 60).all(axis=-1)
+    left, right = np.flatnonzero(dark.mean(axis=0) > 0.9)[[0, -1]]  # the panel's frame
+    dots = np.flatnonzero(near(pixels[camera, left + 2 : right - 1], (127, 127, 127)).any(axis=0))
+    first, last = dots[0] + left + 2, dots[-1] + left + 2
+    band = np.flatnonzero(red[camera].any(axis=0))
+    to_s = span_s / (last - first)
+    return runs, ((band[0] - first) * to_s, (band[-1] - first) * to_s)
+
+
 def test_inspect_plot_draws_the_four_panels(tmp_path):
     data = tmp_path / "data"
     stall = tmp_path / "stall.toml"
@@ -28,6 +58,19 @@ def test_inspect_plot_draws_the_four_panels(tmp_path):
     done = collect("inspect", str(log), "--plot", str(out))
     assert done.returncode == 0, done.stderr
     looks_drawn(out, (1100, 1100))
+    # the stall, 4 to 6 s after the first frame, across the IMU, motor and camera panels (on
+    # the belt's it blends with the cue's shade); 17 s recorded: 3 of countdown, 12, 2 of rest
+    runs, (start_s, end_s) = stall_band_s(out, 17.0)
+    assert len(runs) == 3 and all(b - a > 150 for a, b in runs)
+    assert start_s == pytest.approx(4.0, abs=0.1) and end_s == pytest.approx(6.0, abs=0.1)
+    with Image.open(out) as image:
+        pixels = np.asarray(image.convert("RGB"), dtype=int)
+    above, below = pixels[: runs[0][0]], pixels[runs[0][0] : runs[-1][1]]  # not the legend
+    for phase in ("inhale", "top-hold", "exhale"):  # the cues of 12 s of 4444, belt only
+        shade = tint(PHASE_COLOURS[phase], 0.15)
+        # below, only the IMU's and motor's lines' anti-aliased edges come near the shade
+        drawn, stray = near(above, shade).sum(), near(below, shade).sum()
+        assert drawn > 5000 and drawn > 10 * stray, phase
     again = collect("inspect", str(log), "--plot", str(out))
     assert again.returncode == 2 and "exists; nothing is overwritten" in again.stderr
 

@@ -10,7 +10,7 @@ from devices.clock import NS_PER_S, ManualClock
 from devices.fake.motor import FakeBodyMotor
 from devices.fake.speaker import FakeSpeaker
 from ommdb_collect.clock_sync import SimulatedTracking
-from ommdb_collect.progress import progress_view
+from ommdb_collect.progress import LiveView, progress_view
 from ommdb_collect.recorder import DeviceStats
 from protocols.cadence import Phase, parse_cadence
 from protocols.conditions import parse_condition
@@ -99,3 +99,42 @@ def test_the_m_key_logs_an_operator_mark_and_the_terminal_is_restored():
     assert termios.tcgetattr(terminal) == before
     os.close(controller)
     os.close(terminal)
+
+
+def live_view(stopping: bool) -> tuple[ManualClock, ProtocolRunner, LiveView]:
+    clock = ManualClock()
+    settings = ProtocolSettings(parse_condition("breathing-lap"), parse_cadence("4444"), 90.0)
+    runner = ProtocolRunner(
+        clock, settings, FakeSpeaker(clock), FakeBodyMotor(clock), None, threading.Event()
+    )
+    seen = Seen(clock.realtime_ns())
+    seen.stopping = stopping  # True: the recorder is stopping (a Ctrl+C mid-cadence)
+    return clock, runner, LiveView(clock, runner, seen)
+
+
+def test_the_view_freezes_at_the_end_chime_so_stopping_devices_do_not_turn_red():
+    clock, runner, view = live_view(stopping=False)
+
+    def shown() -> tuple[str, str]:
+        """The whole picture, and the belt's age column."""
+        console = Console(record=True, width=80)
+        console.print(view())
+        text = console.export_text()
+        belt = next(ln for ln in text.splitlines() if ln.split()[:1] == ["belt"] and "N" not in ln)
+        return text, " ".join(belt.split()[4:6])
+
+    runner.state = RunnerState("exhale", 21, clock.monotonic_ns())
+    assert shown()[1] == "0.0 s"
+    clock.advance(1.5)
+    assert shown()[1] == "1.5 s!"  # while running, each picture is drawn afresh
+    runner.state = RunnerState("finished", -1, clock.monotonic_ns())
+    at_end, age = shown()
+    clock.advance(3.0)  # the devices stop one by one; nothing new is drawn
+    assert shown() == (at_end, age) and "finished" in at_end and age == "1.5 s!"
+
+
+def test_the_view_freezes_when_the_recording_stops_early():
+    clock, _runner, view = live_view(stopping=True)
+    first = view()
+    clock.advance(5.0)
+    assert view() is first

@@ -1,12 +1,13 @@
-"""The recorder keeps devices running when the disk is slow, and counts what it drops."""
+"""The recorder keeps devices running when the disk is slow, and counts what it drops. On a
+simulated clock, so every count below is exact whatever the host's load."""
 
 import threading
 from dataclasses import asdict
 
 from devices.base import DeviceInfo, NoticeBoard, Sample
 from devices.belt import BeltReading
-from devices.clock import ScaledClock
 from devices.pacing import Ticker
+from devices.simulated_time import SimulatedClock
 from ommdb_collect.log.reader import SessionLog
 from ommdb_collect.log.records import EventRecord
 from ommdb_collect.log.writer import SessionLogWriter
@@ -41,11 +42,16 @@ class FastBelt:
 
 
 class SlowDisk(SessionLogWriter):
-    """Every write of a belt sample takes 20 ms of host time, as on a stalled SD card."""
+    """Every write of a belt sample takes 20 ms, as on a stalled SD card: the writer waits on
+    the session's clock meanwhile, and the device goes on."""
+
+    def __init__(self, stream, clock):
+        super().__init__(stream)
+        self.clock = clock
 
     def write(self, topic, *args):
         if topic == "/belt/force":
-            threading.Event().wait(0.02)
+            self.clock.sleep_until(self.clock.monotonic_ns() + 20_000_000)
         super().write(topic, *args)
 
 
@@ -61,21 +67,21 @@ class FullDisk(SessionLogWriter):
 
 
 def test_a_slow_writer_drops_counted_samples_never_blocks_the_device(tmp_path):
-    clock = ScaledClock(speed=1)
+    clock = SimulatedClock()
     path = tmp_path / "slow.mcap"
     with path.open("wb") as f:
-        log = SlowDisk(f)
+        log = SlowDisk(f, clock)
         device = FastBelt(clock)
         recorder = Recorder(clock, log, [device], queue_size=8)
         recorder.start()
-        stop = threading.Event()
-        stop.wait(1.0)
+        clock.sleep_until(clock.monotonic_ns() + 1_000_000_000)
         recorder.stop()
         log.finish()
     stats = recorder.stats["belt"]
-    assert stats.dropped > 50  # 200 Hz in, about 50 Hz out
-    assert stats.received >= 40
-    assert device.ticker._next >= 190  # the device kept its rate
+    assert device.ticker._next == 200  # the device kept its rate: 1 s at 200 Hz
+    assert stats.received + stats.dropped == 200
+    assert stats.dropped > 100  # 200 Hz in, at most 50 Hz out
+    assert stats.received >= 50 + 8  # what the disk wrote, and the queue held at the stop
     with SessionLog(path) as read_back:
         belt = list(read_back.messages(["/belt/force"]))
         events = [
@@ -94,14 +100,17 @@ def test_a_slow_writer_drops_counted_samples_never_blocks_the_device(tmp_path):
 
 
 def test_a_failing_disk_stops_the_session_with_the_reason(tmp_path):
-    clock = ScaledClock(speed=10)
+    clock = SimulatedClock()
     stop = threading.Event()
     with (tmp_path / "full.mcap").open("wb") as f:
         recorder = Recorder(
             clock, FullDisk(f, fail_after=100), [FastBelt(clock)], session_stop=stop
         )
         recorder.start()
-        assert stop.wait(5.0)  # the session is told to stop
+        start = clock.monotonic_ns()
+        assert not clock.sleep_until(start + 60_000_000_000, stop)  # told to stop
+        # at the first write after 100: the writer woke at 128 queued (half of 256)
+        assert clock.monotonic_ns() - start == 127 * 5_000_000
         recorder.stop()
     assert recorder.failure.startswith("error: writing the log failed (OSError")
     assert "No space left" in recorder.failure
@@ -109,13 +118,13 @@ def test_a_failing_disk_stops_the_session_with_the_reason(tmp_path):
 
 def recorded_until_it_stops(path, make_device):
     """The recorder on one device, run until the session is told to stop."""
-    clock = ScaledClock(speed=10)
+    clock = SimulatedClock()
     stop = threading.Event()
     with path.open("wb") as f:
         log = SessionLogWriter(f)
         recorder = Recorder(clock, log, [make_device(clock)], session_stop=stop)
         recorder.start()
-        assert stop.wait(5.0)
+        assert not clock.sleep_until(clock.monotonic_ns() + 60_000_000_000, stop)
         recorder.stop()
         log.finish()
     return recorder
@@ -165,7 +174,7 @@ def test_a_sample_the_log_cannot_hold_stops_the_session_naming_the_device(tmp_pa
 def test_a_filling_queue_wakes_the_writer_before_the_flush_is_due(tmp_path):
     """The writer writes once a flush (1 s) unless a queue is half full: 200 Hz into a queue
     of 64 fills it in 0.32 s, and nothing may be dropped for waiting."""
-    clock = ScaledClock(speed=1)
+    clock = SimulatedClock()
     synced = []
     path = tmp_path / "filling.mcap"
     with path.open("wb") as f:
@@ -173,14 +182,13 @@ def test_a_filling_queue_wakes_the_writer_before_the_flush_is_due(tmp_path):
         recorder = Recorder(clock, log, [FastBelt(clock)], queue_size=64)
         start = clock.monotonic_ns()
         recorder.start()
-        threading.Event().wait(1.5)
+        clock.sleep_until(start + 1_500_000_000)
         recorder.stop()
-        seconds = (clock.monotonic_ns() - start) / 1e9
         log.finish()
     stats = recorder.stats["belt"]
-    assert stats.dropped == 0 and stats.received >= 250
+    assert stats.dropped == 0 and stats.received == 300  # 1.5 s at 200 Hz
     # one flush a whole second, then stop's and finish's: the early wakes flush nothing
-    assert len(synced) == int(seconds) + 2
+    assert [t - start for t in synced] == [1_000_000_000, 1_500_000_000, 1_500_000_000]
     with SessionLog(path) as read_back:
         assert len(list(read_back.messages(["/belt/force"]))) == stats.received
 
@@ -191,16 +199,13 @@ def test_the_writer_lets_device_threads_run_every_few_messages(tmp_path, monkeyp
     yields = []
     real_sleep = recorder_module.time.sleep
     monkeypatch.setattr(recorder_module.time, "sleep", lambda s: (yields.append(s), real_sleep(s)))
-    clock = ScaledClock(speed=1)
+    clock = SimulatedClock()
     with (tmp_path / "yields.mcap").open("wb") as f:
         log = SessionLogWriter(f)
         recorder = Recorder(clock, log, [FastBelt(clock)])
         recorder.start()
-        threading.Event().wait(0.5)  # about 100 samples queued, none written yet
+        clock.sleep_until(clock.monotonic_ns() + 500_000_000)  # 100 samples, none written
         recorder.stop()
         log.finish()
-    received = recorder.stats["belt"].received
-    assert received >= 80
-    # one pass or two (a flush can fall in between): a yield each 16 written in a pass
-    expected = received // recorder_module.YIELD_EVERY
-    assert expected - 1 <= yields.count(0) <= expected
+    assert recorder.stats["belt"].received == 100
+    assert yields.count(0) == 100 // recorder_module.YIELD_EVERY  # one pass, at the stop

@@ -1,5 +1,7 @@
 """Edges of the recorder that the other tests left open: each test names, in a comment, the changed
-line of ommdb_collect/recorder.py it catches (mutation testing, docs/mutation-testing.md)."""
+line of ommdb_collect/recorder.py it catches (mutation testing, docs/mutation-testing.md). They
+run on a simulated clock, so counts and durations are exact, except the few that need the
+host's: a read that never returns, a disk that blocks the writer on the host."""
 
 import threading
 from dataclasses import asdict
@@ -9,6 +11,7 @@ import pytest
 from devices.base import DeviceError, NoticeBoard, Sample
 from devices.belt import BeltReading
 from devices.clock import ScaledClock
+from devices.simulated_time import SimulatedClock
 from ommdb_collect.log.reader import SessionLog
 from ommdb_collect.log.records import EventRecord
 from ommdb_collect.log.writer import SessionLogWriter
@@ -23,13 +26,13 @@ def events_of(path):
         ]
 
 
-def record_for(path, clock, devices, host_s: float, **options) -> Recorder:
-    """A recorder run for `host_s` of host time into a finished log at `path`."""
+def record_for(path, clock, devices, seconds: float, **options) -> Recorder:
+    """A recorder run for `seconds` of the clock's time into a finished log at `path`."""
     with path.open("wb") as f:
         log = SessionLogWriter(f)
         recorder = Recorder(clock, log, devices, **options)
         recorder.start()
-        threading.Event().wait(host_s)
+        clock.sleep_until(clock.monotonic_ns() + round(seconds * 1e9))
         recorder.stop()
         log.finish()
     return recorder
@@ -38,24 +41,24 @@ def record_for(path, clock, devices, host_s: float, **options) -> Recorder:
 def test_the_stats_span_from_the_first_sample_to_the_last(tmp_path):
     # recorder.py:218 `stats.first_ns or sample.taken_ns` -> `and`: first_ns stays None and
     # every rate of the end record is 0
-    clock = ScaledClock(speed=10)
+    clock = SimulatedClock()
     path = tmp_path / "rate.mcap"
-    recorder = record_for(path, clock, [FastBelt(clock)], host_s=0.5)
+    recorder = record_for(path, clock, [FastBelt(clock)], seconds=5)
     stats = recorder.stats["belt"]
     with SessionLog(path) as read_back:
         times = [m.publish_time_ns for m in read_back.messages(["/belt/force"])]
     assert (stats.first_ns, stats.last_ns) == (times[0], times[-1])
-    assert stats.rate_hz() == pytest.approx(200, rel=0.05)
+    assert len(times) == 1000 and stats.rate_hz() == pytest.approx(200, rel=1e-9)
 
 
 def test_notices_of_other_parts_are_logged_as_events(tmp_path):
     # recorder.py:283 `for n in board.drain()` -> `for n in []`: the speaker's notices (a late
     # chime, a missing sound) would never reach the log
-    clock = ScaledClock(speed=10)
+    clock = SimulatedClock()
     speaker = NoticeBoard()
     speaker.post("late", "chime 3 late by 40 ms", index=3)
     path = tmp_path / "notices.mcap"
-    record_for(path, clock, [FastBelt(clock)], other_notices=[("speaker", speaker)], host_s=0.2)
+    record_for(path, clock, [FastBelt(clock)], other_notices=[("speaker", speaker)], seconds=2)
     assert {
         "kind": "late",
         "message": "speaker: chime 3 late by 40 ms",
@@ -69,54 +72,59 @@ class Silent:
     name = "silent"
     nominal_rate_hz = 10.0
 
-    def __init__(self):
+    def __init__(self, clock):
+        self.clock = clock
         self.notices = NoticeBoard()
 
     def read(self, stop):
-        stop.wait()
+        self.clock.sleep_until(self.clock.monotonic_ns() + 3600 * 10**9, stop)
         return None
 
 
-def test_an_idle_writer_waits_instead_of_spinning(tmp_path, monkeypatch):
-    # recorder.py:262 `if not wrote` -> `if wrote`: with nothing to write the writer thread
-    # would loop without sleeping, a whole core of the Pi taken from the devices
-    drains = []
-    original = Recorder._drain
+class CountedWake(threading.Event):
+    """The writer's wake-up event, counting the passes of its loop (each begins with a look)."""
 
-    def counted(self):
-        drains.append(1)
-        return original(self)
+    looks = 0
 
-    monkeypatch.setattr(Recorder, "_drain", counted)
+    def is_set(self):
+        self.looks += 1
+        return super().is_set()
+
+
+@pytest.mark.realtime
+def test_an_idle_writer_waits_instead_of_spinning(tmp_path):
+    # recorder.py, the writer's `self.clock.sleep_until(...)` removed: with nothing to write
+    # the writer thread would loop without sleeping, a whole core of the Pi taken from the
+    # devices. On the host's clock, since a spinning actor would hold simulated time still.
     clock = ScaledClock(speed=1)
     with (tmp_path / "idle.mcap").open("wb") as f:
         log = SessionLogWriter(f)
-        recorder = Recorder(clock, log, [Silent()])
+        recorder = Recorder(clock, log, [Silent(clock)])
+        recorder._wake = wake = CountedWake()
         recorder.start()
-        threading.Event().wait(0.5)  # about 10 idle waits of 50 ms
+        threading.Event().wait(0.5)  # no flush due yet: one pass, then a wait
         recorder.stop()
         log.finish()
-    assert len(drains) < 100
+    assert wake.looks <= 4  # the first pass, the stop's, and a spare for a late host
 
 
 def test_by_default_the_recorder_syncs_once_a_second():
     # recorder.py:42 FLUSH_INTERVAL_S 1.0 -> 0.0: `collect run` uses the default, and a sync
     # on every pass of the writer would wear the robot's SD card and stall it
-    import itertools
 
     from devices.fake.motor import FakeBodyMotor
 
-    clock = ScaledClock(speed=5)  # the writer's 50 ms idle wait is 0.25 s of session time
+    clock = SimulatedClock()
     synced: list[int] = []
     with open("/dev/null", "wb") as f:
         log = SessionLogWriter(f, sync=lambda stream: synced.append(clock.monotonic_ns()))
         recorder = Recorder(clock, log, [FakeBodyMotor(clock)])
+        start = clock.monotonic_ns()
         recorder.start()
-        clock.sleep_until(clock.monotonic_ns() + 5_000_000_000)
+        clock.sleep_until(start + 5_000_000_000)
         recorder.stop()
-    gaps = [(b - a) / 1e9 for a, b in itertools.pairwise(synced[:-1])]
-    assert 4 <= len(synced) <= 7
-    assert all(g >= 0.8 for g in gaps), gaps  # the interval, give or take two flushes' work
+    # a sync each second, then the stop's, which falls at the same instant as the 5th
+    assert [t - start for t in synced] == [k * 10**9 for k in (1, 2, 3, 4, 5, 5)]
 
 
 class PausingBelt(FastBelt):
@@ -135,12 +143,12 @@ def test_a_short_stall_is_counted_with_its_own_length(tmp_path):
     # recorder.py:60 `longest_stall_s = 0.0` -> 1.0 (the end record would say 1 s for a 0.6 s
     # stall), :237 the message's seconds (`/ 1e9` -> `+`, `*`), :241 the event's duration_s
     # (`/` -> `//`: 0 s; rounded to 3 places -> 2 or 4)
-    clock = ScaledClock(speed=5)
+    clock = SimulatedClock()
     path = tmp_path / "pause.mcap"
-    recorder = record_for(path, clock, [PausingBelt(clock)], host_s=0.5)  # 2.5 s of session time
+    recorder = record_for(path, clock, [PausingBelt(clock)], seconds=2.5)
     stats = recorder.stats["belt"]
     assert stats.stalls == 1
-    assert stats.longest_stall_s == pytest.approx(0.6, abs=0.1)  # stamps at wake-up, 5x
+    assert stats.longest_stall_s == pytest.approx(0.605)  # from tick 99 to tick 220
     [stall] = [e for e in events_of(path) if e["kind"] == "stall"]
     assert stall["fields"]["duration_s"] == round(stats.longest_stall_s, 3)
     assert stall["message"] == f"belt: no samples for {stats.longest_stall_s:.2f} s"
@@ -149,15 +157,13 @@ def test_a_short_stall_is_counted_with_its_own_length(tmp_path):
 def test_a_stream_silent_until_the_stop_is_a_stall(tmp_path):
     # recorder.py:173 the stop's `for stats in self.stats.values()` -> `for stats in []`: a
     # device that never delivered (or went quiet before the end) must still count as stalled
-    clock = ScaledClock(speed=10)
+    clock = SimulatedClock()
     path = tmp_path / "silent.mcap"
-    recorder = record_for(
-        path, clock, [Silent(), FastBelt(clock)], host_s=0.2
-    )  # 2 s of session time, silent throughout
+    recorder = record_for(path, clock, [Silent(clock), FastBelt(clock)], seconds=2)
     assert recorder.stats["silent"].stalls == 1 and recorder.stats["belt"].stalls == 0
     stalls = [e for e in events_of(path) if e["kind"] == "stall"]
     assert [e["fields"]["device"] for e in stalls] == ["silent"]
-    assert stalls[0]["fields"]["duration_s"] >= 1.5
+    assert stalls[0]["fields"]["duration_s"] == 2.0  # from its reader's start to the stop
 
 
 class Hung:
@@ -175,6 +181,7 @@ class Hung:
         return None
 
 
+@pytest.mark.realtime
 def test_a_reader_that_will_not_stop_is_reported_and_does_not_hold_the_process(
     tmp_path, monkeypatch
 ):
@@ -214,12 +221,10 @@ class Unplugged:
 def test_a_failing_device_is_retried_every_half_second_not_in_a_tight_loop(tmp_path):
     # recorder.py:190 `monotonic_ns() + seconds_to_ns(RETRY_AFTER_S)` -> `/`: the retry time
     # is long past, so a pulled cable floods the log with dropouts and takes a core
-    clock = ScaledClock(speed=10)
+    clock = SimulatedClock()
     path = tmp_path / "unplugged.mcap"
-    recorder = record_for(
-        path, clock, [Unplugged()], host_s=0.2
-    )  # 2 s of session time: 4 or 5 tries
-    assert 2 <= recorder.stats["belt"].errors <= 8  # a host oversleep adds a try or two
+    recorder = record_for(path, clock, [Unplugged()], seconds=2)
+    assert recorder.stats["belt"].errors == 4  # at 0, 0.5, 1 and 1.5 s; the stop at 2 s
     dropouts = [e for e in events_of(path) if e["kind"] == "dropout"]
     assert len(dropouts) == recorder.stats["belt"].errors
 
@@ -242,7 +247,7 @@ class Buggy:
 def test_a_driver_bug_ends_the_reading_of_that_device(tmp_path):
     # recorder.py:197 `break` -> `continue`: the broken driver would be called again and again
     # until the session has stopped, an error event each time
-    clock = ScaledClock(speed=10)
+    clock = SimulatedClock()
     stop = threading.Event()
     device = Buggy()
     path = tmp_path / "bug.mcap"
@@ -250,8 +255,8 @@ def test_a_driver_bug_ends_the_reading_of_that_device(tmp_path):
         log = SessionLogWriter(f)
         recorder = Recorder(clock, log, [device], session_stop=stop)
         recorder.start()
-        assert stop.wait(5.0)
-        threading.Event().wait(0.2)  # the main thread takes a moment to act on the stop
+        assert not clock.sleep_until(clock.monotonic_ns() + 60 * 10**9, stop)
+        clock.sleep_until(clock.monotonic_ns() + 2 * 10**9)  # the main thread acts later
         recorder.stop()
         log.finish()
     assert device.reads == 1
@@ -260,11 +265,9 @@ def test_a_driver_bug_ends_the_reading_of_that_device(tmp_path):
 
 def test_a_session_without_drops_logs_no_drop_events(tmp_path):
     # recorder.py:289 `if new > 0` -> `>= 0`: a "0 samples dropped" event every flush
-    clock = ScaledClock(speed=10)
+    clock = SimulatedClock()
     path = tmp_path / "nodrops.mcap"
-    recorder = record_for(
-        path, clock, [FastBelt(clock)], host_s=0.3
-    )  # 3 s of session time: 3 flushes and the last
+    recorder = record_for(path, clock, [FastBelt(clock)], seconds=3)  # 3 flushes and the last
     assert recorder.stats["belt"].dropped == 0
     assert [e for e in events_of(path) if e["kind"] == "drop"] == []
 
@@ -301,6 +304,7 @@ class ThreeSamples:
         return Sample(self.clock.realtime_ns(), BeltReading(float(self.n)))
 
 
+@pytest.mark.realtime
 def test_a_single_dropped_sample_is_reported(tmp_path):
     # recorder.py:289 `if new > 0` -> `> 1`: one drop would never be reported
     clock = ScaledClock(speed=1)
@@ -347,7 +351,7 @@ def test_light_devices_keep_20_s_of_readings_for_the_live_view_heavy_ones_only_t
 def test_events_are_numbered_from_0_without_gaps(tmp_path):
     # recorder.py:120 `{CUE: 0, EVENT: 0}` -> `EVENT: 1`, :144 `+= 1` -> `+= 2`: a gap in a
     # channel's sequence is how a drop shows, and events are never dropped
-    clock = ScaledClock(speed=10)
+    clock = SimulatedClock()
     path = tmp_path / "events.mcap"
     with path.open("wb") as f:
         log = SessionLogWriter(f)
@@ -355,10 +359,10 @@ def test_events_are_numbered_from_0_without_gaps(tmp_path):
         for k in range(3):
             recorder.event("warning", f"warning {k}")
         recorder.start()
-        threading.Event().wait(0.2)
+        clock.sleep_until(clock.monotonic_ns() + 2 * 10**9)
         recorder.stop()
         log.finish()
     with SessionLog(path) as read_back:
         sequences = [m.sequence for m in read_back.messages(["/session/event"])]
-    assert len(sequences) >= 3 + 1  # the warnings and the belt's "late" notices
+    assert len(sequences) == 3 + 8  # the warnings, and the belt's "late" every 50 ticks
     assert sequences == list(range(len(sequences)))

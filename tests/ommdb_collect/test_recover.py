@@ -140,3 +140,26 @@ def test_ten_random_kills_lose_at_most_a_second_and_a_half(tmp_path):
     print("\nloss on recovery after kill -9, 10 kills:\n" + "\n".join(lines))
     worst = max(loss for kill in losses for loss in kill.values())
     assert worst <= 1500, lines
+
+
+def test_a_kill_at_a_session_time_loses_exactly_what_came_after_the_last_flush(tmp_path):
+    """SIGKILL 20.5 s into a simulated session: the recovered log holds every sample of the
+    first 20 s (the flushes come each second from recording start) and nothing after."""
+    profile = tmp_path / "kill.toml"
+    profile.write_text('name = "fake"\n[fake]\nkill_at_s = 20.5\n')
+    data = tmp_path / "data"
+    done = collect(
+        *("run", "--rig", str(profile), "--speed", "sim", "--yes", "--participant", "101"),
+        *("--condition", "breathing-lap", "--cadence", "4444", "--data", str(data)),
+    )
+    assert done.returncode == -signal.SIGKILL
+    path = data / "raw" / "101" / "101_breathing-lap_4444.mcap"
+    assert collect("recover", str(path)).returncode == 0
+    recovered, metadata, _ = read_raw(path.with_name(path.stem + ".recovered.mcap"))
+    started = int(metadata[-1]["started_ns"])
+    assert metadata[-1]["completed"] == "false"
+    counts = {topic: len(recovered[topic]) for topic in STREAMS}
+    # 30, 24, 21 and 20 Hz for 20 s; a 33333333 ns frame period puts frame 600 just inside
+    assert counts == {"/camera/image": 601, "/imu": 480, "/motor/body": 420, "/belt/force": 400}
+    newest = max(r[2] for topic in STREAMS for r in recovered[topic])
+    assert 19.9 * 10**9 < newest - started < 20 * 10**9

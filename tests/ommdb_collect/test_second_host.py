@@ -22,7 +22,7 @@ def record_both(data_dir, env, rig="fake-host-chrony.toml", *extra):
         rig,
         *extra,
         "--speed",
-        "50",
+        "sim",
         "--session-id",
         SESSION,
         "--duration",
@@ -60,7 +60,7 @@ def test_a_host_file_is_never_overwritten(data_dir, synced_env):
         "--rig",
         "fake",
         "--speed",
-        "50",
+        "sim",
         "--session-id",
         SESSION,
         "--duration",
@@ -105,7 +105,9 @@ def test_a_recovered_copy_stands_in_for_its_damaged_log(data_dir, synced_env):
     assert collect("recover", str(robot)).returncode == 0
     files = session_files(data_dir, SessionId.parse(SESSION))
     assert [p.name for p in files] == [f"{SESSION}.recovered.mcap", f"{SESSION}.laptop.mcap"]
-    assert len(read_session(files).streams["belt"]) > 12 * 20
+    belt = read_session(files).streams["belt"]
+    # the laptop's whole 12 s, more than the recovered half of the robot's 17 s
+    assert belt.host == "laptop" and len(belt) == 12 * 20
 
 
 def test_logs_of_different_sessions_are_not_merged(data_dir, synced_env):

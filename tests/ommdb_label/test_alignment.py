@@ -119,7 +119,7 @@ def test_a_bad_shift_is_one_line_naming_the_profile(tmp_path):
         "--rig",
         str(profile),
         "--speed",
-        "50",
+        "sim",
         "--yes",
         "--condition",
         CONDITION,

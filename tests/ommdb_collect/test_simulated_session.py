@@ -1,0 +1,62 @@
+"""`collect run --speed sim`: one session id recorded twice, in two data folders, gives the
+same messages, read back with the mcap package's own reader (not the toolkit's)."""
+
+from __future__ import annotations
+
+import hashlib
+from datetime import UTC, datetime
+from pathlib import Path
+
+from mcap.reader import make_reader
+
+from devices.simulated_time import realtime_origin_ns
+from ommdb_collect.rig_choice import session_seed
+from tests.conftest import collect
+
+SESSION = ("--condition", "breathing-lap", "--cadence", "4444", "--duration", "30")
+
+
+def messages(path: Path) -> list[tuple[str, int, int, int, str]]:
+    """Every message in file order: topic, sequence, log time, publish time, payload hash."""
+    with path.open("rb") as f:
+        return [
+            (
+                channel.topic,
+                m.sequence,
+                m.log_time,
+                m.publish_time,
+                hashlib.sha256(m.data).hexdigest(),
+            )
+            for _schema, channel, m in make_reader(f).iter_messages(log_time_order=False)
+        ]
+
+
+def record(data: Path, participant: str, *extra: str) -> Path:
+    done = collect(
+        *("run", "--rig", "fake", "--speed", "sim", "--yes", "--participant", participant),
+        *SESSION,
+        *("--data", str(data)),
+        *extra,
+    )
+    assert done.returncode == 0, done.stderr
+    return data / "raw" / participant / f"{participant}_breathing-lap_4444.mcap"
+
+
+def test_one_session_recorded_twice_gives_identical_message_streams(tmp_path):
+    first = messages(record(tmp_path / "a", "101"))
+    again = messages(record(tmp_path / "b", "101"))
+    assert len(first) > 3000
+    assert {m[0] for m in first} >= {"/camera/image", "/imu", "/belt/force", "/session/event"}
+    assert first == again
+    other = messages(record(tmp_path / "c", "102"))  # another participant: another session
+    assert [m[4] for m in other if m[0] == "/belt/force"] != [
+        m[4] for m in first if m[0] == "/belt/force"
+    ]
+
+
+def test_the_session_starts_at_the_simulated_instant_its_id_gives(tmp_path):
+    path = record(tmp_path / "a", "101")
+    first_log_ns = min(m[2] for m in messages(path))
+    origin = realtime_origin_ns(session_seed("101_breathing-lap_4444"))
+    assert first_log_ns == origin
+    assert datetime.fromtimestamp(origin / 1e9, UTC).year == 2030
