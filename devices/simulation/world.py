@@ -15,7 +15,6 @@ from devices.simulation.belt_artefacts import BeltArtefacts
 from devices.simulation.egomotion import LapMotion
 from devices.simulation.participant import SimulatedParticipant
 
-GRAVITY = 9.80665
 FOCAL_PX = 530.0  # Pi Camera v2 at 640 px wide: 62.2 degree horizontal field of view
 CHEST_RISE_PX = 7.0  # shoulders at full inhale, seen from the robot's head
 # The camera rides on the body: as it rises the near participant drops in the picture by

@@ -1,6 +1,20 @@
-"""The log format's one exception root."""
+"""The log format's one exception root, and what a damaged MCAP file raises."""
 
 from __future__ import annotations
+
+import struct
+
+from mcap.exceptions import McapError
+from zstandard import ZstdError
+
+# What the mcap readers raise on a cut or damaged file, from its records, chunks and index.
+CORRUPT_LOG: tuple[type[Exception], ...] = (
+    McapError,
+    ZstdError,
+    EOFError,
+    ValueError,
+    struct.error,
+)
 
 
 class LogError(Exception):

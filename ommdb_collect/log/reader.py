@@ -4,20 +4,17 @@ final `session` metadata record."""
 from __future__ import annotations
 
 import json
-import struct
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from mcap.exceptions import McapError
 from mcap.reader import SeekingReader
 from mcap.records import Channel, Message, Schema
 from mcap.stream_reader import StreamReader
 from mcap_protobuf.decoder import DecoderFactory as ProtobufDecoderFactory
-from zstandard import ZstdError
 
-from ommdb_collect.log.errors import LogError
+from ommdb_collect.log.errors import CORRUPT_LOG, LogError
 from ommdb_collect.log.metadata import RECORD_NAME, SessionMetadata
 
 
@@ -41,7 +38,7 @@ class SessionLog:
         try:
             self._reader = SeekingReader(self._file, validate_crcs=True)
             self.summary = self._reader.get_summary()
-        except (McapError, ValueError, EOFError, OSError) as e:  # OSError: shorter than a footer
+        except (*CORRUPT_LOG, OSError) as e:  # OSError: shorter than a footer
             self.close()
             raise LogError(
                 f"{self.path}: not a complete MCAP log ({e}); run `collect recover {self.path}`"
@@ -83,7 +80,7 @@ class SessionLog:
         """The last metadata record called `name`, if any."""
         try:
             records = [m for m in self._reader.iter_metadata() if m.name == name]
-        except (McapError, ZstdError, EOFError, ValueError, struct.error) as e:
+        except CORRUPT_LOG as e:
             raise LogError(
                 f"{self.path}: corrupt metadata ({type(e).__name__}); "
                 f"run `collect recover {self.path}`"
@@ -107,7 +104,7 @@ class SessionLog:
                 yield LogMessage(
                     channel.topic, message.sequence, message.log_time, message.publish_time, data
                 )
-        except (McapError, ZstdError, EOFError, ValueError, struct.error) as e:
+        except CORRUPT_LOG as e:
             raise LogError(
                 f"{self.path}: corrupt data in the log ({type(e).__name__}: {e}); "
                 f"run `collect recover {self.path}`"
@@ -142,5 +139,5 @@ def stream_messages(path: Path) -> Iterator[LogMessage]:
                         record.publish_time,
                         record.data,
                     )
-        except (McapError, ZstdError, EOFError, ValueError, struct.error):
+        except CORRUPT_LOG:
             return  # the end of what was written

@@ -47,6 +47,10 @@ class CameraFrameRecord:
             timestamp=stamp, frame_id="camera", data=self.jpeg, format="jpeg"
         ).SerializeToString()
 
+    @staticmethod
+    def decode_jpeg(data: bytes) -> bytes:
+        return bytes(CompressedImage.FromString(data).data)
+
 
 @dataclass(frozen=True)
 class ImuRecord:
@@ -54,6 +58,7 @@ class ImuRecord:
     linear_acceleration: Vector  # m/s^2, gravity removed
     angular_velocity: Vector  # rad/s
     calibration: dict[str, int]  # system, gyro, accel, mag: 0-3
+    columns: ClassVar[tuple[str, ...]] = ("acc_x", "acc_y", "acc_z", "gyro_x", "gyro_y", "gyro_z")
 
     def encode(self, _taken_ns: int) -> bytes:
         return encode_json(
@@ -64,19 +69,31 @@ class ImuRecord:
             }
         )
 
+    @staticmethod
+    def decode_columns(payload: dict[str, Any]) -> list[float]:
+        a, w = payload["linear_acceleration"], payload["angular_velocity"]
+        return [a["x"], a["y"], a["z"], w["x"], w["y"], w["z"]]
+
 
 @dataclass(frozen=True)
 class _Flat:
     """A record whose fields are the message's fields, one to one (plain values, so vars()
     serves where asdict() would deep-copy them)."""
 
+    columns: ClassVar[tuple[str, ...]] = ()  # the fields a session's stream keeps
+
     def encode(self, _taken_ns: int) -> bytes:
         return encode_json(vars(self))
+
+    @classmethod
+    def decode_columns(cls, payload: dict[str, Any]) -> list[float]:
+        return [payload[name] for name in cls.columns]
 
 
 @dataclass(frozen=True)
 class MotorRecord(_Flat):
     topic: ClassVar[str] = topics.MOTOR
+    columns: ClassVar[tuple[str, ...]] = ("position_mm", "goal_mm")
     position_ticks: int
     position_mm: float
     goal_ticks: int
@@ -86,6 +103,7 @@ class MotorRecord(_Flat):
 @dataclass(frozen=True)
 class BeltRecord(_Flat):
     topic: ClassVar[str] = topics.BELT
+    columns: ClassVar[tuple[str, ...]] = ("force_n",)
     force_n: float
 
 

@@ -9,17 +9,14 @@ which is never changed.
 from __future__ import annotations
 
 import os
-import struct
 from dataclasses import dataclass
 from pathlib import Path
 
-from mcap.exceptions import McapError
 from mcap.records import Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
-from zstandard import ZstdError
 
-from ommdb_collect.log.errors import LogError
+from ommdb_collect.log.errors import CORRUPT_LOG, LogError
 from ommdb_collect.log.layout import recovered_path
 from ommdb_collect.log.metadata import RECORD_NAME
 from ommdb_collect.log.writer import PROFILE
@@ -55,7 +52,7 @@ def recover(path: Path) -> Recovery:
                     metadata.append(record)
     except OSError as e:
         raise LogError(f"{path}: cannot read ({e.strerror}); check the path") from e
-    except (McapError, ZstdError, EOFError, ValueError, struct.error) as e:
+    except CORRUPT_LOG as e:
         damage = f"{type(e).__name__}: {e}" if str(e) else type(e).__name__
     if not channels:
         raise LogError(f"{path}: nothing recoverable (no channel before the damage)")

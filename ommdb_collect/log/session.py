@@ -25,33 +25,30 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
 
 from ommdb_collect.log import topics
 from ommdb_collect.log.errors import LogError, MissingStreamError, UnsynchronisedClockError
 from ommdb_collect.log.layout import SessionId, session_files
 from ommdb_collect.log.metadata import TRUTH_RECORD, SessionMetadata
 from ommdb_collect.log.reader import LogMessage, SessionLog, stream_messages
-from ommdb_collect.log.records import CueRecord, EventRecord
+from ommdb_collect.log.records import (
+    BeltRecord,
+    CameraFrameRecord,
+    CueRecord,
+    EventRecord,
+    ImuRecord,
+    MotorRecord,
+)
 from ommdb_collect.log.vocabulary import NO_CUE, PHASES
 
-# stream name -> (topic, the columns taken from each JSON message)
+# stream name -> the record its messages hold, which names the columns a stream keeps
+SAMPLED = {"belt": BeltRecord, "imu": ImuRecord, "motor": MotorRecord}
 STREAMS: dict[str, tuple[str, tuple[str, ...]]] = {
-    "belt": (topics.BELT, ("force_n",)),
-    "imu": (topics.IMU, ("acc_x", "acc_y", "acc_z", "gyro_x", "gyro_y", "gyro_z")),
-    "motor": (topics.MOTOR, ("position_mm", "goal_mm")),
+    **{name: (record.topic, record.columns) for name, record in SAMPLED.items()},
     "camera": (topics.CAMERA, ("frame",)),  # the frame's index in `Session.frames`
 }
 _TOPIC_STREAM = {topic: name for name, (topic, _) in STREAMS.items()}
-
-
-def _values(topic: str, data: dict) -> list[float]:
-    if topic == topics.BELT:
-        return [data["force_n"]]
-    if topic == topics.IMU:
-        a, w = data["linear_acceleration"], data["angular_velocity"]
-        return [a["x"], a["y"], a["z"], w["x"], w["y"], w["z"]]
-    return [data["position_mm"], data["goal_mm"]]
+_DECODE = {record.topic: record.decode_columns for record in SAMPLED.values()}
 
 
 @dataclass(frozen=True)
@@ -181,7 +178,7 @@ class _Collected:
                     kept = self.jpegs.setdefault(host, [])
                     jpeg = None
                     if len(kept) % self.frames_every == 0:
-                        jpeg = bytes(CompressedImage.FromString(m.data).data)
+                        jpeg = CameraFrameRecord.decode_jpeg(m.data)
                     kept.append((m.publish_time_ns, jpeg))
                 continue
             data = _json(path, m.data)
@@ -192,7 +189,7 @@ class _Collected:
             elif m.topic in _TOPIC_STREAM:
                 times, values = self.samples.setdefault((host, _TOPIC_STREAM[m.topic]), ([], []))
                 times.append(m.publish_time_ns)
-                values.append(_values(m.topic, data))
+                values.append(_DECODE[m.topic](data))
 
     def session(self, logs: list[HostLog], truth: list[dict] | None) -> Session:
         streams = _streams(logs, self.samples)

@@ -32,7 +32,7 @@ from ommdb_label.errors import InputError, JpegError
 from ommdb_label.label_store import AnnotatorLabels, session_labels
 from ommdb_label.release.card import BlindInput, card, datasheet, person_blind, statistics
 from ommdb_label.release.croissant import croissant
-from ommdb_label.release.inputs import read_release_toml
+from ommdb_label.release.inputs import ReleaseInfo, read_release_toml
 from ommdb_label.release.pseudonyms import age_band, pseudonym
 from ommdb_label.release.session_table import build_table, grid, phase_codes, video_frames
 from ommdb_label.release.splits import SessionRow, condition_folds, participant_folds
@@ -99,7 +99,7 @@ def primary_first(labels: list[AnnotatorLabels], preferred: list[str]) -> list[A
     return sorted(labels, key=lambda a: (rank.get(a.annotator, len(rank)), a.annotator))
 
 
-def _one(
+def _build_session(
     data_dir: Path,
     session: SessionId,
     labels: list[AnnotatorLabels],
@@ -191,7 +191,7 @@ def build_release(
     people = read_participants(data_dir / "participants.tsv")
     info = read_release_toml(data_dir / "release.toml")
     labels = session_labels(data_dir)
-    preferred = [str(a) for a in info.get("primary_annotators", [])]
+    preferred = list(info.primary_annotators)
     sessions = list_sessions(data_dir)
     report = BuildReport(root)
     out_dir.mkdir(parents=True, exist_ok=True)
@@ -243,10 +243,10 @@ def _sessions(
         for s in sessions
     ]
     if jobs <= 1 or len(work) < 2:  # in this process: what a test can watch
-        results = [_one(*args) for args in work]
+        results = [_build_session(*args) for args in work]
     else:  # sessions in worker processes: decoding is CPU work that threads would serialise
-        with ProcessPoolExecutor(max_workers=jobs, initializer=_one_thread) as pool:
-            results = list(pool.map(_one, *zip(*work, strict=True)))
+        with ProcessPoolExecutor(max_workers=jobs, initializer=_single_threaded_blas) as pool:
+            results = list(pool.map(_build_session, *zip(*work, strict=True)))
     if not any(isinstance(r, _Built) for r in results):
         raise InputError(
             f"{data_dir}: no session can be released ({len(sessions)} recorded); record, "
@@ -270,7 +270,7 @@ def _sessions(
     return built
 
 
-def _one_thread() -> None:
+def _single_threaded_blas() -> None:
     """A worker per core: numpy's BLAS threads spin against the other workers (with them,
     --jobs 2 took 10% longer, docs/benchmarks.md)."""
     threadpool_limits(1)
@@ -287,7 +287,7 @@ def report_path(root: Path) -> Path:
 
 
 def _shared_files(
-    built: list[_Built], people: dict, key: bytes, info: dict, version: str
+    built: list[_Built], people: dict, key: bytes, info: ReleaseInfo, version: str
 ) -> dict[str, bytes]:
     """The release's files beside the sessions' own, all but croissant.json."""
     files: dict[str, bytes] = {}
@@ -343,9 +343,9 @@ def _shared_files(
     stats["video_sessions"] = sum(1 for b in built if b.video)
     files["README.md"] = card(info, version, stats).encode()
     files["DATASHEET.md"] = datasheet(info, version, stats).encode()
-    files["LICENSE"] = (info.get("license_text") or f"{info['license']}\n").encode()
+    files["LICENSE"] = (info.license_text or f"{info.license}\n").encode()
     files["CITATION.cff"] = _citation(info, version).encode()
-    files["CHANGES"] = f"{version}: {info['version_note']}\n".encode()
+    files["CHANGES"] = f"{version}: {info.version_note}\n".encode()
     return files
 
 
@@ -388,9 +388,9 @@ def video_table(table: pa.Table, frames: list[bytes]) -> pa.Table:
     return pa.Table.from_arrays([table.column("t"), frame], schema=schema)
 
 
-def _citation(info: dict, version: str) -> str:
-    authors = "".join(f'  - name: "{a}"\n' for a in info["authors"])
+def _citation(info: ReleaseInfo, version: str) -> str:
+    authors = "".join(f'  - name: "{a}"\n' for a in info.authors)
     return (
-        f'cff-version: 1.2.0\nmessage: "{info["citation"]}"\ntitle: "{info["title"]}"\n'
+        f'cff-version: 1.2.0\nmessage: "{info.citation}"\ntitle: "{info.title}"\n'
         f'version: "{version}"\nauthors:\n{authors}'
     )

@@ -18,6 +18,7 @@ from ommdb_label.baselines import (
     motor_slope,
     naive,
 )
+from ommdb_label.release.inputs import ReleaseInfo
 
 CLASSES = ("inhale", "hold", "exhale")
 
@@ -94,12 +95,11 @@ HUB_LICENSES = {
 }
 
 
-def license_yaml(info: dict) -> str:
-    hub = HUB_LICENSES.get(str(info["license"]).upper())
+def license_yaml(info: ReleaseInfo) -> str:
+    hub = HUB_LICENSES.get(info.license.upper())
     if hub:
         return f"license: {hub}\n"
-    link = info.get("license_link", "LICENSE")
-    return f"license: other\nlicense_name: {info['license']}\nlicense_link: {link}\n"
+    return f"license: other\nlicense_name: {info.license}\nlicense_link: {info.license_link}\n"
 
 
 def size_category(rows: int) -> str:
@@ -113,12 +113,12 @@ def plural(n: int, word: str) -> str:
     return f"{n} {word}" + ("" if n == 1 else "s")
 
 
-def bibtex(info: dict, version: str) -> str:
-    authors = " and ".join(info["authors"])
+def bibtex(info: ReleaseInfo, version: str) -> str:
+    authors = " and ".join(info.authors)
     return (
-        f"@misc{{ommdb_{version.replace('.', '_')},\n  title = {{{info['title']}}},\n"
+        f"@misc{{ommdb_{version.replace('.', '_')},\n  title = {{{info.title}}},\n"
         f"  author = {{{authors}}},\n  version = {{{version}}},\n"
-        f"  note = {{{info['citation']}}}\n}}"
+        f"  note = {{{info.citation}}}\n}}"
     )
 
 
@@ -127,7 +127,7 @@ VIDEO_CONFIG = """- config_name: video
 """
 
 
-def card(info: dict, version: str, stats: dict) -> str:
+def card(info: ReleaseInfo, version: str, stats: dict) -> str:
     cadences = sorted({k for _, k in stats["by_condition_cadence"]})
     conditions = sorted({c for c, _ in stats["by_condition_cadence"]})
     header = "| condition | " + " | ".join(cadences) + " |\n|---|" + "---|" * len(cadences) + "\n"
@@ -141,7 +141,7 @@ def card(info: dict, version: str, stats: dict) -> str:
     blind = stats.get("person_blind") or {}
     video = stats.get("video_sessions", 0)
     return f"""---
-{license_yaml(info)}pretty_name: {info["title"]}
+{license_yaml(info)}pretty_name: {info.title}
 task_categories:
 - video-classification
 - tabular-classification
@@ -156,7 +156,7 @@ configs:
   data_files: "data/*.parquet"
   default: true
 {VIDEO_CONFIG if video else ""}---
-# {info["title"]} {version}
+# {info.title} {version}
 
 {plural(stats["sessions"], "session")} of {plural(stats["participants"], "participant")}, \
 {stats["rows"]} rows at 10 Hz. Each session is one participant breathing to chimes
@@ -222,7 +222,7 @@ faces: it is gated, and only sessions with consent carry it.
 
 ## Citation
 
-Ethics: {info["ethics_approval"]}. Contact: {info["contact"]}.
+Ethics: {info.ethics_approval}. Contact: {info.contact}.
 
 ```bibtex
 {bibtex(info, version)}
@@ -230,14 +230,11 @@ Ethics: {info["ethics_approval"]}. Contact: {info["contact"]}.
 """
 
 
-def datasheet(info: dict, version: str, stats: dict) -> str:
+def datasheet(info: ReleaseInfo, version: str, stats: dict) -> str:
     """The datasheets-for-datasets questions, answered from release.toml and the build."""
     answers = {
-        "For what purpose was the dataset created?": info.get(
-            "purpose", "To classify deep-breathing phases from a social robot's own sensors."
-        ),
-        "Who created the dataset and who funded it?": f"{', '.join(info['authors'])}. "
-        + info.get("funding", "Funding: see the citation."),
+        "For what purpose was the dataset created?": info.purpose,
+        "Who created the dataset and who funded it?": f"{', '.join(info.authors)}. " + info.funding,
         "What do the instances represent?": "One 90 s guided deep-breathing session of one "
         "participant in one robot condition and cadence, as 10 Hz rows of sensor values and "
         "labels.",
@@ -251,12 +248,12 @@ def datasheet(info: dict, version: str, stats: dict) -> str:
         "with consent, with all JPEG metadata removed.",
         "How was the data collected?": "On the Ommie robot: a Pi camera, a BNO055 IMU, the body "
         "motor and a Vernier respiration belt, on clocks kept in sync by chrony.",
-        "Was ethical review conducted?": info["ethics_approval"],
+        "Was ethical review conducted?": info.ethics_approval,
         "How was the data labeled?": "Belt curves labeled in Label Studio with written rules, "
         "pre-annotated by a slope segmenter; a stratified share labeled twice for agreement.",
-        "How is the dataset distributed, and under which license?": info["license"],
-        "Who maintains it and how to reach them?": info["contact"],
+        "How is the dataset distributed, and under which license?": info.license,
+        "Who maintains it and how to reach them?": info.contact,
         "Will it be updated?": f"Versioned releases; this is {version}. See CHANGES.",
     }
     body = "".join(f"## {q}\n\n{a}\n\n" for q, a in answers.items())
-    return f"# Datasheet: {info['title']} {version}\n\n{body}"
+    return f"# Datasheet: {info.title} {version}\n\n{body}"

@@ -5,6 +5,8 @@ from __future__ import annotations
 
 import json
 
+from ommdb_label.release.inputs import ReleaseInfo
+
 CONTEXT = {
     "@language": "en",
     "@vocab": "https://schema.org/",
@@ -94,7 +96,7 @@ def _fields(record_set: str, source: dict, fields: dict[str, str]) -> list[dict]
     ]
 
 
-def croissant(info: dict, version: str, hashes: dict[str, str]) -> bytes:
+def croissant(info: ReleaseInfo, version: str, hashes: dict[str, str]) -> bytes:
     """The Croissant metadata of the release whose files (relative path: sha256) are `hashes`."""
     distribution = []
     for rel in sorted(hashes):
@@ -138,20 +140,20 @@ def croissant(info: dict, version: str, hashes: dict[str, str]) -> bytes:
         "@context": CONTEXT,
         "@type": "sc:Dataset",
         "conformsTo": "http://mlcommons.org/croissant/1.1",
-        "name": info["title"],
-        "description": info.get("description", info["title"]),
+        "name": info.title,
+        "description": info.description or info.title,
         "version": version,
-        "license": info["license"],
-        "url": info.get("url", "https://example.org/ommdb"),
-        "citeAs": info["citation"],
-        "creator": [{"@type": "sc:Person", "name": a} for a in info["authors"]],
-        "datePublished": info.get("date_published", "2026-01-01"),
+        "license": info.license,
+        "url": info.url,
+        "citeAs": info.citation,
+        "creator": [{"@type": "sc:Person", "name": a} for a in info.authors],
+        "datePublished": info.date_published,
         "rai:dataCollection": RAI_COLLECTION,
         "rai:dataAnnotationProtocol": RAI_ANNOTATION,
         "rai:personalSensitiveInformation": RAI_SENSITIVE,
         "rai:dataUseCases": "Classifying deep-breathing phases from robot-mounted sensors.",
         "rai:dataLimitations": "Young adults (18-28) from one university; lab setting.",
-        "rai:dataSocialImpact": info["ethics_approval"],
+        "rai:dataSocialImpact": info.ethics_approval,
         "distribution": distribution,
         "recordSet": record_sets,
     }

@@ -7,44 +7,69 @@ from __future__ import annotations
 
 import os
 import tomllib
+from dataclasses import MISSING, dataclass, fields
 from pathlib import Path
 
 from ommdb_label.errors import InputError
 from ommdb_label.release.pseudonyms import KEY_MIN_LENGTH
 
 KEY_ENV = "OMMDB_PSEUDONYM_KEY"
-REQUIRED = ("title", "version_note", "authors", "license", "ethics_approval", "citation", "contact")
-TYPES: dict[str, type] = {key: str for key in REQUIRED} | {
-    "authors": list,
-    "primary_annotators": list,
-    "license_text": str,
-    "description": str,
-}
 
 
-def read_release_toml(path: Path) -> dict:
+@dataclass(frozen=True)
+class ReleaseInfo:
+    """`release.toml`: who made the release and on what terms (docs/dataset-format.md)."""
+
+    title: str
+    version_note: str
+    authors: tuple[str, ...]
+    license: str
+    ethics_approval: str
+    citation: str
+    contact: str
+    primary_annotators: tuple[str, ...] = ()  # whose labels lead, in this order
+    license_text: str | None = None  # the LICENSE file's text; else the license's name
+    license_link: str = "LICENSE"
+    description: str | None = None  # Croissant's; else the title
+    purpose: str = "To classify deep-breathing phases from a social robot's own sensors."
+    funding: str = "Funding: see the citation."
+    url: str = "https://example.org/ommdb"
+    date_published: str = "2026-01-01"
+
+
+_FIELDS = {f.name: f for f in fields(ReleaseInfo)}
+REQUIRED = tuple(n for n, f in _FIELDS.items() if f.default is MISSING)
+_LISTS = ("authors", "primary_annotators")
+
+
+def read_release_toml(path: Path) -> ReleaseInfo:
+    """The file, each key checked for its type: one line naming the key that is wrong."""
     try:
-        info = tomllib.loads(path.read_text())
+        table = tomllib.loads(path.read_text())
     except OSError as e:
         raise InputError(f"{path}: cannot read ({e.strerror}); see docs/dataset-format.md") from e
     except tomllib.TOMLDecodeError as e:
         raise InputError(f"{path}: not valid TOML ({e})") from e
-    missing = [k for k in REQUIRED if k not in info]
+    missing = [k for k in REQUIRED if k not in table]
     if missing:
         raise InputError(f"{path}: missing {', '.join(missing)}")
-    for key, want in TYPES.items():
-        value = info.get(key)
-        if value is None:
-            continue
-        ok = (
-            isinstance(value, list) and all(isinstance(v, str) and v for v in value)
-            if want is list
-            else isinstance(value, str) and value.strip() != ""
+    unknown = sorted(set(table) - set(_FIELDS))
+    if unknown:
+        raise InputError(
+            f"{path}: unknown key {unknown[0]!r}; valid: {', '.join(_FIELDS)} "
+            "(docs/dataset-format.md)"
         )
-        if not ok:
-            what = "a list of names" if want is list else "a non-empty string"
-            raise InputError(f"{path}: {key} = {value!r}; want {what}")
-    return info
+    return ReleaseInfo(**{key: _checked(path, key, value) for key, value in table.items()})
+
+
+def _checked(path: Path, key: str, value: object) -> str | tuple[str, ...]:
+    if key in _LISTS:
+        if isinstance(value, list) and all(isinstance(v, str) and v.strip() for v in value):
+            return tuple(value)
+        raise InputError(f"{path}: {key} = {value!r}; want a list of names")
+    if isinstance(value, str) and value.strip():
+        return value
+    raise InputError(f"{path}: {key} = {value!r}; want a non-empty string")
 
 
 def pseudonym_key() -> bytes:

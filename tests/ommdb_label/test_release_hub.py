@@ -17,6 +17,7 @@ from ommdb_label.cleaning import Cleaned
 from ommdb_label.label_store import write_labels
 from ommdb_label.phases import DEVIANCE
 from ommdb_label.release.card import license_yaml
+from ommdb_label.release.inputs import ReleaseInfo
 from ommdb_label.truth import true_regions
 from tests.conftest import record_fake
 from tests.ommdb_label.conftest import label
@@ -46,6 +47,10 @@ def release(tmp_path_factory):
     done = build(data, out)
     assert done.returncode == 0, done.stderr
     return data, out / "ommdb-1.0.0"
+
+
+def release_info(license: str) -> ReleaseInfo:
+    return ReleaseInfo("t", "n", ("a",), license, "e", "c", "x@lab")
 
 
 def test_sixteen_sessions_make_fewer_than_sixty_files(release):
@@ -99,9 +104,9 @@ def test_the_card_is_what_the_hub_indexes(release):
 
 
 def test_licenses_map_to_hub_identifiers_or_other():
-    assert license_yaml({"license": "CC-BY-4.0"}) == "license: cc-by-4.0\n"
-    assert license_yaml({"license": "MIT"}) == "license: mit\n"
-    custom = license_yaml({"license": "OMMDB research licence", "license_link": "LICENSE"})
+    assert license_yaml(release_info("CC-BY-4.0")) == "license: cc-by-4.0\n"
+    assert license_yaml(release_info("MIT")) == "license: mit\n"
+    custom = license_yaml(release_info("OMMDB research licence"))
     assert custom == "license: other\nlicense_name: OMMDB research licence\nlicense_link: LICENSE\n"
 
 
