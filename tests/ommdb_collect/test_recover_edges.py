@@ -29,9 +29,9 @@ def test_a_chunk_that_fails_its_crc_ends_the_recovery_there(complete_log, tmp_pa
     recovered, _, _ = read_raw(tmp_path / "bad.recovered.mcap")
     kept = sorted((t, r[0], r[1]) for t, rows in recovered.items() for r in rows)
     assert kept == stream_read(bad)  # the messages before the bad chunk, none of it or after
-    # the middle chunk by index: at 50x, chunk sizes vary with the host (60.7% of the messages
-    # came before it once, where under 0.6 was asked), so: some kept, some lost
-    assert 0 < len(kept) < len(stream_read(complete_log))
+    # the middle chunk by index: the chunks before it kept, it and those after lost
+    kept_share = len(kept) / len(stream_read(complete_log))
+    assert 0.3 < kept_share < 0.7, kept_share
 
 
 def _end_of_metadata(path, name) -> int:

@@ -34,12 +34,13 @@ def test_sessions_and_series(data):
     assert [str(s) for s in sessions] == sorted(f"301_{c}_{k}" for c, k in CASES)
     session = load_session(data, SessionId.parse("301_breathing-lap_4444"))
     s = belt_series(session)
-    assert abs(len(s.t_s) - 95 * 20) < 40 and s.period_s == pytest.approx(0.05)
+    # simulated time: 95 s recorded at 20 Hz, the cues exactly on the belt's samples
+    assert len(s.t_s) == 95 * 20 and s.period_s == pytest.approx(0.05)
     assert np.all(np.diff(s.t_s) > 0)
     cued = s.cue[s.cue != UNLABELED]
-    assert len(cued) == pytest.approx(90 * 20, abs=10)  # cues late by host scheduling at 50x
+    assert len(cued) == 90 * 20
     first = s.t_s[s.cue != UNLABELED][0]
-    assert first == pytest.approx((session.cues[0].actual_start_ns - s.origin_ns) / 1e9, abs=0.05)
+    assert first == pytest.approx((session.cues[0].actual_start_ns - s.origin_ns) / 1e9, abs=1e-9)
     # 4444: four seconds of each phase in turn
     phases = [PHASES4[c] for c in cued[40::80][:8]]  # mid-phase samples
     assert phases == ["inhale", "top-hold", "exhale", "bottom-hold"] * 2
