@@ -44,9 +44,10 @@ def read_section(cls: type[Section], table: dict[str, Any]) -> Section:
     return cls(**values)
 
 
-def _checked(key: str, kind: str, rule: Rule, value: Any) -> Any:
-    if rule.check is not None:
-        return rule.check(key, value)
+def _checked(key: str, kind: str, limits: Rule, value: Any) -> Any:
+    """The value as its field's type (`kind`, as annotated) and `limits` allow it."""
+    if limits.check is not None:
+        return limits.check(key, value)
     base = kind.removesuffix(" | None")
     if base == "bool":
         if not isinstance(value, bool):
@@ -55,12 +56,13 @@ def _checked(key: str, kind: str, rule: Rule, value: Any) -> Any:
     if base in ("int", "float"):
         allowed = int if base == "int" else (int, float)
         typed = isinstance(value, allowed) and not isinstance(value, bool)
-        if not typed or not rule.low <= value <= rule.high:
+        if not typed or not limits.low <= value <= limits.high:
             what = "a whole number" if base == "int" else "a number"
-            raise ValueError(f"{key} = {value!r}: want {what} from {rule.low:g} to {rule.high:g}")
+            span = f"from {limits.low:g} to {limits.high:g}"
+            raise ValueError(f"{key} = {value!r}: want {what} {span}")
         return value
-    if not isinstance(value, str) or (rule.choices and value not in rule.choices):
-        want = f"one of {', '.join(rule.choices)}" if rule.choices else "a string"
+    if not isinstance(value, str) or (limits.choices and value not in limits.choices):
+        want = f"one of {', '.join(limits.choices)}" if limits.choices else "a string"
         raise ValueError(f"{key} = {value!r}: want {want}")
     return value
 
