@@ -11,6 +11,7 @@ import os
 import subprocess
 import sys
 import tempfile
+import threading
 import time
 from pathlib import Path
 
@@ -159,7 +160,73 @@ def bench_session() -> None:
     print(f"session: 10x cue lateness in host ms: median {median:.2f}, max {worst:.2f}")
 
 
+def bench_hand_over(n: int = 20_000) -> None:
+    """What simulated time costs: two actors taking turns on a SimulatedClock, against two
+    plain threads taking turns through a pair of Events (the baseline), and how many turns a
+    90 s session takes."""
+    from devices.simulated_time import SimulatedClock
+
+    ping, pong = threading.Event(), threading.Event()
+
+    def other() -> None:
+        for _ in range(n):
+            ping.wait()
+            ping.clear()
+            pong.set()
+
+    helper = threading.Thread(target=other)
+    start = time.perf_counter()
+    helper.start()
+    for _ in range(n):
+        ping.set()
+        pong.wait()
+        pong.clear()
+    helper.join()
+    events_us = (time.perf_counter() - start) / (2 * n) * 1e6
+
+    clock = SimulatedClock()
+
+    def turns() -> None:
+        for _ in range(n):
+            clock.sleep_until(clock.monotonic_ns() + 1000)
+
+    start = time.perf_counter()
+    actor = clock.spawn(turns, "other")
+    turns()
+    clock.join(actor)
+    clock_us = (time.perf_counter() - start) / clock.handovers * 1e6
+    print(f"simulated time: a thread switch through two Events {events_us:5.1f} us (baseline)")
+    ratio = clock_us / events_us
+    print(f"simulated time: a hand-over of the turn  {clock_us:5.1f} us  ratio {ratio:.2f}x")
+    print(f"simulated time: a 95 s session takes {session_hand_overs()} hand-overs")
+
+
+def session_hand_overs() -> int:
+    """The turns of one simulated breathing-lap 4444 session, recorded in this process."""
+    from devices.simulated_time import SimulatedClock
+    from ommdb_collect.fake_rig import fake_rig
+    from ommdb_collect.rig_choice import session_seed
+    from ommdb_collect.run import SessionInputs, run_session
+    from protocols.cadence import parse_cadence
+    from protocols.conditions import parse_condition
+    from protocols.runner import ProtocolSettings
+
+    seed = session_seed("101_breathing-lap_4444")
+    clock, stop, condition = (
+        SimulatedClock(seed),
+        threading.Event(),
+        parse_condition("breathing-lap"),
+    )
+    rig = fake_rig(clock, condition, "101", seed, stop)
+    settings = ProtocolSettings(condition, parse_cadence("4444"), 90.0)
+    with tempfile.TemporaryDirectory() as tmp:
+        inputs = SessionInputs(clock, rig, Path(tmp), stop, lambda: "stopped", True, "sim")
+        run_session(inputs, settings, "101")
+    return clock.handovers
+
+
 if __name__ == "__main__":
     bench_scene()
     bench_writer()
+    bench_hand_over()
     bench_session()
