@@ -31,7 +31,7 @@ from ommdb_collect.plan import next_session, parse_conditions, plan_for, plan_st
 from ommdb_collect.plots import plot_session
 from ommdb_collect.progress import live_view
 from ommdb_collect.rig import Rig
-from ommdb_collect.rig_choice import check_clock, choose_clock, choose_rig, parse_speed
+from ommdb_collect.rig_choice import choose_clock, choose_rig, clock_for_check, parse_speed
 from ommdb_collect.run import (
     RunResult,
     SessionInputs,
@@ -326,7 +326,7 @@ def check(
     """Open each device, read for a few seconds, compare rates, check the clock."""
     _in_range("--seconds", seconds, 0, 60, "s")
     _in_range("--max-offset-ms", max_offset_ms, 0, 1000, "ms")
-    clock = check_clock(rig)
+    clock = clock_for_check(rig)
     the_rig = choose_rig(
         rig, clock, parse_condition("breathing-table"), "check", "check", threading.Event()
     )

@@ -65,7 +65,7 @@ def choose_clock(rig: str, speed: Speed, session_id: str) -> Clock:
     return ScaledClock(float(speed)) if speed != 1 else SystemClock()
 
 
-def check_clock(rig: str) -> Clock:
+def clock_for_check(rig: str) -> Clock:
     """`collect check`'s clock: simulated time on a fake rig, whose rates are then exactly
     the fakes' own whatever the host's load; the host's on a real one."""
     return choose_clock(rig, SIM if fake_rig_settings(rig) is not None else 1, "check")
