@@ -26,6 +26,7 @@ from ommdb_collect.errors import UsageError
 from ommdb_collect.log.errors import LogError
 from ommdb_collect.log.layout import SessionId, log_name, raw_dir
 from ommdb_collect.log.reader import SessionLog
+from ommdb_collect.log.regular_files import read_regular
 from protocols.cadence import CADENCE_NAMES
 from protocols.conditions import CONDITIONS
 
@@ -89,14 +90,32 @@ def _set_name(conditions: tuple[str, ...]) -> str:
     return "all" if conditions == tuple(CONDITIONS) else "+".join(conditions)
 
 
+PLAN_MAX_BYTES = 64 << 10
+
+
+def read_plan(path: Path) -> tuple[int, tuple[SessionId, ...]]:
+    """A saved plan's row of the square and its sessions, in order; one line if it is damaged."""
+    try:
+        saved = json.loads(read_regular(path, PLAN_MAX_BYTES))
+        row, sessions = saved["row"], tuple(SessionId.parse(s) for s in saved["sessions"])
+        if not isinstance(row, int):
+            raise TypeError("row is not a number")
+    except (OSError, ValueError, KeyError, TypeError, LogError) as e:
+        reason = e.strerror if isinstance(e, OSError) else f"{type(e).__name__}: {e}"
+        raise LogError(
+            f"{path}: not a saved plan ({str(reason)[:200]}); restore it from a backup, or move "
+            "it away to plan again"
+        ) from e
+    return row, sessions
+
+
 def plan_for(data_dir: Path, participant: str, conditions: tuple[str, ...]) -> Plan:
     """The participant's plan for these conditions: read if it exists, else made and kept."""
     folder = data_dir / "plans"
     path = folder / f"{participant}.{_set_name(conditions)}.json"
     if path.exists():
-        saved = json.loads(path.read_text())
-        sessions = tuple(SessionId.parse(s) for s in saved["sessions"])
-        return Plan(participant, conditions, saved["row"], sessions)
+        row, sessions = read_plan(path)
+        return Plan(participant, conditions, row, sessions)
     planned = [SessionId(participant, c, k) for c in conditions for k in CADENCE_NAMES]
     rows = balanced_latin_square(len(planned))
     taken = len(list(folder.glob(f"*.{_set_name(conditions)}.json"))) if folder.exists() else 0

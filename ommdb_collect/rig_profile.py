@@ -48,6 +48,7 @@ from ommdb_collect.clock_sync import ChronyTracking
 from ommdb_collect.errors import ProfileError
 from ommdb_collect.fake_faults import ProcessFaults
 from ommdb_collect.fake_rig import FakeSettings
+from ommdb_collect.log.regular_files import read_regular
 from ommdb_collect.profile_sections import (
     BeltSection,
     CameraSection,
@@ -92,9 +93,14 @@ SENSORS: dict[str, tuple[type, Callable[[Clock, Any], SensorDevice]]] = {
 SECTIONS = (*SENSORS, "speaker")
 
 
+PROFILE_MAX_BYTES = 64 << 10  # a profile is a few hundred bytes
+
+
 def _read(path: Path) -> dict[str, Any]:
     try:
-        return tomllib.loads(path.read_text())
+        return tomllib.loads(read_regular(path, PROFILE_MAX_BYTES).decode("utf-8"))
+    except UnicodeDecodeError as e:
+        raise ProfileError(f"{path}: not UTF-8 text (byte {e.start}); save it as UTF-8") from e
     except OSError as e:
         raise ProfileError(f"{path}: cannot read the rig profile ({e.strerror})") from e
     except tomllib.TOMLDecodeError as e:

@@ -5,7 +5,6 @@ the next release: no labels, no row in participants.tsv, an unsynchronised clock
 
 from __future__ import annotations
 
-import json
 from collections import Counter
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -13,8 +12,8 @@ from pathlib import Path
 from ommdb_collect.log.errors import LogError
 from ommdb_collect.log.layout import SessionId, list_sessions
 from ommdb_collect.log.participants import PARTICIPANTS_FILE, read_participants
-from ommdb_collect.log.reader import SessionLog
-from ommdb_collect.plan import takes_of
+from ommdb_collect.log.reader import SessionLog, damage
+from ommdb_collect.plan import read_plan, takes_of
 
 
 @dataclass
@@ -62,12 +61,17 @@ def study_status(data_dir: Path) -> StudyStatus:
         if not complete:
             row.incomplete += 1
             continue
+        kept = SessionId.parse(complete[-1].path.stem)  # the take a release would use
+        broken = damage(complete[-1].path)
+        if broken is not None:
+            row.incomplete += 1
+            status.missing_from_release.append(f"{kept}: damaged log ({broken})")
+            continue
         row.recorded += 1
         recorded[f"{base.condition} {base.cadence}"] += 1
         row.usable += complete[-1].usable is not False
         if complete[-1].on_cue_share is not None:
             shares.setdefault(base.participant, []).append(complete[-1].on_cue_share)
-        kept = SessionId.parse(complete[-1].path.stem)  # the take a release would use
         labels = _annotators(data_dir, kept)
         row.labeled += labels >= 1
         row.double_labeled += labels >= 2
@@ -108,7 +112,6 @@ def _synchronised(path: Path) -> bool:
 def _planned(data_dir: Path) -> Counter[str]:
     planned: Counter[str] = Counter()
     for path in sorted((data_dir / "plans").glob("*.json")):
-        for text in json.loads(path.read_text())["sessions"]:
-            s = SessionId.parse(text)
+        for s in read_plan(path)[1]:
             planned[f"{s.condition} {s.cadence}"] += 1
     return planned

@@ -16,6 +16,7 @@ from mcap_protobuf.decoder import DecoderFactory as ProtobufDecoderFactory
 
 from ommdb_collect.log.errors import CORRUPT_LOG, LogError
 from ommdb_collect.log.metadata import RECORD_NAME, SessionMetadata
+from ommdb_collect.log.regular_files import open_regular
 
 
 @dataclass(frozen=True)
@@ -31,7 +32,7 @@ class SessionLog:
     def __init__(self, path: Path) -> None:
         self.path = Path(path)
         try:
-            self._file = self.path.open("rb")
+            self._file = open_regular(self.path)
         except OSError as e:
             raise LogError(f"{self.path}: cannot open ({e.strerror}); check the path") from e
         self._decoders: dict[int, Any] = {}
@@ -141,3 +142,16 @@ def stream_messages(path: Path) -> Iterator[LogMessage]:
                     )
         except CORRUPT_LOG:
             return  # the end of what was written
+
+
+def damage(path: Path) -> str | None:
+    """What stops a log reading to its end with every chunk's CRC checked, or None when it is
+    whole. The metadata sits in the summary, so a log can name itself completed and still
+    hold a damaged chunk; this reads the chunks too (without decoding a message)."""
+    try:
+        with SessionLog(path) as log:
+            for _ in log.messages(decode=False, ordered=False):
+                pass
+    except LogError as e:
+        return str(e)
+    return None

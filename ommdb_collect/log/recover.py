@@ -3,15 +3,17 @@
 The writer closes a chunk every second, so a cut-off log holds every whole chunk written
 before the cut. The stream reader walks the records in order until the damage; schemas,
 channels, messages and metadata read up to there go into a new file beside the old one,
-which is never changed.
+which is never changed. Where the damage is early but the summary at the end is whole (a
+header overwritten), the index reaches past it, so what it reads is kept when it is more.
 """
 
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
+from mcap.reader import SeekingReader
 from mcap.records import Channel, Message, Metadata, Schema
 from mcap.stream_reader import StreamReader
 from mcap.writer import CompressionType, Writer
@@ -19,6 +21,7 @@ from mcap.writer import CompressionType, Writer
 from ommdb_collect.log.errors import CORRUPT_LOG, LogError
 from ommdb_collect.log.layout import recovered_path
 from ommdb_collect.log.metadata import RECORD_NAME
+from ommdb_collect.log.regular_files import open_regular
 from ommdb_collect.log.writer import PROFILE
 
 
@@ -30,44 +33,85 @@ class Recovery:
     damaged_at: str | None  # what stopped the reading, None if the file ended cleanly
 
 
+@dataclass
+class _Read:
+    schemas: dict[int, Schema] = field(default_factory=dict)
+    channels: dict[int, Channel] = field(default_factory=dict)
+    messages: list[Message] = field(default_factory=list)
+    metadata: list[Metadata] = field(default_factory=list)
+    damage: str | None = None
+
+
 def recover(path: Path) -> Recovery:
     output = recovered_path(path)
     if output.exists():
         raise LogError(f"{output} exists; nothing is overwritten, move it away first")
-    schemas: dict[int, Schema] = {}
-    channels: dict[int, Channel] = {}
-    messages: list[Message] = []
-    metadata: list[Metadata] = []
-    damage = None
     try:
-        with path.open("rb") as f:
-            for record in StreamReader(f, validate_crcs=True).records:
-                if isinstance(record, Schema):
-                    schemas[record.id] = record
-                elif isinstance(record, Channel):
-                    channels[record.id] = record
-                elif isinstance(record, Message):
-                    messages.append(record)
-                elif isinstance(record, Metadata):
-                    metadata.append(record)
+        read = _streamed(path)
+        if read.damage is not None:
+            indexed = _indexed(path)
+            if indexed is not None and len(indexed.messages) > len(read.messages):
+                read = indexed
     except OSError as e:
         raise LogError(f"{path}: cannot read ({e.strerror}); check the path") from e
-    except CORRUPT_LOG as e:
-        damage = f"{type(e).__name__}: {e}" if str(e) else type(e).__name__
-    if not channels:
+    if not read.channels:
         raise LogError(f"{path}: nothing recoverable (no channel before the damage)")
     try:
-        _write(output, schemas, channels, messages, metadata, damage)
+        _write(output, read)
     except OSError as e:  # a full disk, most likely: leave no half copy behind
         output.unlink(missing_ok=True)
         raise LogError(
             f"{output}: cannot write the recovered copy ({e.strerror or e}); free disk space "
             "and run `collect recover` again (the original is untouched)"
         ) from e
-    return Recovery(path, output, len(messages), damage)
+    return Recovery(path, output, len(read.messages), read.damage)
 
 
-def _write(output, schemas, channels, messages, metadata, damage) -> None:
+def _streamed(path: Path) -> _Read:
+    """The records from the start up to the damage."""
+    read = _Read()
+    with open_regular(path) as f:
+        try:
+            for record in StreamReader(f, validate_crcs=True).records:
+                if isinstance(record, Schema):
+                    read.schemas[record.id] = record
+                elif isinstance(record, Channel):
+                    read.channels[record.id] = record
+                elif isinstance(record, Message):
+                    read.messages.append(record)
+                elif isinstance(record, Metadata):
+                    read.metadata.append(record)
+        except CORRUPT_LOG as e:
+            read.damage = f"{type(e).__name__}: {e}" if str(e) else type(e).__name__
+    return read
+
+
+def _indexed(path: Path) -> _Read | None:
+    """Every message the summary's index reaches, or None when the index cannot be read whole.
+    The copy still says where the stream broke: the file is damaged even so."""
+    read = _Read(damage="the start is damaged; read through the index")
+    with open_regular(path) as f:
+        try:
+            reader = SeekingReader(f, validate_crcs=True)
+            for schema, channel, message in reader.iter_messages(log_time_order=False):
+                if schema is not None:
+                    read.schemas[schema.id] = schema
+                read.channels[channel.id] = channel
+                read.messages.append(message)
+            read.metadata = list(reader.iter_metadata())
+        except CORRUPT_LOG:
+            return None
+    return read
+
+
+def _write(output: Path, read: _Read) -> None:
+    schemas, channels, messages, metadata, damage = (
+        read.schemas,
+        read.channels,
+        read.messages,
+        read.metadata,
+        read.damage,
+    )
     with os.fdopen(os.open(output, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600), "wb") as f:
         writer = Writer(f, compression=CompressionType.ZSTD)
         writer.start(profile=PROFILE, library="ommdb-toolkit recover")

@@ -1,22 +1,29 @@
 """`label verify`: re-check a release from its files alone (DESIGN.md 8), and, given the data
-folder it came from, scan it for anything that names a participant or the lab's machines."""
+folder it came from, scan it for anything that names a participant or the lab's machines.
+
+A release folder is a stranger's input: nothing in it is read until `checksums` has found
+its bytes to be the ones SHA256SUMS lists, and a file that cannot be read is one line."""
 
 from __future__ import annotations
 
 import getpass
-import hashlib
 import itertools
+import json
 import re
 import socket
 import tempfile
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
+import pyarrow as pa
 import pyarrow.parquet as pq
 
 from ommdb_collect.log.alignment import BOUND_MS, PAIRS
 from ommdb_collect.log.participants import read_participants
 from ommdb_label.phases import DEVIANT, PHASES3, PHASES4, UNLABELED
+from ommdb_label.release.checksums import Checked, check_release, safe_name
+from ommdb_label.release.leaks import contact_emails, leaks, participants_problems
 
 PSEUDONYM = re.compile(r"P[0-9a-f]{8}")
 ABSOLUTE_PATH = re.compile(r"(?<![\w.])/(?:home|Users|root|tmp|work|mnt|media|var)/[\w.-]+")
@@ -24,33 +31,102 @@ PHASE4 = {DEVIANT, UNLABELED, *range(len(PHASES4))}
 PHASE3 = {DEVIANT, UNLABELED, *range(len(PHASES3))}
 
 
+@dataclass
+class Files:
+    """The release's trusted files, read on demand; a file that does not parse is a problem."""
+
+    root: Path
+    checked: Checked
+    problems: list[str] = field(default_factory=list)
+
+    def names(self, folder: str, suffix: str, trusted: bool = True) -> dict[str, str]:
+        """stem: name, of the (trusted) files directly in `folder` ending in `suffix`."""
+        return {
+            rel[len(folder) + 1 : -len(suffix)]: rel
+            for rel in sorted(self.checked.trusted if trusted else self.checked.present)
+            if rel.startswith(f"{folder}/") and rel.endswith(suffix) and rel.count("/") == 1
+        }
+
+    def table(self, rel: str, columns: list[str] | None = None) -> pa.Table | None:
+        if rel not in self.checked.trusted:
+            return None
+        try:
+            return pq.read_table(self.root / rel, columns=columns)
+        except (pa.ArrowException, OSError, ValueError) as e:
+            self.problems.append(f"{rel}: not a readable Parquet file ({type(e).__name__})")
+            return None
+
+    def text(self, rel: str) -> str | None:
+        if rel not in self.checked.trusted:
+            return None
+        try:
+            return (self.root / rel).read_bytes().decode("utf-8")
+        except UnicodeDecodeError:
+            self.problems.append(f"{rel}: not UTF-8 text")
+            return None
+
+
 def verify_release(
     root: Path, data_dir: Path | None = None, recording_hosts: set[str] | None = None
 ) -> list[str]:
     """Every problem found, as lines naming the file; empty when the release is sound.
     `recording_hosts` (the builder knows them) saves reading every log's metadata again."""
-    problems = _checksums(root)
-    sessions = (
-        pq.read_table(root / "sessions.parquet").to_pylist()
-        if (root / "sessions.parquet").exists()
-        else []
-    )
+    checked = check_release(root)
+    if not checked.sound:
+        return checked.problems
+    files = Files(root, checked)
+    problems = list(checked.problems)
+    sessions = _sessions(files)
     for row in sessions:
-        problems += _session_file(root / "data" / f"{row['session']}.parquet", row)
-    data_files = {p.stem for p in (root / "data").glob("*.parquet")}
-    if data_files != {r["session"] for r in sessions}:
+        problems += _session_file(files, row)
+    if set(files.names("data", ".parquet", trusted=False)) != {r["session"] for r in sessions}:
         problems.append("sessions.parquet: does not list exactly the files in data/")
-    problems += _folds(root, {r["participant"] for r in sessions})
-    problems += _card_counts(root, sessions)
+    problems += _folds(files, {r["participant"] for r in sessions})
+    problems += _card_counts(files, sessions)
     problems += _alignment(sessions)
-    problems += _video(root, sessions)
+    problems += _video(files, sessions)
     if data_dir is not None:
-        problems += _consent(root, sessions, data_dir)
-    problems += _croissant(root, sum(r["n_rows"] for r in sessions), len(sessions))
-    video_rows = sum(r["n_rows"] for r in sessions if r.get("video"))
-    problems += _hugging_face(root, sum(r["n_rows"] for r in sessions), video_rows)
-    problems += _privacy(root, data_dir, recording_hosts)
-    return problems
+        problems += _consent(sessions, data_dir)
+    problems += _croissant_names(files)
+    if checked.whole and not files.problems:  # these libraries read the folder whole
+        problems += _croissant(root, sum(r["n_rows"] for r in sessions), len(sessions))
+        video_rows = sum(r["n_rows"] for r in sessions if r.get("video"))
+        problems += _hugging_face(root, sum(r["n_rows"] for r in sessions), video_rows)
+    problems += _privacy(files, data_dir, recording_hosts)
+    return problems + files.problems
+
+
+SESSION_COLUMNS = {"session": str, "participant": str, "n_rows": int}
+
+
+def _sessions(files: Files) -> list[dict]:
+    """sessions.parquet's rows; none when it is missing, untrusted or lacks a column."""
+    table = files.table("sessions.parquet")
+    if table is None:
+        return []
+    rows = table.to_pylist()
+    for column, kind in SESSION_COLUMNS.items():
+        if column not in table.column_names or not all(isinstance(r[column], kind) for r in rows):
+            files.problems.append(f"sessions.parquet: no {kind.__name__} column {column}")
+            return []
+    return rows
+
+
+def _croissant_names(files: Files) -> list[str]:
+    """Every file croissant.json names is a plain relative name inside the release."""
+    text = files.text("croissant.json")
+    if text is None:
+        return []
+    try:
+        distribution = json.loads(text).get("distribution", [])
+        names = [d.get("contentUrl") or d.get("includes") for d in distribution]
+    except (ValueError, AttributeError, TypeError):
+        return ["croissant.json: not a JSON-LD document with a distribution list"]
+    return [
+        f"croissant.json: {str(n)[:100]!r} is not a plain relative name inside the release"
+        for n in names
+        if not isinstance(n, str) or not safe_name(n)
+    ]
 
 
 # mlcroissant yields about 1,300 sample records a second (a pandas row apply per record), so
@@ -135,43 +211,30 @@ def _hugging_face(root: Path, rows: int, video_rows: int) -> list[str]:
     return problems
 
 
-def _checksums(root: Path) -> list[str]:
-    sums = root / "SHA256SUMS"
-    if not sums.exists():
-        return ["SHA256SUMS: missing"]
-    listed = {}
-    for line in sums.read_text().splitlines():
-        digest, _, rel = line.partition("  ")
-        listed[rel] = digest
-    problems = [
-        f"{rel}: checksum differs"
-        for rel, digest in listed.items()
-        if not (root / rel).is_file()
-        or hashlib.sha256((root / rel).read_bytes()).hexdigest() != digest
-    ]
-    on_disk = {str(p.relative_to(root)) for p in root.rglob("*") if p.is_file()} - {"SHA256SUMS"}
-    problems += [f"{rel}: not in SHA256SUMS" for rel in sorted(on_disk - set(listed))]
-    return problems
-
-
-def _session_file(path: Path, row: dict) -> list[str]:
-    if not path.exists():
-        return [f"{path.name}: listed in sessions.parquet but missing"]
-    table = pq.read_table(path)
+def _session_file(files: Files, row: dict) -> list[str]:
+    rel = f"data/{row['session']}.parquet"
     problems = []
-    t = table.column("t").to_numpy()
-    if table.num_rows != row["n_rows"]:
-        problems.append(
-            f"{path.name}: {table.num_rows} rows, sessions.parquet says {row['n_rows']}"
-        )
-    if len(t) > 1 and not np.allclose(np.diff(t), 0.1, atol=1e-3):
-        problems.append(f"{path.name}: time is not a monotonic 10 Hz grid")
-    if not set(table.column("phase4").to_numpy()) <= PHASE4:
-        problems.append(f"{path.name}: phase4 values outside {sorted(PHASE4)}")
-    if not set(table.column("phase3").to_numpy()) <= PHASE3:
-        problems.append(f"{path.name}: phase3 values outside {sorted(PHASE3)}")
     if not PSEUDONYM.fullmatch(row["participant"]):
         problems.append(f"sessions.parquet: participant {row['participant']!r} is not a pseudonym")
+    if not safe_name(rel) or rel not in files.checked.trusted:
+        if rel not in files.checked.present:
+            problems.append(f"{rel[5:][:100]}: listed in sessions.parquet but missing")
+        return problems
+    table = files.table(rel)
+    if table is None:
+        return problems
+    for column in ("t", "phase4", "phase3"):
+        if column not in table.column_names:
+            return [*problems, f"{rel}: no column {column}"]
+    t = table.column("t").to_numpy()
+    if table.num_rows != row["n_rows"]:
+        problems.append(f"{rel[5:]}: {table.num_rows} rows, sessions.parquet says {row['n_rows']}")
+    if len(t) > 1 and not np.allclose(np.diff(t), 0.1, atol=1e-3):
+        problems.append(f"{rel[5:]}: time is not a monotonic 10 Hz grid")
+    if not set(table.column("phase4").to_numpy()) <= PHASE4:
+        problems.append(f"{rel[5:]}: phase4 values outside {sorted(PHASE4)}")
+    if not set(table.column("phase3").to_numpy()) <= PHASE3:
+        problems.append(f"{rel[5:]}: phase3 values outside {sorted(PHASE3)}")
     return problems
 
 
@@ -191,8 +254,8 @@ def _alignment(sessions: list[dict], bound_ms: float = BOUND_MS) -> list[str]:
     return problems
 
 
-def _card_counts(root: Path, sessions: list[dict]) -> list[str]:
-    card = (root / "README.md").read_text() if (root / "README.md").exists() else ""
+def _card_counts(files: Files, sessions: list[dict]) -> list[str]:
+    card = files.text("README.md") or ""
     m = re.search(r"(\d+) sessions? of (\d+) participants?, (\d+) rows", card)
     want = (
         len(sessions),
@@ -207,7 +270,7 @@ def _card_counts(root: Path, sessions: list[dict]) -> list[str]:
     return []
 
 
-def _video(root: Path, sessions: list[dict]) -> list[str]:
+def _video(files: Files, sessions: list[dict]) -> list[str]:
     """One video/<session>.parquet for each session flagged `video`, row for row with its
     data file, every frame a JPEG with no metadata segment left."""
     from ommdb_label.errors import JpegError
@@ -215,20 +278,23 @@ def _video(root: Path, sessions: list[dict]) -> list[str]:
 
     problems = []
     flagged = {r["session"]: r for r in sessions if r.get("video")}
-    files = {p.stem: p for p in sorted((root / "video").glob("*.parquet"))}
-    for name in sorted(set(files) - set(flagged)):
+    videos = files.names("video", ".parquet")
+    for name in sorted(set(videos) - set(flagged)):
         problems.append(f"video/{name}.parquet: video of a session without consent or not listed")
-    for name in sorted(set(flagged) - set(files)):
-        problems.append(f"video/{name}.parquet: missing for a session flagged video")
-    for name in sorted(set(files) & set(flagged)):
-        table = pq.read_table(files[name])
-        data_t = pq.read_table(root / "data" / f"{name}.parquet", columns=["t"]).column("t")
-        if table.num_rows != flagged[name]["n_rows"] or not table.column("t").equals(data_t):
+    for name in sorted(set(flagged) - set(videos)):
+        if f"video/{name}.parquet" not in files.checked.present:
+            problems.append(f"video/{name}.parquet: missing for a session flagged video")
+    for name in sorted(set(videos) & set(flagged)):
+        table = files.table(videos[name])
+        data = files.table(f"data/{name}.parquet", columns=["t"])
+        if table is None or data is None or not {"t", "frame"} <= set(table.column_names):
+            continue
+        if table.num_rows != flagged[name]["n_rows"] or not table.column("t").equals(data["t"]):
             problems.append(f"video/{name}.parquet: rows do not match data/{name}.parquet")
         for i, frame in enumerate(table.column("frame").to_pylist()):
             try:
                 clean = strip_metadata(frame["bytes"]) == frame["bytes"] and not frame["path"]
-            except JpegError:
+            except (JpegError, TypeError, KeyError):
                 clean = False
             if not clean:
                 problems.append(f"video/{name}.parquet: frame {i} carries metadata (EXIF, a path)")
@@ -236,7 +302,7 @@ def _video(root: Path, sessions: list[dict]) -> list[str]:
     return problems
 
 
-def _consent(root: Path, sessions: list[dict], data_dir: Path) -> list[str]:
+def _consent(sessions: list[dict], data_dir: Path) -> list[str]:
     """With the data folder and the pseudonym key: video only for participants who consented."""
     import os
 
@@ -257,12 +323,14 @@ def _consent(root: Path, sessions: list[dict], data_dir: Path) -> list[str]:
     ]
 
 
-def _folds(root: Path, participants: set[str]) -> list[str]:
-    path = root / "splits" / "participant_folds.tsv"
-    if not path.exists():
-        return ["splits/participant_folds.tsv: missing"]
-    rows = [line.split("\t") for line in path.read_text().splitlines()[1:]]
-    people = [p for p, _ in rows]
+def _folds(files: Files, participants: set[str]) -> list[str]:
+    rel = "splits/participant_folds.tsv"
+    if rel not in files.checked.present:
+        return [f"{rel}: missing"]
+    text = files.text(rel)
+    if text is None:
+        return []
+    people = [line.split("\t")[0] for line in text.splitlines()[1:]]
     problems = []
     if len(people) != len(set(people)):
         problems.append("splits/participant_folds.tsv: a participant is in more than one fold")
@@ -274,20 +342,22 @@ def _folds(root: Path, participants: set[str]) -> list[str]:
 VOCABULARY_COLUMNS = {"condition", "cadence", "alignment"}  # values the toolkit itself writes
 
 
-def _texts(path: Path) -> tuple[list[str], list[str]]:
+def _texts(files: Files, rel: str) -> tuple[list[str], list[str]]:
     """What a person could read in a file: (free text, the toolkit's own words). For a Parquet
     file, string values and key-value metadata are free text; column names and the values of
     the vocabulary columns are the toolkit's own. Any other file is free text."""
-    if path.suffix != ".parquet":
+    path = files.root / rel
+    if not rel.endswith(".parquet"):
         return [path.read_bytes().decode("utf-8", errors="replace")], []
-    schema = pq.read_schema(path)  # frames are pixels: `_video` checks them for metadata
-    strings = [f.name for f in schema if f.type == "string"]
-    free, own = [], list(schema.names)
-    table = pq.read_table(path, columns=strings)
-    for name in strings:
-        values = [v for v in table.column(name).to_pylist() if v]
-        (own if name in VOCABULARY_COLUMNS else free).extend(values)
-    meta = pq.read_metadata(path).metadata or {}
+    table = files.table(rel)  # frames are pixels: `_video` checks them for metadata
+    if table is None:
+        return [], []
+    free, own = [], list(table.column_names)
+    for name in table.column_names:
+        if pa.types.is_string(table.schema.field(name).type):
+            values = [v for v in table.column(name).to_pylist() if v]
+            (own if name in VOCABULARY_COLUMNS else free).extend(values)
+    meta = table.schema.metadata or {}
     free += [b.decode("utf-8", errors="replace") for kv in meta.items() for b in kv]
     return free, own
 
@@ -328,8 +398,31 @@ def _needle(needle: str, is_id: bool = True) -> re.Pattern[str]:
     )
 
 
-def _privacy(root: Path, data_dir: Path | None, hosts: set[str] | None) -> list[str]:
-    """No original participant id, host name, user name or absolute path, anywhere."""
+def _privacy(files: Files, data_dir: Path | None, hosts: set[str] | None) -> list[str]:
+    """No original participant id, host name, user name, absolute path, e-mail address (but
+    the card's contact) or phone number, anywhere; participants.tsv holds only its vocabulary."""
+    patterns, short = _needles(data_dir, hosts)
+    allowed = contact_emails(files.text("README.md") or "")
+    problems = participants_problems(files.text("participants.tsv") or "")
+    for rel in sorted(files.checked.trusted):
+        free, own = _texts(files, rel)
+        texts = [rel, *free]
+        for what, pattern in patterns.items():
+            searched = texts if what in short else [*texts, *own]
+            if any(pattern.search(t) for t in searched):
+                problems.append(f"{rel}: contains {what}")
+        if any(ABSOLUTE_PATH.search(t) for t in texts):
+            problems.append(f"{rel}: contains an absolute path")
+        found = {what for t in texts for what in leaks(t, allowed)}
+        problems += [f"{rel}: contains {what}" for what in sorted(found)]
+    return problems
+
+
+def _needles(
+    data_dir: Path | None, hosts: set[str] | None
+) -> tuple[dict[str, re.Pattern[str]], set[str]]:
+    """What to search for (what it is: its pattern), and which of them are short ids that the
+    toolkit's own words may hold ("7", "ok", "r"), so are searched for in free text only."""
     needles = {socket.gethostname(): "the host name", getpass.getuser(): "the user name"}
     if data_dir is not None and (data_dir / "participants.tsv").exists():
         for pid in read_participants(data_dir / "participants.tsv"):
@@ -341,17 +434,5 @@ def _privacy(root: Path, data_dir: Path | None, hosts: set[str] | None) -> list[
     ids = {n for n, what in needles.items() if what.startswith("the original participant id")}
     # a one-letter host or user name would match every "a"; an id is matched only as an id
     patterns = {what: _needle(n, n in ids) for n, what in needles.items() if n in ids or len(n) > 1}
-    problems = []
-    # a short id ("7", "ok", "r") also reads as one of the toolkit's own words: not there
     short = {what for n, what in needles.items() if n in ids and _reads_as_word(n)}
-    for path in sorted(p for p in root.rglob("*") if p.is_file()):
-        rel = str(path.relative_to(root))
-        free, own = _texts(path)
-        texts = [rel, *free]
-        for what, pattern in patterns.items():
-            searched = texts if what in short else [*texts, *own]
-            if any(pattern.search(t) for t in searched):
-                problems.append(f"{rel}: contains {what}")
-        if any(ABSOLUTE_PATH.search(t) for t in texts):
-            problems.append(f"{rel}: contains an absolute path")
-    return problems
+    return patterns, short

@@ -74,8 +74,12 @@ def test_a_copy_that_cannot_even_be_created_is_one_error(complete_log, tmp_path,
     log = tmp_path / "log.mcap"
     log.write_bytes(complete_log.read_bytes())
 
-    def refuse(*_args, **_kwargs):
-        raise PermissionError(13, "Permission denied")
+    real_open = recover_module.os.open
+
+    def refuse(path, flags, *args, **kwargs):
+        if flags & os.O_CREAT:  # reading the log still works; creating the copy does not
+            raise PermissionError(13, "Permission denied")
+        return real_open(path, flags, *args, **kwargs)
 
     monkeypatch.setattr(recover_module.os, "open", refuse)
     with pytest.raises(LogError, match=r"cannot write the recovered copy \(Permission denied\)"):

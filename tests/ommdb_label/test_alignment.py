@@ -20,6 +20,7 @@ from ommdb_label.release.build import build_release, report_path
 from ommdb_label.release.verify import verify_release
 from ommdb_label.truth import true_regions
 from tests.conftest import collect, record_fake
+from tests.ommdb_label.release_surgery import resum
 from tests.ommdb_label.test_release_build import KEY, RELEASE_TOML
 
 CONDITION = "not-breathing-table"  # the cleanest view: no lap sway, no body motion
@@ -107,6 +108,7 @@ def test_the_build_names_the_shifted_sessions_and_the_table_carries_the_lags(dat
     i = table.column_names.index("lag_camera_belt_ms")
     off = pa.array([120.0] * table.num_rows, type=pa.float64())
     pq.write_table(table.set_column(i, table.schema.field(i), off), copy / "sessions.parquet")
+    resum(copy)
     problems = verify_release(copy)
     assert any("the median camera-belt lag is +120 ms over 3 sessions" in p for p in problems)
 

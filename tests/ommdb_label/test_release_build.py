@@ -15,6 +15,7 @@ from ommdb_label.phases import DEVIANCE, PHASES4
 from ommdb_label.truth import true_regions
 from tests.conftest import record_fake
 from tests.ommdb_label.conftest import label
+from tests.ommdb_label.release_surgery import resum
 
 KEY = "k" * 40
 CASES = [
@@ -138,9 +139,13 @@ def test_a_planted_leak_fails_verify_and_names_the_file(data, tmp_path):
     card = root / "README.md"
     card.write_text(card.read_text() + "\nRecorded with participant 102 on the lab laptop.\n")
     done = label("verify", str(root), "--data", str(data))
+    assert done.returncode == 1  # a changed file is named, and its content is not trusted
+    assert "problem: README.md: checksum differs" in done.stdout
+    assert "participant id 102" not in done.stdout
+    resum(root)  # as a builder would write it
+    done = label("verify", str(root), "--data", str(data))
     assert done.returncode == 1
     assert "problem: README.md: contains the original participant id 102" in done.stdout
-    assert "problem: README.md: checksum differs" in done.stdout
 
 
 def test_leaks_in_parquet_metadata_and_host_names_are_found(data, tmp_path):
@@ -152,6 +157,7 @@ def test_leaks_in_parquet_metadata_and_host_names_are_found(data, tmp_path):
     table = pq.read_table(path)
     pq.write_table(table.replace_schema_metadata({"recorded_by": "participant 103"}), path)
     (root / "CHANGES").write_text(f"built on {socket.gethostname()}\n")
+    resum(root)
     done = label("verify", str(root), "--data", str(data))
     assert done.returncode == 1
     assert f"problem: data/{path.name}: contains the original participant id 103" in done.stdout

@@ -21,6 +21,7 @@ from ommdb_label.release.inputs import ReleaseInfo
 from ommdb_label.truth import true_regions
 from tests.conftest import record_fake
 from tests.ommdb_label.conftest import label
+from tests.ommdb_label.release_surgery import resum
 from tests.ommdb_label.test_release_build import KEY, RELEASE_TOML, build
 
 PEOPLE = ("201", "202", "203", "204")
@@ -129,6 +130,7 @@ def test_verify_catches_frame_metadata(release, tmp_path):
         1, table.schema.field("frame"), pa.array(frames, table.schema.field("frame").type)
     )
     pq.write_table(planted, path)
+    resum(copy)
     done = label("verify", str(copy))
     assert done.returncode == 1
     assert f"problem: video/{path.name}: frame 3 carries metadata (EXIF, a path)" in done.stdout

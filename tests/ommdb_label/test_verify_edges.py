@@ -11,6 +11,7 @@ import pytest
 from ommdb_collect.log.reader import SessionLog
 from ommdb_label.release import verify as verify_module
 from ommdb_label.release.verify import verify_release
+from tests.ommdb_label.release_surgery import resum
 from tests.ommdb_label.test_verify_faults import (  # noqa: F401
     assert_planted_fault_named,
     first_data,
@@ -80,6 +81,7 @@ def test_with_the_data_folder_the_recording_hosts_come_from_the_logs(
     copy = tmp_path / release.name
     shutil.copytree(release, copy)
     (copy / "CHANGES").write_text(f"recorded on {robot}\n")
+    resum(copy)
     monkeypatch.setattr(verify_module.socket, "gethostname", lambda: "the-laptop")
     problems = verify_release(copy, data)
     assert f"CHANGES: contains the recording host name {robot}" in problems
@@ -115,6 +117,7 @@ def test_a_frame_that_is_not_a_jpeg_is_named(video_release, tmp_path):
         )
 
     rewrite(path, corrupt_first_frame)
+    resum(copy)
     problems = verify_release(copy)
     assert f"video/{path.name}: frame 0 carries metadata (EXIF, a path)" in problems
 
@@ -203,6 +206,7 @@ def test_a_two_letter_user_name_is_searched_for(release, tmp_path, monkeypatch):
     copy = tmp_path / release.name
     shutil.copytree(release, copy)
     (copy / "CHANGES").write_text("built by zq\n")
+    resum(copy)
     monkeypatch.setattr(verify_module.getpass, "getuser", lambda: "zq")
     assert "CHANGES: contains the user name" in verify_release(copy)
 
@@ -213,6 +217,7 @@ def test_with_the_data_folder_original_participant_ids_are_searched_for(release,
     copy = tmp_path / release.name
     shutil.copytree(release, copy)
     (copy / "CHANGES").write_text("participant 501 asked for a break\n")
+    resum(copy)
     problems = verify_release(copy, data)
     assert "CHANGES: contains the original participant id 501" in problems
 
@@ -224,6 +229,7 @@ def test_video_files_and_the_sessions_flagged_video_match(video_release, tmp_pat
     shutil.copytree(video_release, extra)
     [path] = sorted((extra / "video").glob("*.parquet"))
     shutil.copy(path, path.with_name("P00000000_breathing-lap_323.parquet"))
+    resum(extra, also=("video/P00000000_breathing-lap_323.parquet",))
     assert (
         "video/P00000000_breathing-lap_323.parquet: video of a session without consent or "
         "not listed" in verify_release(extra)
@@ -232,4 +238,5 @@ def test_video_files_and_the_sessions_flagged_video_match(video_release, tmp_pat
     shutil.copytree(video_release, gone)
     [path] = sorted((gone / "video").glob("*.parquet"))
     path.unlink()
+    resum(gone)
     assert f"video/{path.name}: missing for a session flagged video" in verify_release(gone)

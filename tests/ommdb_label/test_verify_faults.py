@@ -22,6 +22,7 @@ from ommdb_label.release.build import build_release
 from ommdb_label.release.verify import verify_release
 from ommdb_label.truth import true_regions
 from tests.conftest import record_fake
+from tests.ommdb_label.release_surgery import resum
 from tests.ommdb_label.test_release_build import KEY, RELEASE_TOML
 
 
@@ -148,11 +149,15 @@ PLANTS = {
 
 
 def assert_planted_fault_named(release, tmp_path, make, says) -> None:
-    """A sound copy of the release verifies clean; with the fault planted, verify says `says`."""
+    """A sound copy of the release verifies clean; with the fault planted (and SHA256SUMS
+    made to agree, unless the fault is in it), verify says `says`."""
     copy = tmp_path / release.name
     shutil.copytree(release, copy)
     assert verify_release(copy) == []  # a sound copy
+    sums = (copy / "SHA256SUMS").read_bytes()
     make(copy)
+    if (copy / "SHA256SUMS").read_bytes() == sums:  # a fault in SHA256SUMS itself stays
+        resum(copy)
     problems = verify_release(copy)
     assert any(says in p for p in problems), problems
 
@@ -220,6 +225,7 @@ def test_a_one_character_participant_id_is_scanned_for(release, tmp_path, pid):
     assert not [p for p in verify_release(copy, data) if "participant id" in p]
     readme = copy / "README.md"
     readme.write_text(readme.read_text() + f"\nThe session {pid}_breathing-table_323 is short.\n")
+    resum(copy)
     assert "README.md: contains the original participant id " + pid in verify_release(copy, data)
 
 
@@ -232,4 +238,5 @@ def test_a_two_character_id_with_a_digit_is_found_in_free_text(release, tmp_path
     copy = tmp_path / "copy"
     shutil.copytree(release, copy)
     (copy / "CHANGES").write_text("P7 withdrew after the second session.\n")
+    resum(copy)
     assert "CHANGES: contains the original participant id P7" in verify_release(copy, data)
