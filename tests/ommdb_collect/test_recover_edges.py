@@ -2,6 +2,8 @@
 changed line of ommdb_collect/log/recover.py it catches (mutation testing, docs/mutation-
 testing.md)."""
 
+import os
+
 import pytest
 from mcap.reader import SeekingReader
 from mcap.records import Metadata
