@@ -1,13 +1,15 @@
 """Cleaned labels on disk: DATA/labels/<session>/<annotator>.json, and the overlap set.
 
-A label file that an import would change is kept as `<annotator>.json.<n>` first, so no
-annotation is ever lost."""
+An import writes all its label files or none (`write_all`). A label file that an import
+would change is kept as `<annotator>.json.<n>` first, so no annotation is ever lost."""
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import re
+import tempfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
@@ -31,8 +33,16 @@ def labels_dir(data_dir: Path) -> Path:
     return data_dir / "labels"
 
 
+SLUG_MAX = 80  # characters of a label file's name, before `.json`
+
+
 def slug(name: str) -> str:
-    return re.sub(r"[^A-Za-z0-9._-]", "_", name)
+    """A file name for an annotator: anything but letters, digits, `.`, `_` and `-` replaced;
+    a long name cut, with a hash of the whole so two long names stay apart."""
+    safe = re.sub(r"[^A-Za-z0-9._-]", "_", name).lstrip(".") or "_"
+    if len(safe) <= SLUG_MAX:
+        return safe
+    return f"{safe[: SLUG_MAX - 9]}-{hashlib.sha256(name.encode()).hexdigest()[:8]}"
 
 
 def _private_folder(folder: Path) -> Path:
@@ -46,36 +56,86 @@ def _private_folder(folder: Path) -> Path:
 
 def _write_private(path: Path, text: str) -> None:
     """Write `path` whole (through a 0600 temporary file, then a rename)."""
-    tmp = path.with_name(path.name + ".tmp")
-    tmp.unlink(missing_ok=True)
-    with os.fdopen(os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600), "w") as f:
-        f.write(text)
+    _staged(path, text).replace(path)
+
+
+def _staged(path: Path, text: str) -> Path:
+    """`text` in a new 0600 file beside `path`, to be renamed over it."""
+    fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+    except BaseException:
+        Path(name).unlink(missing_ok=True)
+        raise
+    return Path(name)
+
+
+@dataclass(frozen=True)
+class LabelWrite:
+    """One annotator's cleaned labels of one session, to be written."""
+
+    session: str
+    annotator: str
+    task: int | None
+    cleaned: Cleaned
+
+    def text(self) -> str:
+        record = {
+            "session": self.session,
+            "annotator": self.annotator,
+            "task": self.task,
+            "regions": [asdict(r) for r in self.cleaned.regions],
+            "deviance": [asdict(r) for r in self.cleaned.deviance],
+            "issues": [asdict(i) for i in self.cleaned.issues],
+        }
+        return json.dumps(record, indent=1, sort_keys=True) + "\n"
+
+
+def write_all(data_dir: Path, writes: list[LabelWrite]) -> list[Path]:
+    """Every label file of an import, or none. Each is first written whole to a temporary
+    file beside its place; only when all are on disk are they renamed into place (a rename
+    does not fail for want of space). A file that would change is kept as
+    `<annotator>.json.<n>` first, so no annotation is ever lost."""
+    folders = {labels_dir(data_dir) / w.session for w in writes}
+    made = [p for p in (*folders, labels_dir(data_dir), data_dir) if not p.exists()]
+    staged: list[tuple[Path, Path]] = []
+    try:
+        for w in writes:
+            folder = _private_folder(labels_dir(data_dir) / w.session)
+            path = folder / f"{slug(w.annotator)}.json"
+            staged.append((path, _staged(path, w.text())))
+    except OSError as e:
+        for _, tmp in staged:
+            tmp.unlink(missing_ok=True)
+        for folder in sorted(made, key=lambda p: len(p.parts), reverse=True):
+            if folder.is_dir() and not any(folder.iterdir()):
+                folder.rmdir()  # what the failed import made, and left empty
+        raise LabelFileError(
+            f"{labels_dir(data_dir)}: cannot write the labels ({e.strerror or e}); nothing "
+            "was imported"
+        ) from e
+    for path, tmp in staged:
+        _commit(path, tmp)
+    return [path for path, _ in staged]
+
+
+def _commit(path: Path, tmp: Path) -> None:
+    if path.exists():
+        if path.read_bytes() == tmp.read_bytes():
+            tmp.unlink()
+            return
+        n = 1
+        while path.with_name(f"{path.name}.{n}").exists():
+            n += 1
+        path.rename(path.with_name(f"{path.name}.{n}"))
     tmp.replace(path)
 
 
 def write_labels(
     data_dir: Path, session: str, annotator: str, task: int | None, cleaned: Cleaned
 ) -> Path:
-    folder = _private_folder(labels_dir(data_dir) / session)
-    path = folder / f"{slug(annotator)}.json"
-    record = {
-        "session": session,
-        "annotator": annotator,
-        "task": task,
-        "regions": [asdict(r) for r in cleaned.regions],
-        "deviance": [asdict(r) for r in cleaned.deviance],
-        "issues": [asdict(i) for i in cleaned.issues],
-    }
-    text = json.dumps(record, indent=1, sort_keys=True) + "\n"
-    if path.exists():
-        if path.read_text() == text:
-            return path
-        n = 1
-        while path.with_name(f"{path.name}.{n}").exists():
-            n += 1
-        path.rename(path.with_name(f"{path.name}.{n}"))
-    _write_private(path, text)
-    return path
+    return write_all(data_dir, [LabelWrite(session, annotator, task, cleaned)])[0]
 
 
 def read_labels(path: Path) -> AnnotatorLabels:

@@ -14,7 +14,7 @@ from tests.ommdb_label.conftest import label
 
 def test_known_regions_come_back_at_their_times(tmp_path):
     data = tmp_path / "data"
-    record_fake(data, "301", "not-breathing-table", "4444", "--duration", "20")
+    record_fake(data, "301", "not-breathing-table", "4444", "--duration", "50")  # 12 x 4 s
     done = label("export", "--data", str(data), "--to-dir", str(tmp_path / "ls"))
     assert done.returncode == 0, done.stderr
     tasks = json.loads((tmp_path / "ls" / "tasks.json").read_text())

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import shutil
 import time
 import xml.etree.ElementTree as ET
 from pathlib import Path
@@ -133,6 +134,7 @@ def test_import_from_an_export_file_gives_the_same_labels(labeled, label_studio,
     export_file = tmp_path / "export.json"
     export_file.write_bytes(export.content)
     other = tmp_path / "data"
+    shutil.copytree(data / "raw", other / "raw")  # the sessions, without their labels
     done = label("import", "--from-file", str(export_file), "--data", str(other))
     assert done.returncode == 0, done.stderr
 
