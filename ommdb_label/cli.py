@@ -221,7 +221,10 @@ def build(
     for p in problems:
         say(f"problem: {p}", err)
     if problems:
-        fail(f"{report.root}: built but failed its own verification ({len(problems)} problems)")
+        fail(
+            f"{report.root}: built but failed its own verification ({len(problems)} "
+            f"problem{'s' * (len(problems) != 1)})"
+        )
     say(f"{report.root}: {len(report.included)} sessions, verified")
 
 
@@ -244,7 +247,7 @@ def verify(
     for p in problems:
         say(f"problem: {p}")
     if problems:
-        fail(f"{release}: {len(problems)} problems")
+        fail(f"{release}: {len(problems)} problem{'s' * (len(problems) != 1)}")
     say(f"{release}: verified")
 
 

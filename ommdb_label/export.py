@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -38,8 +39,8 @@ def tasks_for(sessions: list[Session], doubled: list[str]) -> list[dict[str, Any
 
 
 def write_task_files(folder: Path, tasks: list[dict[str, Any]]) -> Path:
-    """tasks.json and labeling-config.xml in `folder`; neither may exist yet."""
-    folder.mkdir(parents=True, exist_ok=True)
+    """tasks.json and labeling-config.xml in `folder`; neither may exist yet. The tasks carry
+    participant ids and belt curves, so they are 0600 (in a 0700 folder, if this makes it)."""
     targets = {
         folder / "tasks.json": json.dumps(tasks),
         folder / "labeling-config.xml": labeling_config(),
@@ -47,8 +48,19 @@ def write_task_files(folder: Path, tasks: list[dict[str, Any]]) -> Path:
     existing = [p for p in targets if p.exists()]
     if existing:
         raise LabelError(f"{existing[0]} exists; nothing is overwritten, choose an empty --to-dir")
-    for path, text in targets.items():
-        path.write_text(text)
+    written = []
+    try:
+        if not folder.exists():
+            folder.mkdir(mode=0o700, parents=True)
+            folder.chmod(0o700)
+        for path, text in targets.items():
+            with os.fdopen(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600), "w") as f:
+                written.append(path)
+                f.write(text)
+    except OSError as e:
+        for path in written:
+            path.unlink(missing_ok=True)
+        raise LabelError(f"--to-dir {folder}: cannot write the tasks ({e.strerror})") from e
     return folder / "tasks.json"
 
 

@@ -1,11 +1,12 @@
 """Talking to a Label Studio server through label-studio-sdk. The API key comes from the
-environment only and never appears in messages."""
+environment only and never appears in messages; nor does a password written into the URL."""
 
 from __future__ import annotations
 
 import os
 from dataclasses import dataclass
 from typing import Any
+from urllib.parse import urlsplit, urlunsplit
 
 import httpx
 from label_studio_sdk import LabelStudio
@@ -14,7 +15,19 @@ from label_studio_sdk.core.api_error import ApiError
 from ommdb_label.errors import StudioError
 
 
+def shown(url: str) -> str:
+    """The URL as messages name it: without a `user:password@` part."""
+    try:
+        parts = urlsplit(url)
+        host = parts.hostname or ""
+        netloc = host if parts.port is None else f"{host}:{parts.port}"
+    except ValueError:  # a port that is not a number, a bracket left open
+        return "the Label Studio URL"
+    return urlunsplit(parts._replace(netloc=netloc)) if "@" in parts.netloc else url
+
+
 def connect(url: str | None) -> tuple[LabelStudio, str]:
+    """The client, and the URL as messages name it (`shown`)."""
     url = (url or os.environ.get("LABEL_STUDIO_URL") or "").rstrip("/")
     key = os.environ.get("LABEL_STUDIO_API_KEY")
     if not url:
@@ -24,8 +37,9 @@ def connect(url: str | None) -> tuple[LabelStudio, str]:
             "no API key; set LABEL_STUDIO_API_KEY (a legacy or personal access token)"
         )
     client = LabelStudio(base_url=url, api_key=key, timeout=30)
-    call(url, lambda: client.users.whoami())
-    return client, url
+    name = shown(url)
+    call(name, lambda: client.users.whoami())
+    return client, name
 
 
 def call(url: str, action):

@@ -3,10 +3,11 @@ and written with the toolkit's writer, to plant the faults a release build must 
 
 from __future__ import annotations
 
+import io
 from collections.abc import Callable
 from pathlib import Path
 
-from mcap.reader import make_reader
+from mcap.reader import SeekingReader, make_reader
 
 from ommdb_collect.log.writer import SessionLogWriter
 
@@ -45,3 +46,16 @@ def renamed(session_id: str, participant: str, **fields: str):
         return {**record, "session_id": session_id, "participant": participant, **fields}
 
     return apply
+
+
+def zeroed_middle_chunk(log: bytes) -> bytes:
+    """256 bytes zeroed inside the middle chunk, which its CRC catches. The middle of the
+    file could land in a message index, which no reader of messages looks at: a host-timed
+    session's layout once put it there, and the copy was released."""
+    summary = SeekingReader(io.BytesIO(log)).get_summary()
+    chunk = sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
+    middle = chunk[len(chunk) // 2]
+    at = middle.chunk_start_offset + middle.chunk_length // 2
+    raw = bytearray(log)
+    raw[at : at + 256] = bytes(256)
+    return bytes(raw)

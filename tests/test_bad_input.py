@@ -38,6 +38,7 @@ class Case:
     says: str  # the one line contains this
     prepare: Callable[[Path, Path], None] = lambda _data, _tmp: None
     env: dict[str, str] = field(default_factory=dict)
+    hides: str = ""  # nowhere in the output
 
 
 def _log(data: Path) -> Path:
@@ -59,6 +60,35 @@ def write(rel: str, text: str) -> Callable[[Path, Path], None]:
         path.write_text(text)
 
     return make
+
+
+def write_bytes(rel: str, blob: bytes) -> Callable[[Path, Path], None]:
+    def make(data: Path, tmp: Path) -> None:
+        (data / rel).write_bytes(blob)
+
+    return make
+
+
+def fifo(name: str) -> Callable[[Path, Path], None]:
+    return lambda _data, tmp: os.mkfifo(tmp / name)
+
+
+def people(row: str) -> Callable[[Path, Path], None]:
+    return write("participants.tsv", f"participant\tage\tgender\tvideo_consent\n{row}\n")
+
+
+def export_of(result: list, session: str = SESSION) -> Callable[[Path, Path], None]:
+    task = {
+        "id": 1,
+        "data": {"session": session},
+        "annotations": [{"completed_by": 1, "result": result}],
+    }
+    return write("tmp/x.json", json.dumps([task]))
+
+
+def region(start: object, end: object) -> dict:
+    value = {"start": start, "end": end, "timeserieslabels": ["Inhale"]}
+    return {"id": "r1", "type": "timeserieslabels", "value": value}
 
 
 def flipped(data: Path, tmp: Path) -> None:
@@ -530,6 +560,181 @@ CASES = [
         ),
         env=KEY,
     ),
+    # hostile input (docs/reliability.md)
+    Case(
+        "check rig /dev/zero",
+        "collect",
+        ("check", "--rig", "/dev/zero"),
+        2,
+        "/dev/zero: cannot read the rig profile (not a regular file)",
+    ),
+    Case(
+        "check rig FIFO",
+        "collect",
+        ("check", "--rig", "{tmp}/rig.toml"),
+        2,
+        "cannot read the rig profile (not a regular file)",
+        fifo("rig.toml"),
+    ),
+    Case(
+        "inspect FIFO",
+        "collect",
+        ("inspect", "{tmp}/pipe.mcap"),
+        1,
+        "pipe.mcap: cannot open (not a regular file)",
+        fifo("pipe.mcap"),
+    ),
+    Case(
+        "status bad plan",
+        "collect",
+        ("status", "--data", "{data}"),
+        1,
+        "101.all.json: not a saved plan (JSONDecodeError",
+        write("plans/101.all.json", "{not json"),
+    ),
+    Case(
+        "status participants not UTF-8",
+        "collect",
+        ("status", "--data", "{data}"),
+        1,
+        "participants.tsv: not UTF-8 text (byte 45); save it as UTF-8",
+        write_bytes(
+            "participants.tsv", b"participant\tage\tgender\tvideo_consent\n101\t22\tf\xe9m\tyes\n"
+        ),
+    ),
+    Case(
+        "build age under 18",
+        "label",
+        BUILD,
+        1,
+        "participants.tsv:2: age '10'; want whole years from 18 to 120",
+        people("101\t10\tfemale\tyes"),
+        env=KEY,
+    ),
+    Case(
+        "build age superscript two",
+        "label",
+        BUILD,
+        1,
+        "participants.tsv:2: age '²'; want whole years",
+        people("101\t²\tfemale\tyes"),
+        env=KEY,
+    ),
+    Case(
+        "build age 10^21",
+        "label",
+        BUILD,
+        1,
+        "participants.tsv:2: age '10000000000000000000'; want whole years",
+        people("101\t1000000000000000000000\tfemale\tyes"),
+        env=KEY,
+    ),
+    Case(
+        "build gender an e-mail",
+        "label",
+        BUILD,
+        1,
+        "gender 'jane.doe@example.org' is not in the vocabulary; use one of female, male,",
+        people("101\t22\tjane.doe@example.org\tyes"),
+        env=KEY,
+    ),
+    Case(
+        "build gender a name",
+        "label",
+        BUILD,
+        1,
+        "gender 'Jane Doe' is not in the vocabulary",
+        people("101\t22\tJane Doe\tyes"),
+        env=KEY,
+    ),
+    Case(
+        "build a row with a value too many",
+        "label",
+        BUILD,
+        1,
+        "participants.tsv:2: want 4 tab-separated values in each row",
+        people("101\t22\tfemale\tyes\textra"),
+        env=KEY,
+    ),
+    Case(
+        "build --out a file",
+        "label",
+        ("build", "--data", "{data}", "--out", "{tmp}/file", "--version", "1.0.0"),
+        1,
+        "file is a file; pass the folder",
+        write("tmp/file", "x"),
+        env=KEY,
+    ),
+    Case(
+        "build --out inside the data folder",
+        "label",
+        ("build", "--data", "{data}", "--out", "{data}/public", "--version", "1.0.0"),
+        1,
+        "is inside the data folder",
+        env=KEY,
+    ),
+    Case(
+        "import nested 100k deep",
+        "label",
+        ("import", "--data", "{data}", "--from-file", "{tmp}/x.json"),
+        1,
+        "nested too deep",
+        write("tmp/x.json", "[" * 100_000 + "]" * 100_000),
+    ),
+    Case(
+        "import end Infinity",
+        "label",
+        ("import", "--data", "{data}", "--from-file", "{tmp}/x.json"),
+        1,
+        "region r1 has end inf; times must be finite; nothing was imported",
+        export_of([region(1.0, float("inf"))]),
+    ),
+    Case(
+        "import start past the end",
+        "label",
+        ("import", "--data", "{data}", "--from-file", "{tmp}/x.json"),
+        1,
+        "region r1 has start 500.000 s, outside the session (0 to 2",
+        export_of([region(500.0, 501.0)]),
+    ),
+    Case(
+        "import unknown session",
+        "label",
+        ("import", "--data", "{data}", "--from-file", "{tmp}/x.json"),
+        1,
+        "session 999_breathing-lap_4444 has no readable log",
+        export_of([region(1.0, 2.0)], session="999_breathing-lap_4444"),
+    ),
+    Case(
+        "import completed_by a list",
+        "label",
+        ("import", "--data", "{data}", "--from-file", "{tmp}/x.json"),
+        1,
+        "completed_by is not a user id or a user",
+        write(
+            "tmp/x.json",
+            json.dumps(
+                [{"id": 1, "data": {"session": SESSION}, "annotations": [{"completed_by": [1]}]}]
+            ),
+        ),
+    ),
+    Case(
+        "export a password in the URL",
+        "label",
+        ("export", "--data", "{data}", "--url", "http://alice:hunter2@127.0.0.1:9"),
+        1,
+        "http://127.0.0.1:9: cannot reach Label Studio",
+        env={"LABEL_STUDIO_API_KEY": "k"},
+        hides="hunter2",
+    ),
+    Case(
+        "verify SHA256SUMS a folder",
+        "label",
+        ("verify", "{tmp}/rel"),
+        1,
+        "rel: 1 problem",
+        lambda _d, t: (t / "rel" / "SHA256SUMS").mkdir(parents=True),
+    ),
     # label verify
     Case("verify missing folder", "label", ("verify", "{tmp}/none"), 2, "not a release folder"),
     Case(
@@ -545,7 +750,7 @@ CASES = [
         "label",
         ("verify", "{tmp}/rel"),
         1,
-        "rel: 5 problems",  # the wrong checksum, and the four files a release must have
+        "rel: 1 problem",  # a line that is not a sha256: nothing else is read
         write("tmp/rel/SHA256SUMS", "00  README.md\n"),
     ),
 ]
@@ -602,4 +807,5 @@ def test_bad_input_is_one_line_its_exit_code_and_no_change(case, pristine, tmp_p
     assert "Traceback" not in done.stderr, done.stderr
     assert done.returncode == case.code, done.stderr
     assert len(errors) == 1 and case.says in errors[0], done.stderr
+    assert not case.hides or case.hides not in done.stdout + done.stderr
     assert digests(data) == before  # nothing under the data folder changed

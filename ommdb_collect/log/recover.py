@@ -51,6 +51,7 @@ def recover(path: Path) -> Recovery:
         if read.damage is not None:
             indexed = _indexed(path)
             if indexed is not None and len(indexed.messages) > len(read.messages):
+                indexed.damage = f"{read.damage}; read through the index instead"
                 read = indexed
     except OSError as e:
         raise LogError(f"{path}: cannot read ({e.strerror}); check the path") from e
@@ -89,7 +90,7 @@ def _streamed(path: Path) -> _Read:
 def _indexed(path: Path) -> _Read | None:
     """Every message the summary's index reaches, or None when the index cannot be read whole.
     The copy still says where the stream broke: the file is damaged even so."""
-    read = _Read(damage="the start is damaged; read through the index")
+    read = _Read()
     with open_regular(path) as f:
         try:
             reader = SeekingReader(f, validate_crcs=True)

@@ -186,6 +186,7 @@ def build_release(
     data_dir: Path, out_dir: Path, version: str, key: bytes, jobs: int = 1
 ) -> BuildReport:
     root = out_dir / f"ommdb-{version}"
+    _check_out(out_dir, data_dir)
     if root.exists() or report_path(root).exists():
         raise InputError(f"{root} exists; nothing is overwritten, choose a new --version")
     people = read_participants(data_dir / "participants.tsv")
@@ -194,7 +195,10 @@ def build_release(
     preferred = list(info.primary_annotators)
     sessions = list_sessions(data_dir)
     report = BuildReport(root)
-    out_dir.mkdir(parents=True, exist_ok=True)
+    try:
+        out_dir.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise InputError(f"--out {out_dir}: cannot make the folder ({e.strerror})") from e
     staging = Path(tempfile.mkdtemp(prefix=f".{root.name}-", dir=out_dir))  # renamed when done
     try:
         built = _sessions(data_dir, sessions, labels, preferred, key, people, staging, jobs, report)
@@ -203,6 +207,7 @@ def build_release(
         hashes |= write_files(staging, {"croissant.json": croissant(info, version, hashes)})
         sums = "".join(f"{hashes[rel]}  {rel}\n" for rel in sorted(hashes))
         (staging / "SHA256SUMS").write_text(sums)
+        _gate_video(staging)
         staging.chmod(0o777 & ~_umask())  # mkdtemp's 0700, as a plain mkdir would have made it
         staging.rename(root)
     except BaseException:
@@ -213,12 +218,13 @@ def build_release(
     no_video = "".join(f"- {s}\n" for s in report.without_video) or "- none\n"
     stalls = "".join(f"- {s}\n" for s in report.stalls) or "- none\n"
     misaligned = "".join(f"- {s}\n" for s in report.misaligned) or "- none\n"
-    report_path(root).write_text(
+    _write_private(
+        report_path(root),
         f"# Build report of {root.name}\n\nIncluded: {len(built)} sessions.\n\n"
         f"Left out:\n{left_out}\nVideo left out (no consent):\n{no_video}\n"
         f"Included, with a stream silent for over {STALL_REPORT_S:g} s (check them):\n{stalls}\n"
         f"Included, with streams misaligned by over {BOUND_MS:g} ms as their content shows "
-        f"(check them):\n{misaligned}"
+        f"(check them):\n{misaligned}",
     )
     hosts = {host for b in built for host in b.hosts}
     report.problems = verify_release(root, data_dir, recording_hosts=hosts)
@@ -268,6 +274,34 @@ def _sessions(
                 if g.state() == "flagged"
             ]
     return built
+
+
+def _check_out(out_dir: Path, data_dir: Path) -> None:
+    """The release is public: a folder of its own, outside the private data folder."""
+    if out_dir.exists() and not out_dir.is_dir():
+        raise InputError(f"--out {out_dir} is a file; pass the folder to write ommdb-<version>/ in")
+    out, data = out_dir.resolve(), data_dir.resolve()
+    if out == data or data in out.parents:
+        raise InputError(
+            f"--out {out_dir} is inside the data folder {data_dir}, which is private; build the "
+            "public release outside it"
+        )
+
+
+def _gate_video(root: Path) -> None:
+    """video/ is the gated tier (faces): 0700 and 0600 on this machine, whatever the umask,
+    until it is uploaded to the gated repository; the rest of the release is public."""
+    folder = root / "video"
+    if folder.is_dir():
+        folder.chmod(0o700)
+        for path in folder.iterdir():
+            path.chmod(0o600)
+
+
+def _write_private(path: Path, text: str) -> None:
+    """A new file only its owner can read (the build report names sessions by original id)."""
+    with os.fdopen(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600), "w") as f:
+        f.write(text)
 
 
 def _single_threaded_blas() -> None:

@@ -3,12 +3,9 @@ session: the build names the session and the reason, releases the rest, and veri
 
 from __future__ import annotations
 
-import io
-
 import pyarrow.parquet as pq
 import pytest
 from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
-from mcap.reader import SeekingReader
 
 from ommdb_collect.log.layout import SessionId
 from ommdb_collect.log.session import load_session
@@ -19,7 +16,7 @@ from ommdb_label.release.build import build_release, report_path
 from ommdb_label.release.verify import verify_release
 from ommdb_label.truth import true_regions
 from tests.conftest import record_fake
-from tests.log_surgery import copy_log, renamed
+from tests.log_surgery import copy_log, renamed, zeroed_middle_chunk
 from tests.ommdb_label.test_release_build import KEY, RELEASE_TOML
 
 BASE = "201_breathing-lap_4444"
@@ -61,19 +58,6 @@ def _broken_frames(topic, t, p, data):
     return t, p, image.SerializeToString()
 
 
-def _zeroed_middle_chunk(log: bytes) -> bytes:
-    """256 bytes zeroed inside the middle chunk, which its CRC catches. The middle of the
-    file could land in a message index, which no reader of messages looks at: a host-timed
-    session's layout once put it there, and the copy was released."""
-    summary = SeekingReader(io.BytesIO(log)).get_summary()
-    chunk = sorted(summary.chunk_indexes, key=lambda c: c.chunk_start_offset)
-    middle = chunk[len(chunk) // 2]
-    at = middle.chunk_start_offset + middle.chunk_length // 2
-    raw = bytearray(log)
-    raw[at : at + 256] = bytes(256)
-    return bytes(raw)
-
-
 # participant -> (reason in the build report, how the copy is made)
 PLANTS = {
     "202": ("participant not in participants.tsv", None),
@@ -104,7 +88,7 @@ def built(tmp_path_factory):
             copy_log(base, target, metadata=renamed(session, person, **end))
         elif how == "corrupt":
             copy_log(base, target, metadata=renamed(session, person))
-            target.write_bytes(_zeroed_middle_chunk(target.read_bytes()))
+            target.write_bytes(zeroed_middle_chunk(target.read_bytes()))
         elif how == "unsynced laptop":
             copy_log(base, target, metadata=renamed(session, person))
             laptop = {"host": "laptop", "clock_synchronised": "false", "protocol": "{}"}
