@@ -55,7 +55,10 @@ def fail(message: str) -> NoReturn:
 
 
 def run_app(
-    application: typer.Typer, console: Console, expected: tuple[type[Exception], ...] = ()
+    application: typer.Typer,
+    console: Console,
+    expected: tuple[type[Exception], ...] = (),
+    args: list[str] | None = None,
 ) -> int:
     """Run a Typer app. An expected error (an instance of a package root, `EXPECTED_ERRORS`
     plus `expected`) prints its one line and exits with its code; with --debug its cause
@@ -63,9 +66,9 @@ def run_app(
     and stays a traceback.
 
     Typer vendors click, so usage errors are told by shape: a `format_message` and an
-    `exit_code`, as click's ClickException has."""
+    `exit_code`, as click's ClickException has. `args` default to the command line's."""
     try:
-        code = typer.main.get_command(application).main(standalone_mode=False)
+        code = typer.main.get_command(application).main(args=args, standalone_mode=False)
     except typer.Abort:
         say_error(console, "aborted")
         return 1

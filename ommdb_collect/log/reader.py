@@ -4,10 +4,11 @@ final `session` metadata record."""
 from __future__ import annotations
 
 import json
+import os
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, BinaryIO
 
 from mcap.reader import SeekingReader
 from mcap.records import Channel, Message, Schema
@@ -28,6 +29,15 @@ class LogMessage:
     data: Any  # a dict for JSON channels, a protobuf message for the camera
 
 
+GROWING_RECORD_LIMIT = 256 << 20  # a chunk holds about a second of a session
+
+
+def size_limit(f: BinaryIO) -> int:
+    """No record is longer than its file: a damaged length field fails as corruption, where
+    the readers' default limit (4 GiB) would have them allocate it first."""
+    return max(1, os.fstat(f.fileno()).st_size)
+
+
 class SessionLog:
     def __init__(self, path: Path) -> None:
         self.path = Path(path)
@@ -37,7 +47,9 @@ class SessionLog:
             raise LogError(f"{self.path}: cannot open ({e.strerror}); check the path") from e
         self._decoders: dict[int, Any] = {}
         try:
-            self._reader = SeekingReader(self._file, validate_crcs=True)
+            self._reader = SeekingReader(
+                self._file, validate_crcs=True, record_size_limit=size_limit(self._file)
+            )
             self.summary = self._reader.get_summary()
         except (*CORRUPT_LOG, OSError) as e:  # OSError: shorter than a footer
             self.close()
@@ -129,7 +141,8 @@ def stream_messages(path: Path) -> Iterator[LogMessage]:
     channels: dict[int, Channel] = {}
     with Path(path).open("rb") as f:
         try:
-            for record in StreamReader(f, validate_crcs=True).records:
+            limit = max(size_limit(f), GROWING_RECORD_LIMIT)  # the file may grow as it is read
+            for record in StreamReader(f, validate_crcs=True, record_size_limit=limit).records:
                 if isinstance(record, Channel):
                     channels[record.id] = record
                 elif isinstance(record, Message) and record.channel_id in channels:

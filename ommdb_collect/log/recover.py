@@ -21,6 +21,7 @@ from mcap.writer import CompressionType, Writer
 from ommdb_collect.log.errors import CORRUPT_LOG, LogError
 from ommdb_collect.log.layout import recovered_path
 from ommdb_collect.log.metadata import RECORD_NAME
+from ommdb_collect.log.reader import size_limit
 from ommdb_collect.log.regular_files import open_regular
 from ommdb_collect.log.writer import PROFILE
 
@@ -73,7 +74,8 @@ def _streamed(path: Path) -> _Read:
     read = _Read()
     with open_regular(path) as f:
         try:
-            for record in StreamReader(f, validate_crcs=True).records:
+            records = StreamReader(f, validate_crcs=True, record_size_limit=size_limit(f)).records
+            for record in records:
                 if isinstance(record, Schema):
                     read.schemas[record.id] = record
                 elif isinstance(record, Channel):
@@ -93,7 +95,7 @@ def _indexed(path: Path) -> _Read | None:
     read = _Read()
     with open_regular(path) as f:
         try:
-            reader = SeekingReader(f, validate_crcs=True)
+            reader = SeekingReader(f, validate_crcs=True, record_size_limit=size_limit(f))
             for schema, channel, message in reader.iter_messages(log_time_order=False):
                 if schema is not None:
                     read.schemas[schema.id] = schema

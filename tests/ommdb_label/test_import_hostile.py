@@ -132,3 +132,24 @@ def test_a_good_import_writes_every_file(data, tmp_path):
     names = sorted(p.name for p in (folder / "labels" / SESSION).iterdir())
     assert names == [f"a{i}_lab.json" for i in range(1, 7)]
     assert json.loads((folder / "labels" / SESSION / "a6_lab.json").read_text())["task"] == 6
+
+
+def test_a_log_renamed_to_another_session_makes_no_second_task(data, tmp_path):
+    import shutil
+
+    from tests.ommdb_label.conftest import label
+
+    folder = tmp_path / "data"
+    shutil.copytree(data, folder)
+    renamed = folder / "raw" / "102" / "102_breathing-table_323.mcap"
+    renamed.parent.mkdir()
+    shutil.copy(folder / "raw" / "101" / f"{SESSION}.mcap", renamed)
+    done = label("export", "--data", str(folder), "--to-dir", str(tmp_path / "ls"))
+    assert done.returncode == 0, done.stderr
+    tasks = json.loads((tmp_path / "ls" / "tasks.json").read_text())
+    assert [t["data"]["session"] for t in tasks] == [SESSION]
+    assert (
+        "skipped 102_breathing-table_323: " in done.stderr
+        and f"its metadata names session {SESSION}, its file name 102_breathing-table_323"
+        in done.stderr
+    )
