@@ -560,6 +560,45 @@ CASES = [
         ),
         env=KEY,
     ),
+    # collect plan, label preview, label simulate-annotators
+    Case(
+        "plan bad participant",
+        "collect",
+        ("plan", "--participant", "../x", "--data", "{data}"),
+        2,
+        "malformed participant id '../x'",
+    ),
+    Case(
+        "plan damaged saved plan",
+        "collect",
+        ("plan", "--participant", "101", "--data", "{data}"),
+        1,
+        "101.all.json: not a saved plan",
+        write("plans/101.all.json", '{"row": 0, "sessions": ["nap"]}'),
+    ),
+    Case(
+        "preview bad session id",
+        "label",
+        ("preview", "nap", "--plot", "{tmp}/p.png", "--data", "{data}"),
+        2,
+        "malformed session id 'nap'",
+    ),
+    Case(
+        "preview damaged label file",
+        "label",
+        ("preview", SESSION, "--plot", "{tmp}/p.png", "--data", "{data}"),
+        1,
+        "x.json: not a label file of `label import`",
+        write(f"labels/{SESSION}/x.json", "{"),
+    ),
+    Case(
+        "simulate-annotators no server",
+        "label",
+        ("simulate-annotators", "--data", "{data}"),
+        1,
+        "no Label Studio URL; pass --url or set LABEL_STUDIO_URL",
+        env={"LABEL_STUDIO_URL": ""},
+    ),
     # hostile input (docs/reliability.md)
     Case(
         "check rig /dev/zero",
