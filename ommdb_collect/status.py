@@ -13,7 +13,7 @@ from ommdb_collect.log.errors import LogError
 from ommdb_collect.log.layout import SessionId, list_sessions
 from ommdb_collect.log.participants import PARTICIPANTS_FILE, read_participants
 from ommdb_collect.log.reader import SessionLog, damage
-from ommdb_collect.plan import read_plan, takes_of
+from ommdb_collect.plan import Take, read_plan, takes_of
 
 
 @dataclass
@@ -61,24 +61,11 @@ def study_status(data_dir: Path) -> StudyStatus:
         if not complete:
             row.incomplete += 1
             continue
-        kept = SessionId.parse(complete[-1].path.stem)  # the take a release would use
-        broken = damage(complete[-1].path)
-        if broken is not None:
-            row.incomplete += 1
-            status.missing_from_release.append(f"{kept}: damaged log ({broken})")
+        if not _tally(data_dir, complete[-1], row, status.missing_from_release):
             continue
-        row.recorded += 1
         recorded[f"{base.condition} {base.cadence}"] += 1
-        row.usable += complete[-1].usable is not False
         if complete[-1].on_cue_share is not None:
             shares.setdefault(base.participant, []).append(complete[-1].on_cue_share)
-        labels = _annotators(data_dir, kept)
-        row.labeled += labels >= 1
-        row.double_labeled += labels >= 2
-        if labels == 0:
-            status.missing_from_release.append(f"{kept}: no labels")
-        if not _synchronised(complete[-1].path):
-            status.missing_from_release.append(f"{kept}: recorded with an unsynchronised clock")
     if consent is None and rows:
         status.missing_from_release.append(f"{data_dir / PARTICIPANTS_FILE}: missing")
     for participant in sorted(rows):
@@ -93,6 +80,27 @@ def study_status(data_dir: Path) -> StudyStatus:
     for key in sorted(set(planned) | set(recorded)):
         status.per_condition_cadence[key] = {"recorded": recorded[key], "planned": planned[key]}
     return status
+
+
+def _tally(data_dir: Path, take: Take, row: ParticipantRow, missing: list[str]) -> bool:
+    """Count the take a release would use into its participant's row, and say what would keep
+    it out; False when its log is damaged, so it is not counted as recorded."""
+    kept = SessionId.parse(take.path.stem)
+    broken = damage(take.path)
+    if broken is not None:
+        row.incomplete += 1
+        missing.append(f"{kept}: damaged log ({broken})")
+        return False
+    row.recorded += 1
+    row.usable += take.usable is not False
+    labels = _annotators(data_dir, kept)
+    row.labeled += labels >= 1
+    row.double_labeled += labels >= 2
+    if labels == 0:
+        missing.append(f"{kept}: no labels")
+    if not _synchronised(take.path):
+        missing.append(f"{kept}: recorded with an unsynchronised clock")
+    return True
 
 
 def _participants(data_dir: Path) -> set[str] | None:
