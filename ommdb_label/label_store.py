@@ -115,8 +115,16 @@ def write_all(data_dir: Path, writes: list[LabelWrite]) -> list[Path]:
             f"{labels_dir(data_dir)}: cannot write the labels ({e.strerror or e}); nothing "
             "was imported"
         ) from e
-    for path, tmp in staged:
-        _commit(path, tmp)
+    for i, (path, tmp) in enumerate(staged):
+        try:
+            _commit(path, tmp)
+        except OSError as e:
+            for _, left in staged[i:]:
+                left.unlink(missing_ok=True)
+            raise LabelFileError(
+                f"{path}: cannot put the label file in place ({e.strerror or e}); "
+                f"{i} of {len(staged)} were written, run the import again"
+            ) from e
     return [path for path, _ in staged]
 
 

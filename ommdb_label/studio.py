@@ -4,9 +4,9 @@ environment only and never appears in messages; nor does a password written into
 from __future__ import annotations
 
 import os
+import re
 from dataclasses import dataclass
 from typing import Any
-from urllib.parse import urlsplit, urlunsplit
 
 import httpx
 from label_studio_sdk import LabelStudio
@@ -16,14 +16,8 @@ from ommdb_label.errors import StudioError
 
 
 def shown(url: str) -> str:
-    """The URL as messages name it: without a `user:password@` part."""
-    try:
-        parts = urlsplit(url)
-        host = parts.hostname or ""
-        netloc = host if parts.port is None else f"{host}:{parts.port}"
-    except ValueError:  # a port that is not a number, a bracket left open
-        return "the Label Studio URL"
-    return urlunsplit(parts._replace(netloc=netloc)) if "@" in parts.netloc else url
+    """The URL as messages name it: without a `user:password@` part, with a scheme or not."""
+    return re.sub(r"^((?:[A-Za-z][A-Za-z0-9+.-]*:)?//)?[^/?#]*@", r"\1", url)
 
 
 def connect(url: str | None) -> tuple[LabelStudio, str]:
@@ -54,7 +48,7 @@ def call(url: str, action):
         raise StudioError(
             f"{url}: request failed (HTTP {e.status_code}: {str(e.body)[:200]})"
         ) from e
-    except (httpx.HTTPError, OSError) as e:
+    except (httpx.HTTPError, httpx.InvalidURL, OSError) as e:
         raise StudioError(
             f"{url}: cannot reach Label Studio ({type(e).__name__}); is it running?"
         ) from e

@@ -62,10 +62,16 @@ def check_release(root: Path) -> Checked:
     for rel, digest in sorted(listed.items()):
         if rel not in entries:
             checked.problems.append(f"{rel}: listed in {SUMS} but missing")
-        elif _digest(root / rel) != digest:
-            checked.problems.append(f"{rel}: checksum differs")
-        else:
+            continue
+        try:
+            right = _digest(root / rel) == digest
+        except OSError as e:
+            checked.problems.append(f"{rel}: cannot read ({e.strerror}); check its permissions")
+            continue
+        if right:
             checked.trusted.add(rel)
+        else:
+            checked.problems.append(f"{rel}: checksum differs")
     return checked
 
 
@@ -83,6 +89,9 @@ def _listed(root: Path, checked: Checked) -> dict[str, str] | None:
         return None
     try:
         text = path.read_bytes().decode("utf-8")
+    except OSError as e:
+        checked.problems.append(f"{SUMS}: cannot read ({e.strerror}); check its permissions")
+        return None
     except UnicodeDecodeError:
         checked.problems.append(f"{SUMS}: not UTF-8 text; rebuild the release")
         return None
@@ -114,7 +123,14 @@ def _entries(root: Path, checked: Checked) -> set[str]:
     """Every regular file under `root` but SHA256SUMS, walked without following links; any
     other kind of entry makes the folder unsound."""
     files = set()
-    for folder, dirs, names in os.walk(root, followlinks=False):
+
+    def unreadable(e: OSError) -> None:
+        name = Path(e.filename or root)
+        rel = name.relative_to(root).as_posix() if name.is_relative_to(root) else str(name)
+        checked.problems.append(f"{rel}: cannot read the folder ({e.strerror})")
+        checked.sound = False
+
+    for folder, dirs, names in os.walk(root, onerror=unreadable, followlinks=False):
         for name in sorted(dirs + names):
             path = Path(folder, name)
             rel = path.relative_to(root).as_posix()

@@ -10,10 +10,17 @@ from ommdb_collect.log.participants import AGES, GENDERS
 from ommdb_label.release.pseudonyms import age_band
 
 EMAIL = re.compile(r"[A-Za-z0-9._%+-]+@[A-Za-z0-9-]+(?:\.[A-Za-z0-9-]+)*\.[A-Za-z]{2,}")
-# +44 20 7946 0958, (415) 555-0199, 555-0199-1234; not dates (2026-01-01) or counts (266,000)
+# A phone number as people write one: international (+44 20 7946 0958, +4915112345678), with
+# an area code in brackets ((415) 555-0199), one separator used throughout (415-555-0199,
+# 415.555.0199), or a national trunk prefix (07700 900123). Not space-separated numbers
+# (grant numbers, "2021 2022 2023"), dates or counts.
 PHONE = re.compile(
-    r"(?<![\w.+-])(?:\+\d{1,3}[ .-]?)?(?:\(\d{2,4}\)[ .-]?|\d{2,4}[ .-])"
-    r"\d{3,4}[ .-]\d{3,4}(?![\w.-])"
+    r"(?<![\w+])(?:"
+    r"\+\d{1,3}(?:[ .-]?\d{1,4}){2,6}"
+    r"|\(\d{2,5}\) ?\d{3,4}[ .-]?\d{4}"
+    r"|\d{3}([.-])\d{3}\1\d{4}"
+    r"|0\d{3,4} \d{6}"
+    r")(?![\w-])"
 )
 CONTACT = re.compile(r"Contact: ([^\n]*)")
 PSEUDONYM = re.compile(r"P[0-9a-f]{8}")
@@ -31,7 +38,7 @@ def leaks(text: str, allowed_emails: set[str]) -> list[str]:
     found = []
     if any(e not in allowed_emails for e in EMAIL.findall(text)):
         found.append("an e-mail address")
-    if PHONE.search(text):
+    if any(sum(c.isdigit() for c in m.group(0)) >= 9 for m in PHONE.finditer(text)):
         found.append("a phone number")
     return found
 

@@ -61,8 +61,19 @@ class Files:
             return None
         try:
             return (self.root / rel).read_bytes().decode("utf-8")
+        except OSError as e:
+            self.problems.append(f"{rel}: cannot read ({e.strerror})")
         except UnicodeDecodeError:
             self.problems.append(f"{rel}: not UTF-8 text")
+        return None
+
+    def schema(self, rel: str) -> pa.Schema | None:
+        if rel not in self.checked.trusted:
+            return None
+        try:
+            return pq.read_schema(self.root / rel)
+        except (pa.ArrowException, OSError, ValueError) as e:
+            self.problems.append(f"{rel}: not a readable Parquet file ({type(e).__name__})")
             return None
 
 
@@ -78,17 +89,20 @@ def verify_release(
     problems = list(checked.problems)
     sessions = _sessions(files)
     for row in sessions:
-        problems += _session_file(files, row)
+        problems += _guarded(f"data/{row['session']}.parquet", _session_file, files, row)
     if set(files.names("data", ".parquet", trusted=False)) != {r["session"] for r in sessions}:
         problems.append("sessions.parquet: does not list exactly the files in data/")
-    problems += _folds(files, {r["participant"] for r in sessions})
+    problems += _guarded(
+        "splits/participant_folds.tsv", _folds, files, {r["participant"] for r in sessions}
+    )
     problems += _card_counts(files, sessions)
     problems += _alignment(sessions)
-    problems += _video(files, sessions)
+    problems += _guarded("video/", _video, files, sessions)
     if data_dir is not None:
         problems += _consent(sessions, data_dir)
-    problems += _croissant_names(files)
-    if checked.whole and not files.problems:  # these libraries read the folder whole
+    names = _croissant_names(files) + _card_names(files)
+    problems += names
+    if checked.whole and not files.problems and not names:  # these read the folder whole
         problems += _croissant(root, sum(r["n_rows"] for r in sessions), len(sessions))
         video_rows = sum(r["n_rows"] for r in sessions if r.get("video"))
         problems += _hugging_face(root, sum(r["n_rows"] for r in sessions), video_rows)
@@ -96,34 +110,96 @@ def verify_release(
     return problems + files.problems
 
 
+# What a trusted file of the wrong shape raises from numpy and pyarrow: a line, not a crash
+CONTENT_ERRORS = (TypeError, ValueError, KeyError, IndexError, AttributeError, pa.ArrowException)
+
+
+def _guarded(rel: str, check, *args) -> list[str]:
+    """A content check whose file holds values of a shape the release never has (a string
+    time, a list of phases): one line naming the file, where numpy would raise."""
+    try:
+        return check(*args)
+    except CONTENT_ERRORS as e:
+        return [f"{rel}: values of an unexpected type ({type(e).__name__})"]
+
+
 SESSION_COLUMNS = {"session": str, "participant": str, "n_rows": int}
 
 
 def _sessions(files: Files) -> list[dict]:
-    """sessions.parquet's rows; none when it is missing, untrusted or lacks a column."""
+    """sessions.parquet's rows; none when it is missing, untrusted or a column has values of
+    another type than the build writes."""
     table = files.table("sessions.parquet")
     if table is None:
         return []
     rows = table.to_pylist()
     for column, kind in SESSION_COLUMNS.items():
-        if column not in table.column_names or not all(isinstance(r[column], kind) for r in rows):
+        if column not in table.column_names or not all(_is(r[column], kind) for r in rows):
             files.problems.append(f"sessions.parquet: no {kind.__name__} column {column}")
+            return []
+    for column in table.column_names:
+        kind = float if column.startswith(("lag_", "r_", "kappa")) else None
+        kind = bool if column == "video" else kind
+        if kind and not all(r[column] is None or _is(r[column], kind) for r in rows):
+            files.problems.append(f"sessions.parquet: column {column} is not {kind.__name__}")
             return []
     return rows
 
 
+def _is(value: object, kind: type) -> bool:
+    """`value` is of `kind`; an int counts as a float, a bool as neither."""
+    if kind is bool:
+        return isinstance(value, bool)
+    kinds = (int, float) if kind is float else (kind,)
+    return isinstance(value, kinds) and not isinstance(value, bool)
+
+
+NAME_KEYS = ("contentUrl", "includes", "excludes")  # Croissant's file names and patterns
+
+
 def _croissant_names(files: Files) -> list[str]:
-    """Every file croissant.json names is a plain relative name inside the release."""
+    """Every file croissant.json names is a plain relative name inside the release, so
+    mlcroissant, which opens them, opens nothing else (and fetches no URL)."""
     text = files.text("croissant.json")
     if text is None:
         return []
     try:
         distribution = json.loads(text).get("distribution", [])
-        names = [d.get("contentUrl") or d.get("includes") for d in distribution]
+        names = [d[k] for d in distribution for k in NAME_KEYS if k in d]
     except (ValueError, AttributeError, TypeError):
         return ["croissant.json: not a JSON-LD document with a distribution list"]
+    return _unsafe("croissant.json", names)
+
+
+def _card_names(files: Files) -> list[str]:
+    """Every `data_files` pattern of the card's configs is a plain relative name inside the
+    release, so `datasets`, which opens them, opens nothing else."""
+    import yaml
+
+    text = files.text("README.md")
+    if text is None:
+        return []
+    try:
+        header = yaml.safe_load(text.split("---")[1]) if text.startswith("---") else {}
+        configs = (header or {}).get("configs", [])
+        names = [n for c in configs for n in _strings(c.get("data_files"))]
+    except (yaml.YAMLError, AttributeError, TypeError, IndexError):
+        return []  # the card's YAML is checked by `_hugging_face`, which reports it
+    return _unsafe("README.md", names)
+
+
+def _strings(value: object) -> list[object]:
+    """The file patterns in a `data_files` value: a string, a list, or dicts with `path`."""
+    if isinstance(value, list):
+        return [s for v in value for s in _strings(v)]
+    if isinstance(value, dict):
+        return _strings(value.get("path"))
+    return [value]
+
+
+def _unsafe(rel: str, names: list[object]) -> list[str]:
     return [
-        f"croissant.json: {str(n)[:100]!r} is not a plain relative name inside the release"
+        f"{rel}: {str(n)[:100]!r} is not a plain relative name inside the release"
         for n in names
         if not isinstance(n, str) or not safe_name(n)
     ]
@@ -223,9 +299,13 @@ def _session_file(files: Files, row: dict) -> list[str]:
     table = files.table(rel)
     if table is None:
         return problems
-    for column in ("t", "phase4", "phase3"):
-        if column not in table.column_names:
-            return [*problems, f"{rel}: no column {column}"]
+    for column, numeric in (("t", pa.types.is_floating), ("phase4", pa.types.is_integer)):
+        if column not in table.column_names or not numeric(table.schema.field(column).type):
+            return [*problems, f"{rel}: no column {column} of the release's type"]
+    if "phase3" not in table.column_names or not pa.types.is_integer(
+        table.schema.field("phase3").type
+    ):
+        return [*problems, f"{rel}: no column phase3 of the release's type"]
     t = table.column("t").to_numpy()
     if table.num_rows != row["n_rows"]:
         problems.append(f"{rel[5:]}: {table.num_rows} rows, sessions.parquet says {row['n_rows']}")
@@ -346,18 +426,21 @@ def _texts(files: Files, rel: str) -> tuple[list[str], list[str]]:
     """What a person could read in a file: (free text, the toolkit's own words). For a Parquet
     file, string values and key-value metadata are free text; column names and the values of
     the vocabulary columns are the toolkit's own. Any other file is free text."""
-    path = files.root / rel
     if not rel.endswith(".parquet"):
-        return [path.read_bytes().decode("utf-8", errors="replace")], []
-    table = files.table(rel)  # frames are pixels: `_video` checks them for metadata
+        try:
+            return [(files.root / rel).read_bytes().decode("utf-8", errors="replace")], []
+        except OSError:
+            return [], []  # named by the check that read it first
+    schema = files.schema(rel)  # frames are pixels: `_video` checks them for metadata
+    strings = [f.name for f in schema or () if pa.types.is_string(f.type)]
+    table = files.table(rel, columns=strings) if schema is not None else None
     if table is None:
         return [], []
-    free, own = [], list(table.column_names)
-    for name in table.column_names:
-        if pa.types.is_string(table.schema.field(name).type):
-            values = [v for v in table.column(name).to_pylist() if v]
-            (own if name in VOCABULARY_COLUMNS else free).extend(values)
-    meta = table.schema.metadata or {}
+    free, own = [], list(schema.names)
+    for name in strings:
+        values = [v for v in table.column(name).to_pylist() if v]
+        (own if name in VOCABULARY_COLUMNS else free).extend(values)
+    meta = schema.metadata or {}
     free += [b.decode("utf-8", errors="replace") for kv in meta.items() for b in kv]
     return free, own
 

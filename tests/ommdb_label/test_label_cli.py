@@ -2,6 +2,8 @@
 
 import json
 
+import pytest
+
 from ommdb_label.cleaning import Cleaned
 from ommdb_label.label_store import write_labels
 from ommdb_label.phases import Region
@@ -59,3 +61,18 @@ def test_an_unchanged_import_keeps_one_file_and_a_changed_one_keeps_the_old(tmp_
     write_labels(data, "101_breathing-lap_4444", "a@x", 1, Cleaned([Region(0, 5, "inhale")]))
     assert sorted(p.name for p in path.parent.iterdir()) == ["a_x.json", "a_x.json.1"]
     assert json.loads((path.parent / "a_x.json.1").read_text())["regions"][0]["end_s"] == 4
+
+
+@pytest.mark.parametrize(
+    ("url", "shown_as"),
+    [
+        ("http://alice:hunter2@127.0.0.1:9", "http://127.0.0.1:9"),
+        ("alice:hunter2@localhost:8080", "localhost:8080"),
+        ("http://alice:hunter2@[::1", "http://[::1"),
+        ("http://127.0.0.1:8080/a@b", "http://127.0.0.1:8080/a@b"),
+    ],
+)
+def test_a_password_in_the_url_is_never_shown(url, shown_as):
+    from ommdb_label.studio import shown
+
+    assert shown(url) == shown_as

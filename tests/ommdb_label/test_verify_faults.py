@@ -240,3 +240,53 @@ def test_a_two_character_id_with_a_digit_is_found_in_free_text(release, tmp_path
     (copy / "CHANGES").write_text("P7 withdrew after the second session.\n")
     resum(copy)
     assert "CHANGES: contains the original participant id P7" in verify_release(copy, data)
+
+
+@pytest.mark.parametrize(
+    ("text", "phone"),
+    [
+        ("+44 20 7946 0958", True),
+        ("+33 1 23 45 67 89", True),
+        ("+4915112345678", True),
+        ("(415) 555-0199", True),
+        ("415-555-0199", True),
+        ("07700 900123", True),
+        ("grant 12 345 678", False),
+        ("cites 2021 2022 2023", False),
+        ("1234-5678-9012", False),
+        ("published 2026-01-01", False),
+        ("266,000 rows", False),
+        ("(2024) 123 456", False),
+        ("lag +291.0 to +305.7 ms", False),
+    ],
+)
+def test_phone_numbers_are_found_and_lists_of_numbers_are_not(text, phone):
+    from ommdb_label.release.leaks import leaks
+
+    assert (leaks(text, set()) == ["a phone number"]) is phone
+
+
+def test_an_email_or_phone_planted_in_the_card_is_found(release, tmp_path):
+    for planted, says in (
+        ("jane.doe@example.org", "an e-mail address"),
+        ("+44 20 7946 0958", "a phone number"),
+    ):
+        copy = tmp_path / says / release.name
+        shutil.copytree(release, copy)
+        (copy / "CHANGES").write_text(f"reach the participant at {planted}\n")
+        resum(copy)
+        assert verify_release(copy) == [f"CHANGES: contains {says}"]
+
+
+def test_free_text_in_the_release_participants_tsv_is_found(release, tmp_path):
+    copy = tmp_path / release.name
+    shutil.copytree(release, copy)
+    people = copy / "participants.tsv"
+    lines = people.read_text().splitlines()
+    pseudonym, band, _ = lines[1].split("\t")
+    people.write_text("\n".join([lines[0], f"{pseudonym}\t{band}\tJane Doe", *lines[2:]]) + "\n")
+    resum(copy)
+    assert verify_release(copy) == [
+        "participants.tsv:2: a value that is not a pseudonym, an age band or one of female, "
+        "male, non-binary, other, undisclosed"
+    ]

@@ -140,3 +140,68 @@ def test_a_croissant_name_outside_the_release_fails(copy):
 )
 def test_safe_names(name, safe):
     assert safe_name(name) is safe
+
+
+def test_a_bad_croissant_name_keeps_mlcroissant_from_opening_it(copy):
+    import json
+
+    outside = copy.parent.parent / "outside_sessions.parquet"
+    os.mkfifo(outside)  # opened by mlcroissant, it would block verify for ever
+    path = copy / "croissant.json"
+    doc = json.loads(path.read_text())
+    entry = next(d for d in doc["distribution"] if d.get("contentUrl") == "sessions.parquet")
+    entry["contentUrl"] = "../../outside_sessions.parquet"
+    doc["distribution"][-1]["excludes"] = "/etc/*"
+    path.write_text(json.dumps(doc))
+    resum(copy)
+    problems = verify_release(copy)
+    assert problems == [
+        "croissant.json: '../../outside_sessions.parquet' is not a plain relative name inside "
+        "the release",
+        "croissant.json: '/etc/*' is not a plain relative name inside the release",
+    ]
+
+
+def test_a_card_config_outside_the_release_keeps_datasets_from_opening_it(copy, tmp_path):
+    card = copy / "README.md"
+    card.write_text(
+        card.read_text().replace('data_files: "data/*.parquet"', 'data_files: "../x/*"')
+    )
+    resum(copy)
+    problems = verify_release(copy)
+    assert "README.md: '../x/*' is not a plain relative name inside the release" in problems
+    assert not [p for p in problems if "config" in p]  # datasets never ran
+
+
+def rewrite_column(path, name, values):
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(path)
+    i = table.column_names.index(name)
+    pq.write_table(table.set_column(i, name, pa.array(values)), path)
+
+
+@pytest.mark.parametrize(
+    ("rel", "column", "values", "says"),
+    [
+        ("data", "t", "strings", "no column t of the release's type"),
+        ("data", "phase4", "lists", "no column phase4 of the release's type"),
+        (
+            "sessions.parquet",
+            "lag_camera_belt_ms",
+            "strings",
+            "column lag_camera_belt_ms is not float",
+        ),
+        ("sessions.parquet", "n_rows", "strings", "sessions.parquet: no int column n_rows"),
+    ],
+)
+def test_a_trusted_file_of_the_wrong_types_is_one_line(copy, rel, column, values, says):
+    import pyarrow.parquet as pq
+
+    path = first_data(copy) if rel == "data" else copy / rel
+    n = pq.read_metadata(path).num_rows
+    rewrite_column(path, column, [["x"]] * n if values == "lists" else ["x"] * n)
+    resum(copy)
+    problems = verify_release(copy)
+    assert any(says in p for p in problems), problems
