@@ -210,7 +210,7 @@ def build(
     if jobs is not None and jobs < 1:
         raise LabelUsageError(f"--jobs must be at least 1, got {jobs}")
     jobs = jobs or os.cpu_count() or 1
-    report = build_release(data, out_dir, version, pseudonym_key(), jobs)
+    report = build_release(data, out_dir, version, pseudonym_key(), jobs, _fresh())
     for session, why in report.excluded:
         say(f"left out {session}: {why}")
     for misaligned in report.misaligned:
@@ -228,6 +228,12 @@ def build(
     say(f"{report.root}: {len(report.included)} sessions, verified")
 
 
+def _fresh() -> bool:
+    """A process that has not imported mlcroissant yet: verify's Croissant check then runs in
+    a process of its own beside the rest (`verify._beside`)."""
+    return "mlcroissant" not in sys.modules
+
+
 @app.command()
 def verify(
     release: Annotated[Path, typer.Argument(help="a release folder ommdb-<version>/")],
@@ -243,7 +249,7 @@ def verify(
         raise LabelUsageError(
             f"{release}: not a release folder (no SHA256SUMS); pass ommdb-<version>/"
         )
-    problems = verify_release(release, data)
+    problems = verify_release(release, data, fresh_process=_fresh())
     for p in problems:
         say(f"problem: {p}")
     if problems:

@@ -16,6 +16,7 @@ import os
 import shutil
 from pathlib import Path
 
+import mlcroissant  # noqa: F401  (imported here: verify's Croissant check runs in this process)
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
 from mcap.reader import make_reader

@@ -183,8 +183,14 @@ def _build_session(
 
 
 def build_release(
-    data_dir: Path, out_dir: Path, version: str, key: bytes, jobs: int = 1
+    data_dir: Path,
+    out_dir: Path,
+    version: str,
+    key: bytes,
+    jobs: int = 1,
+    fresh_process: bool = False,
 ) -> BuildReport:
+    """The release, built and verified; `fresh_process` as `verify_release` takes it."""
     root = out_dir / f"ommdb-{version}"
     _check_out(out_dir, data_dir)
     if root.exists() or report_path(root).exists():
@@ -227,7 +233,7 @@ def build_release(
         f"(check them):\n{misaligned}",
     )
     hosts = {host for b in built for host in b.hosts}
-    report.problems = verify_release(root, data_dir, recording_hosts=hosts)
+    report.problems = verify_release(root, data_dir, hosts, fresh_process)
     return report
 
 

@@ -9,9 +9,12 @@ from __future__ import annotations
 import getpass
 import itertools
 import json
+import multiprocessing
 import re
 import socket
 import tempfile
+from concurrent.futures import Future, ProcessPoolExecutor
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -78,10 +81,15 @@ class Files:
 
 
 def verify_release(
-    root: Path, data_dir: Path | None = None, recording_hosts: set[str] | None = None
+    root: Path,
+    data_dir: Path | None = None,
+    recording_hosts: set[str] | None = None,
+    fresh_process: bool = False,
 ) -> list[str]:
     """Every problem found, as lines naming the file; empty when the release is sound.
-    `recording_hosts` (the builder knows them) saves reading every log's metadata again."""
+    `recording_hosts` (the builder knows them) saves reading every log's metadata again.
+    `fresh_process` (the command line's): mlcroissant is not imported yet, so its check runs
+    in a process of its own beside the rest (`_beside`)."""
     checked = check_release(root)
     if not checked.sound:
         return checked.problems
@@ -103,11 +111,31 @@ def verify_release(
     names = _croissant_names(files) + _card_names(files)
     problems += names
     if checked.whole and not files.problems and not names:  # these read the folder whole
-        problems += _croissant(root, sum(r["n_rows"] for r in sessions), len(sessions))
-        video_rows = sum(r["n_rows"] for r in sessions if r.get("video"))
-        problems += _hugging_face(root, sum(r["n_rows"] for r in sessions), video_rows)
-    problems += _privacy(files, data_dir, recording_hosts)
+        rows = sum(r["n_rows"] for r in sessions)
+        with _beside(fresh_process, _croissant, root, rows, len(sessions)) as croissant:
+            video_rows = sum(r["n_rows"] for r in sessions if r.get("video"))
+            problems += _hugging_face(root, rows, video_rows)
+            problems += _privacy(files, data_dir, recording_hosts)
+            problems += croissant.result()
+    else:
+        problems += _privacy(files, data_dir, recording_hosts)
     return problems + files.problems
+
+
+@contextmanager
+def _beside(in_a_process: bool, check, *args):
+    """`check(*args)`, in a process of its own while this one goes on when `in_a_process`: a
+    fresh `label verify` pays over a second to import mlcroissant and another to import
+    `datasets`, so the two checks run side by side. A long-lived caller (a test, a notebook)
+    has imported it already, or will again: there it runs here."""
+    if not in_a_process:
+        done: Future = Future()
+        done.set_result(check(*args))
+        yield done
+        return
+    context = multiprocessing.get_context("spawn")  # no fork of a process with threads
+    with ProcessPoolExecutor(max_workers=1, mp_context=context) as pool:
+        yield pool.submit(check, *args)
 
 
 # What a trusted file of the wrong shape raises from numpy and pyarrow: a line, not a crash
@@ -205,12 +233,13 @@ def _unsafe(rel: str, names: list[object]) -> list[str]:
     ]
 
 
-# mlcroissant yields about 1,300 sample records a second (a pandas row apply per record), so
-# a 280-session release (266,000 rows) would take over 3 minutes to count. Up to this many
-# rows every record is loaded and counted; past it the first records of the set are loaded,
-# and the row counts come from the Parquet files (`_session_file`).
-CROISSANT_FULL_ROWS = 10_000
-CROISSANT_SAMPLED = 2_000
+# mlcroissant yields about 2,000 sample records a second (a pandas row apply per record), so
+# a 280-session release (266,000 rows) would take over 2 minutes to count, and a 3-session
+# one 1.3 s of a verify that should take a few. Up to this many rows every record is loaded
+# and counted; past it the first records of the set are loaded, and the row counts come from
+# the Parquet files (`_session_file`).
+CROISSANT_FULL_ROWS = 1_000
+CROISSANT_SAMPLED = 1_000
 
 
 def _croissant(root: Path, rows: int, sessions: int) -> list[str]:

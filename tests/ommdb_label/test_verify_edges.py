@@ -240,3 +240,14 @@ def test_video_files_and_the_sessions_flagged_video_match(video_release, tmp_pat
     path.unlink()
     resum(gone)
     assert f"video/{path.name}: missing for a session flagged video" in verify_release(gone)
+
+
+def test_in_a_fresh_process_the_croissant_check_runs_beside_and_still_reports(release, tmp_path):  # noqa: F811
+    # verify.py `_beside`: the check's result from its own process must reach the report
+    copy = tmp_path / release.name
+    shutil.copytree(release, copy)
+    assert verify_release(copy, fresh_process=True) == []
+    recount(+1)(copy)
+    resum(copy)
+    problems = verify_release(copy, fresh_process=True)
+    assert any(p.startswith("croissant.json: samples loads") for p in problems), problems
