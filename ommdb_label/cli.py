@@ -8,6 +8,7 @@ import json
 import os
 import re
 import sys
+from contextlib import contextmanager
 from importlib.metadata import version as package_version
 from pathlib import Path
 from typing import Annotated
@@ -200,6 +201,13 @@ def build(
     jobs: Annotated[
         int | None, typer.Option(help="sessions built in parallel processes [default: cores]")
     ] = None,
+    scheduler: Annotated[
+        str | None,
+        typer.Option(
+            help="a Dask scheduler, tcp://HOST:PORT, to build sessions on its workers (they "
+            "must see --data and --out at the same paths; the 'cluster' extra)"
+        ),
+    ] = None,
 ) -> None:
     """Build the public release from the logs, labels, participants.tsv and release.toml."""
     from ommdb_label.release.build import build_release
@@ -210,7 +218,8 @@ def build(
     if jobs is not None and jobs < 1:
         raise LabelUsageError(f"--jobs must be at least 1, got {jobs}")
     jobs = jobs or os.cpu_count() or 1
-    report = build_release(data, out_dir, version, pseudonym_key(), jobs, _fresh())
+    with _cluster(scheduler) as executor:
+        report = build_release(data, out_dir, version, pseudonym_key(), jobs, _fresh(), executor)
     for session, why in report.excluded:
         say(f"left out {session}: {why}")
     for misaligned in report.misaligned:
@@ -226,6 +235,28 @@ def build(
             f"problem{'s' * (len(problems) != 1)})"
         )
     say(f"{report.root}: {len(report.included)} sessions, verified")
+
+
+@contextmanager
+def _cluster(address: str | None):
+    """The Dask cluster's executor at `address`, or None to build on this machine."""
+    if address is None:
+        yield None
+        return
+    if not re.fullmatch(r"(tcp|tls)://[^\s/]+:\d+", address):
+        raise LabelUsageError(f"--scheduler {address!r}: use tcp://HOST:PORT")
+    if importlib.util.find_spec("distributed") is None:
+        fail("--scheduler needs the 'cluster' extra: pip install 'ommdb-toolkit[cluster]'")
+    from distributed import Client
+
+    try:
+        client = Client(address, timeout=10)
+    except (OSError, TimeoutError) as e:
+        fail(f"--scheduler {address}: cannot reach the Dask scheduler ({type(e).__name__})")
+    with client:
+        workers = len(client.scheduler_info().get("workers", {}))
+        say(f"building sessions on the Dask cluster at {address} ({workers} workers)")
+        yield client.get_executor()
 
 
 def _fresh() -> bool:

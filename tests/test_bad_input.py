@@ -462,6 +462,14 @@ CASES = [
         env=KEY,
     ),
     Case("build zero jobs", "label", (*BUILD, "--jobs", "0"), 2, "--jobs", env=KEY),
+    Case(
+        "build bad scheduler",
+        "label",
+        (*BUILD, "--scheduler", "localhost"),
+        2,
+        "--scheduler 'localhost': use tcp://HOST:PORT",
+        env=KEY,
+    ),
     Case("build no key", "label", BUILD, 1, "OMMDB_PSEUDONYM_KEY", env={"OMMDB_PSEUDONYM_KEY": ""}),
     Case(
         "build participants missing columns",

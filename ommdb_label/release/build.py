@@ -13,7 +13,7 @@ import json
 import os
 import shutil
 import tempfile
-from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures import Executor, ProcessPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -189,8 +189,11 @@ def build_release(
     key: bytes,
     jobs: int = 1,
     fresh_process: bool = False,
+    executor: Executor | None = None,
 ) -> BuildReport:
-    """The release, built and verified; `fresh_process` as `verify_release` takes it."""
+    """The release, built and verified. Sessions are built in `jobs` worker processes here, or
+    by `executor` (a Dask cluster's, say: its workers must see the data and out folders at
+    the same paths). `fresh_process` as `verify_release` takes it."""
     root = out_dir / f"ommdb-{version}"
     _check_out(out_dir, data_dir)
     if root.exists() or report_path(root).exists():
@@ -207,7 +210,8 @@ def build_release(
         raise InputError(f"--out {out_dir}: cannot make the folder ({e.strerror})") from e
     staging = Path(tempfile.mkdtemp(prefix=f".{root.name}-", dir=out_dir))  # renamed when done
     try:
-        built = _sessions(data_dir, sessions, labels, preferred, key, people, staging, jobs, report)
+        work = Work(data_dir, labels, preferred, key, people, staging, jobs, executor)
+        built = _sessions(work, sessions, report)
         hashes = {rel: h for b in built for rel, h in b.hashes.items()}
         hashes |= write_files(staging, _shared_files(built, people, key, info, version))
         hashes |= write_files(staging, {"croissant.json": croissant(info, version, hashes)})
@@ -237,31 +241,38 @@ def build_release(
     return report
 
 
-def _sessions(
-    data_dir: Path,
-    sessions: list[SessionId],
-    labels: dict,
-    preferred: list[str],
-    key: bytes,
-    people: dict,
-    staging: Path,
-    jobs: int,
-    report: BuildReport,
-) -> list[_Built]:
-    """Each session built, in this process or in `jobs` workers; the report told why any is
-    left out."""
-    work = [
-        (data_dir, s, primary_first(labels.get(str(s), []), preferred), key, people, staging)
+@dataclass(frozen=True)
+class Work:
+    """What every session's build shares, and where it runs."""
+
+    data_dir: Path
+    labels: dict
+    preferred: list[str]
+    key: bytes
+    people: dict
+    staging: Path
+    jobs: int
+    executor: Executor | None
+
+
+def _sessions(work: Work, sessions: list[SessionId], report: BuildReport) -> list[_Built]:
+    """Each session built, in this process, in `jobs` workers or by the executor; the report
+    told why any is left out."""
+    args = [
+        (
+            work.data_dir,
+            s,
+            primary_first(work.labels.get(str(s), []), work.preferred),
+            work.key,
+            work.people,
+            work.staging,
+        )
         for s in sessions
     ]
-    if jobs <= 1 or len(work) < 2:  # in this process: what a test can watch
-        results = [_build_session(*args) for args in work]
-    else:  # sessions in worker processes: decoding is CPU work that threads would serialise
-        with ProcessPoolExecutor(max_workers=jobs, initializer=_single_threaded_blas) as pool:
-            results = list(pool.map(_build_session, *zip(*work, strict=True)))
+    results = _run(work, args)
     if not any(isinstance(r, _Built) for r in results):
         raise InputError(
-            f"{data_dir}: no session can be released ({len(sessions)} recorded); record, "
+            f"{work.data_dir}: no session can be released ({len(sessions)} recorded); record, "
             "label (`label import`) and list participants in participants.tsv first"
         )
     built = []
@@ -280,6 +291,17 @@ def _sessions(
                 if g.state() == "flagged"
             ]
     return built
+
+
+def _run(work: Work, args: list[tuple]) -> list[_Built | str]:
+    """`_build_session` over `args`: a pure map, each worker writing its session's files."""
+    if work.executor is not None and args:
+        return list(work.executor.map(_build_session, *zip(*args, strict=True)))
+    if work.jobs <= 1 or len(args) < 2:  # in this process: what a test can watch
+        return [_build_session(*a) for a in args]
+    # sessions in worker processes: decoding is CPU work that threads would serialise
+    with ProcessPoolExecutor(max_workers=work.jobs, initializer=_single_threaded_blas) as pool:
+        return list(pool.map(_build_session, *zip(*args, strict=True)))
 
 
 def _check_out(out_dir: Path, data_dir: Path) -> None:
