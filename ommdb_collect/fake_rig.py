@@ -21,7 +21,7 @@ from devices.simulation.belt_artefacts import BeltArtefacts
 from devices.simulation.departures import STYLES
 from devices.simulation.egomotion import LapMotion
 from devices.simulation.participant import Instruction, ParticipantTraits, SimulatedParticipant
-from devices.simulation.scene import SyntheticScene
+from devices.simulation.real_weight import FRAME_BYTES, scene_named
 from devices.simulation.world import BeltFit, SimulatedWorld
 from ommdb_collect.clock_sync import ChronyTracking, SimulatedTracking
 from ommdb_collect.fake_faults import ProcessFaults, arm
@@ -76,6 +76,8 @@ class FakeSettings:
     follows_cue: float = 1.0  # the chance that the participant follows the cue
     off_cue_styles: tuple[str, ...] = STYLES  # how one who does not departs from it
     faults: ProcessFaults = field(default_factory=ProcessFaults)  # a signal or kill at a time
+    scene: str = "light"  # "real-weight": noisy frames near frame_bytes, never the same twice
+    frame_bytes: int = FRAME_BYTES
 
 
 def fake_rig(
@@ -112,8 +114,12 @@ def fake_rig(
         belt_artefacts=artefacts,
     )
     shake = LAP_SHAKE_PX if lap is not None else 0
-    scene = SyntheticScene(
-        seed=person_seed, max_shake_px=shake, person_visible=settings.participant_in_frame
+    scene = scene_named(
+        settings.scene,
+        settings.frame_bytes,
+        seed=person_seed,
+        max_shake_px=shake,
+        person_visible=settings.participant_in_frame,
     )
     belt_force = world.belt_force_n if settings.belt_worn else (lambda _t: UNWORN_BELT_N)
     sensors: list[SensorDevice] = [

@@ -9,6 +9,7 @@ from dataclasses import dataclass, field, fields
 from typing import Any, TypeVar
 
 from devices.simulation.departures import STYLES
+from devices.simulation.real_weight import SCENES
 from ommdb_collect.stop_signals import STOPPING_SIGNAL_NAMES
 from protocols.runner import BODY_TRAVEL_MM
 
@@ -156,3 +157,5 @@ class FakeSection:
     signal_at_s: float | None = field(default=None, metadata=rule(0.0, 3600.0))
     signal: str = field(default="SIGINT", metadata=rule(choices=STOPPING_SIGNAL_NAMES))
     kill_at_s: float | None = field(default=None, metadata=rule(0.0, 3600.0))
+    scene: str = field(default="light", metadata=rule(choices=SCENES))
+    frame_kb: float = field(default=40.0, metadata=rule(5.0, 200.0))

@@ -127,6 +127,8 @@ def fake_settings(path: Path) -> FakeSettings | None:
         follows_cue=float(s.follows_cue),
         off_cue_styles=s.off_cue_styles,
         faults=ProcessFaults(s.signal_at_s, s.signal, s.kill_at_s),
+        scene=s.scene,
+        frame_bytes=round(s.frame_kb * 1000),
     )
 
 

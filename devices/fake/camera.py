@@ -27,7 +27,6 @@ class FakeCamera:
 
     name = "camera"
     nominal_rate_hz = FPS
-    bytes_per_sample = 5_000  # the synthetic picture compresses well
 
     def __init__(
         self,
@@ -44,6 +43,8 @@ class FakeCamera:
         self.clock = clock
         self.notices = NoticeBoard()
         self.scene = scene
+        # the light picture compresses well; the real-weight one is as heavy as it is made
+        self.bytes_per_sample = getattr(scene, "frame_bytes", 5_000)
         self.offsets_px = offsets_px
         self._ticker = Ticker(clock, FPS, buffer=buffer_count)
         self._rng = np.random.default_rng(seed)

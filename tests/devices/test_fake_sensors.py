@@ -125,3 +125,32 @@ def test_ticker_waits_on_the_clock_and_stops_on_request():
     stop = threading.Event()
     stop.set()
     assert ticker.wait(stop) is None
+
+
+@pytest.mark.parametrize("target", [30_000, 40_000, 60_000])
+def test_real_weight_frames_never_repeat_and_weigh_near_their_target(target):
+    from devices.simulation.real_weight import RealWeightScene
+
+    scene = RealWeightScene(seed=7, max_shake_px=3, frame_bytes=target)
+    frames = [scene.render(k % 5 - 2, 0, 0) for k in range(120)]  # the light scene: 5 pictures
+    assert len(set(frames)) == 120
+    sizes = np.array([len(f) for f in frames])
+    assert np.all(np.abs(sizes / target - 1) < 0.2), (sizes.min(), sizes.max())
+    assert decode(frames[0]).shape == (360, 640)
+    again = RealWeightScene(seed=7, max_shake_px=3, frame_bytes=target)
+    assert [again.render(k % 5 - 2, 0, 0) for k in range(3)] == frames[:3]  # seeded
+
+
+def test_a_real_weight_rig_records_distinct_heavy_frames(tmp_path):
+    from mcap.reader import make_reader
+
+    from tests.conftest import record_fake
+
+    profile = tmp_path / "heavy.toml"
+    profile.write_text('[fake]\nscene = "real-weight"\nframe_kb = 40\n')
+    data = tmp_path / "data"
+    record_fake(data, "101", "breathing-lap", "4444", "--duration", "4", "--rig", str(profile))
+    with (data / "raw" / "101" / "101_breathing-lap_4444.mcap").open("rb") as f:
+        frames = [m.data for _, _, m in make_reader(f).iter_messages(topics=["/camera/image"])]
+    assert len(frames) > 200 and len(set(frames)) == len(frames)
+    assert 32_000 < np.mean([len(f) for f in frames]) < 48_000  # protobuf around the JPEG

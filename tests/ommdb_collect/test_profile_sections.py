@@ -34,6 +34,8 @@ def test_an_empty_section_takes_the_documented_defaults():
         (FakeSection, {"signal": "SIGKILL"}, "signal = 'SIGKILL': want one of SIGINT, SIGTERM"),
         (FakeSection, {"kill_at_s": -1}, "kill_at_s = -1: want a number from 0 to 3600"),
         (FakeSection, {"camera_stall_s": [5, 2]}, "camera_stall_s = [5, 2]: want [from, to]"),
+        (FakeSection, {"scene": "heavy"}, "scene = 'heavy': want one of light, real-weight"),
+        (FakeSection, {"frame_kb": 1}, "frame_kb = 1: want a number from 5 to 200"),
     ],
 )
 def test_a_wrong_value_names_its_key_and_what_it_wants(record, table, message):
@@ -48,6 +50,11 @@ def test_a_fake_profile_becomes_the_fake_rigs_settings(tmp_path):
     settings = fake_settings(profile)
     assert settings.faults == ProcessFaults(signal_at_s=12, signal_name="SIGHUP")
     assert settings.shift_ms == {"imu": 40.0} and settings.camera_stall_s is None
+    profile.write_text('[fake]\nscene = "real-weight"\nframe_kb = 55.5\n')
+    assert (fake_settings(profile).scene, fake_settings(profile).frame_bytes) == (
+        "real-weight",
+        55_500,
+    )
     profile.write_text("[fake]\nbelt_worn = 0\n")
     with pytest.raises(ProfileError) as caught:
         fake_settings(profile)
