@@ -33,7 +33,7 @@ from mcap.writer import CompressionType, Writer
 
 from devices.base import DeviceInfo, NoticeBoard, Sample
 from devices.clock import ManualClock, SystemClock, seconds_to_ns
-from ommdb_collect.fake_rig import fake_rig
+from ommdb_collect.fake_rig import FakeSettings, fake_rig
 from ommdb_collect.log.channels import channel_specs
 from ommdb_collect.log.writer import CHUNK_SIZE, SessionLogWriter, durable
 from ommdb_collect.recorder import FLUSH_INTERVAL_S, Recorder
@@ -83,13 +83,14 @@ class ReplayDevice:
         pass
 
 
-def prepared(seconds: float) -> list[ReplayDevice]:
+def prepared(seconds: float, scene: str = "light") -> list[ReplayDevice]:
     """`seconds` of every fake sensor's samples of a breathing-lap session, each sensor on its
-    own manual clock (a clock that jumps to each sample at once)."""
+    own manual clock (a clock that jumps to each sample at once); `scene` the camera's."""
     devices = []
+    settings = FakeSettings(scene=scene)
     for index in range(5):
         clock = ManualClock()
-        rig = fake_rig(clock, parse_condition("breathing-lap"), "301", 7)
+        rig = fake_rig(clock, parse_condition("breathing-lap"), "301", 7, settings=settings)
         sensor = rig.sensors[index]
         sensor.open()
         start = clock.realtime_ns()
@@ -282,8 +283,17 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--seconds", type=float, default=20.0)
     parser.add_argument("--repeat", type=int, default=5, help="runs of each, interleaved")
+    parser.add_argument(
+        "--scenes", default="light,real-weight", help="the camera's scenes, each in turn"
+    )
     args = parser.parse_args()
-    devices = prepared(args.seconds)
+    for scene in args.scenes.split(","):
+        measure(scene, args)
+
+
+def measure(scene: str, args: argparse.Namespace) -> None:
+    devices = prepared(args.seconds, scene)
+    print(f"\nrecorder: the camera's scene: {scene}")
     counts = ", ".join(f"{d.name} {len(d._samples)}" for d in devices)
     print(f"recorder: {args.seconds:g} s of a breathing-lap session at real rates ({counts})")
     fsync = {"n": 0, "wall": 0.0, "cpu": 0.0}

@@ -201,6 +201,16 @@ def build(
     jobs: Annotated[
         int | None, typer.Option(help="sessions built in parallel processes [default: cores]")
     ] = None,
+    cache: Annotated[
+        Path | None,
+        typer.Option(
+            help="where built sessions are kept for the next build [default: DATA/cache/"
+            "release-sessions]"
+        ),
+    ] = None,
+    no_cache: Annotated[
+        bool, typer.Option("--no-cache", help="build every session afresh, keeping none")
+    ] = False,
     scheduler: Annotated[
         str | None,
         typer.Option(
@@ -212,14 +222,23 @@ def build(
     """Build the public release from the logs, labels, participants.tsv and release.toml."""
     from ommdb_label.release.build import build_release
     from ommdb_label.release.inputs import pseudonym_key
+    from ommdb_label.release.session_cache import default_cache
 
     if not re.fullmatch(r"\d+\.\d+\.\d+", version):
         raise LabelUsageError(f"--version {version!r}: use X.Y.Z, e.g. 1.0.0")
     if jobs is not None and jobs < 1:
         raise LabelUsageError(f"--jobs must be at least 1, got {jobs}")
     jobs = jobs or os.cpu_count() or 1
+    kept = None if no_cache else (cache or default_cache(data))
     with _cluster(scheduler) as executor:
-        report = build_release(data, out_dir, version, pseudonym_key(), jobs, _fresh(), executor)
+        report = build_release(
+            data, out_dir, version, pseudonym_key(), jobs, _fresh(), executor, kept
+        )
+    _say_built(report, cached=kept is not None)
+
+
+def _say_built(report, cached: bool) -> None:
+    """What the build left out, kept with a warning and found wrong; exit 1 on a problem."""
     for session, why in report.excluded:
         say(f"left out {session}: {why}")
     for misaligned in report.misaligned:
@@ -234,7 +253,8 @@ def build(
             f"{report.root}: built but failed its own verification ({len(problems)} "
             f"problem{'s' * (len(problems) != 1)})"
         )
-    say(f"{report.root}: {len(report.included)} sessions, verified")
+    reused = f", {report.reused} of them from the cache" if cached else ""
+    say(f"{report.root}: {len(report.included)} sessions{reused}, verified")
 
 
 @contextmanager

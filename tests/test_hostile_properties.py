@@ -190,8 +190,8 @@ def build(data: Path, out: Path) -> int:
 
 def build_with(pristine: Path, tmp: Path, name: str, content: bytes) -> Path | None:  # noqa: F811
     """`label build` with DATA/`name` replaced by `content`: the release's folder when it
-    built, else None. A build never changes the data folder, and a failed one leaves no
-    half-built staging folder behind."""
+    built, else None. A build changes nothing in the data folder but its cache of built
+    sessions, and a failed one leaves no half-built staging folder behind."""
     data = fresh(pristine, tmp, "data")
     (data / name).write_bytes(content)
     before = digests(data)
@@ -199,7 +199,7 @@ def build_with(pristine: Path, tmp: Path, name: str, content: bytes) -> Path | N
     shutil.rmtree(out, ignore_errors=True)
     code = build(data, out)
     event(f"exit {code}")
-    assert digests(data) == before
+    assert {k: v for k, v in digests(data).items() if not k.startswith("cache/")} == before
     if out.exists():
         assert [p.name for p in out.iterdir() if p.name.startswith(".ommdb-")] == []
     return out / "ommdb-1.0.0" if code == 0 else None

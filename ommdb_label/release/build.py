@@ -30,22 +30,26 @@ from ommdb_collect.log.session import load_session
 from ommdb_label.agreement import session_agreement
 from ommdb_label.errors import InputError, JpegError
 from ommdb_label.label_store import AnnotatorLabels, session_labels
+from ommdb_label.release import session_cache
 from ommdb_label.release.card import BlindInput, card, datasheet, person_blind, statistics
 from ommdb_label.release.croissant import croissant
 from ommdb_label.release.inputs import ReleaseInfo, read_release_toml
 from ommdb_label.release.pseudonyms import age_band, pseudonym
+from ommdb_label.release.session_cache import ARRAYS, SessionInputs, session_key
 from ommdb_label.release.session_table import build_table, grid, phase_codes, video_frames
 from ommdb_label.release.splits import SessionRow, condition_folds, participant_folds
 from ommdb_label.release.verify import verify_release
 
 MIN_ROWS = 100  # 10 s at 10 Hz
 STALL_REPORT_S = 1.0  # a stream silent this long is named in the build report
+SETTINGS = {"min_rows": MIN_ROWS, "stall_report_s": STALL_REPORT_S}  # in each cache key
 
 
 @dataclass
 class BuildReport:
     root: Path
     included: list[str] = field(default_factory=list)
+    reused: int = 0  # of the included, copied from the cache
     excluded: list[tuple[str, str]] = field(default_factory=list)
     without_video: list[str] = field(default_factory=list)
     stalls: list[str] = field(default_factory=list)  # "session: device 2.3 s", kept in
@@ -73,6 +77,37 @@ class _Built:
     stalls: list[str]  # streams silent for over STALL_REPORT_S, "device 2.3 s"
     lags: list[Lag]  # alignment measured from the content
     hashes: dict[str, str]  # the files written, relative to the release root: sha256
+    reused: bool = False  # copied from the cache, not built
+
+    def kept(self) -> tuple[dict, dict[str, np.ndarray]]:
+        """The record and the arrays the session cache keeps."""
+        record = {k: v for k, v in self.__dict__.items() if k not in ARRAYS and k != "reused"}
+        return record, {name: getattr(self, name) for name in ARRAYS}
+
+
+def _build_or_reuse(
+    cache: Path | None,
+    data_dir: Path,
+    session: SessionId,
+    labels: list[AnnotatorLabels],
+    key: bytes,
+    people: dict,
+    staging: Path,
+) -> _Built | str:
+    """The session from the cache when its inputs are unchanged, else built (and kept)."""
+    args = (data_dir, session, labels, key, people, staging)
+    if cache is None or not labels or session.participant not in people:
+        return _build_session(*args)  # no cache, or left out before reading its logs
+    inputs = SessionInputs(data_dir, session, labels, key, people[session.participant], SETTINGS)
+    entry = session_key(cache, inputs)
+    hit = session_cache.load(cache, entry, staging)
+    if hit is not None:
+        record, arrays = hit
+        return _Built(**record, **arrays, reused=True)
+    built = _build_session(*args)
+    if isinstance(built, _Built):
+        session_cache.store(cache, entry, *built.kept(), staging)
+    return built
 
 
 def parquet_bytes(table: pa.Table) -> bytes:
@@ -190,10 +225,12 @@ def build_release(
     jobs: int = 1,
     fresh_process: bool = False,
     executor: Executor | None = None,
+    cache: Path | None = None,
 ) -> BuildReport:
     """The release, built and verified. Sessions are built in `jobs` worker processes here, or
     by `executor` (a Dask cluster's, say: its workers must see the data and out folders at
-    the same paths). `fresh_process` as `verify_release` takes it."""
+    the same paths). A session whose inputs are unchanged since a build with the same `cache`
+    is copied from it (`session_cache`). `fresh_process` as `verify_release` takes it."""
     root = out_dir / f"ommdb-{version}"
     _check_out(out_dir, data_dir)
     if root.exists() or report_path(root).exists():
@@ -210,7 +247,7 @@ def build_release(
         raise InputError(f"--out {out_dir}: cannot make the folder ({e.strerror})") from e
     staging = Path(tempfile.mkdtemp(prefix=f".{root.name}-", dir=out_dir))  # renamed when done
     try:
-        work = Work(data_dir, labels, preferred, key, people, staging, jobs, executor)
+        work = Work(data_dir, labels, preferred, key, people, staging, jobs, executor, cache)
         built = _sessions(work, sessions, report)
         hashes = {rel: h for b in built for rel, h in b.hashes.items()}
         hashes |= write_files(staging, _shared_files(built, people, key, info, version))
@@ -253,6 +290,7 @@ class Work:
     staging: Path
     jobs: int
     executor: Executor | None
+    cache: Path | None
 
 
 def _sessions(work: Work, sessions: list[SessionId], report: BuildReport) -> list[_Built]:
@@ -260,6 +298,7 @@ def _sessions(work: Work, sessions: list[SessionId], report: BuildReport) -> lis
     told why any is left out."""
     args = [
         (
+            work.cache,
             work.data_dir,
             s,
             primary_first(work.labels.get(str(s), []), work.preferred),
@@ -282,6 +321,7 @@ def _sessions(work: Work, sessions: list[SessionId], report: BuildReport) -> lis
         else:
             built.append(result)
             report.included.append(str(session))
+            report.reused += result.reused
             if not result.video:
                 report.without_video.append(str(session))
             report.stalls += [f"{session}: {s}" for s in result.stalls]
@@ -294,14 +334,14 @@ def _sessions(work: Work, sessions: list[SessionId], report: BuildReport) -> lis
 
 
 def _run(work: Work, args: list[tuple]) -> list[_Built | str]:
-    """`_build_session` over `args`: a pure map, each worker writing its session's files."""
+    """`_build_or_reuse` over `args`: a pure map, each worker writing its session's files."""
     if work.executor is not None and args:
-        return list(work.executor.map(_build_session, *zip(*args, strict=True)))
+        return list(work.executor.map(_build_or_reuse, *zip(*args, strict=True)))
     if work.jobs <= 1 or len(args) < 2:  # in this process: what a test can watch
-        return [_build_session(*a) for a in args]
+        return [_build_or_reuse(*a) for a in args]
     # sessions in worker processes: decoding is CPU work that threads would serialise
     with ProcessPoolExecutor(max_workers=work.jobs, initializer=_single_threaded_blas) as pool:
-        return list(pool.map(_build_session, *zip(*args, strict=True)))
+        return list(pool.map(_build_or_reuse, *zip(*args, strict=True)))
 
 
 def _check_out(out_dir: Path, data_dir: Path) -> None:
