@@ -13,7 +13,8 @@ import multiprocessing
 import re
 import socket
 import tempfile
-from concurrent.futures import Future, ProcessPoolExecutor
+from concurrent.futures import Executor, Future, ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -93,8 +94,15 @@ def verify_release(
     checked = check_release(root)
     if not checked.sound:
         return checked.problems
-    files = Files(root, checked)
-    problems = list(checked.problems)
+    with _beside(fresh_process and checked.whole) as beside:
+        return _content(Files(root, checked), data_dir, recording_hosts, beside)
+
+
+def _content(
+    files: Files, data_dir: Path | None, hosts: set[str] | None, beside: Executor
+) -> list[str]:
+    """The checks of the files' content, once the folder is trusted."""
+    problems = list(files.checked.problems)
     sessions = _sessions(files)
     for row in sessions:
         problems += _guarded(f"data/{row['session']}.parquet", _session_file, files, row)
@@ -110,32 +118,14 @@ def verify_release(
         problems += _consent(sessions, data_dir)
     names = _croissant_names(files) + _card_names(files)
     problems += names
-    if checked.whole and not files.problems and not names:  # these read the folder whole
+    if files.checked.whole and not files.problems and not names:  # these read the folder whole
         rows = sum(r["n_rows"] for r in sessions)
-        with _beside(fresh_process, _croissant, root, rows, len(sessions)) as croissant:
-            video_rows = sum(r["n_rows"] for r in sessions if r.get("video"))
-            problems += _hugging_face(root, rows, video_rows)
-            problems += _privacy(files, data_dir, recording_hosts)
-            problems += croissant.result()
-    else:
-        problems += _privacy(files, data_dir, recording_hosts)
+        croissant = beside.submit(_croissant, files.root, rows, len(sessions))
+        video_rows = sum(r["n_rows"] for r in sessions if r.get("video"))
+        problems += _hugging_face(files.root, rows, video_rows)
+        problems += _result(croissant, "croissant.json")
+    problems += _privacy(files, data_dir, hosts)
     return problems + files.problems
-
-
-@contextmanager
-def _beside(in_a_process: bool, check, *args):
-    """`check(*args)`, in a process of its own while this one goes on when `in_a_process`: a
-    fresh `label verify` pays over a second to import mlcroissant and another to import
-    `datasets`, so the two checks run side by side. A long-lived caller (a test, a notebook)
-    has imported it already, or will again: there it runs here."""
-    if not in_a_process:
-        done: Future = Future()
-        done.set_result(check(*args))
-        yield done
-        return
-    context = multiprocessing.get_context("spawn")  # no fork of a process with threads
-    with ProcessPoolExecutor(max_workers=1, mp_context=context) as pool:
-        yield pool.submit(check, *args)
 
 
 # What a trusted file of the wrong shape raises from numpy and pyarrow: a line, not a crash
@@ -180,6 +170,43 @@ def _is(value: object, kind: type) -> bool:
         return isinstance(value, bool)
     kinds = (int, float) if kind is float else (kind,)
     return isinstance(value, kinds) and not isinstance(value, bool)
+
+
+def _result(future: Future, rel: str) -> list[str]:
+    """A check's lines from its process; a process that died is one line too."""
+    try:
+        return future.result()
+    except BrokenProcessPool as e:
+        return [f"{rel}: its check's process died ({type(e).__name__}); run verify again"]
+
+
+class _Here(Executor):
+    """Runs what is submitted at once, in this process."""
+
+    def submit(self, fn, /, *args, **kwargs) -> Future:
+        done: Future = Future()
+        done.set_result(fn(*args, **kwargs))
+        return done
+
+
+def _import_mlcroissant() -> None:
+    import mlcroissant  # noqa: F401
+
+
+@contextmanager
+def _beside(in_a_process: bool):
+    """Where the Croissant check runs. In a process of its own when `in_a_process`: a fresh
+    `label verify` pays over a second to import mlcroissant and another to import `datasets`,
+    so the process is started, and imports mlcroissant, while this one checks the rest. A
+    long-lived caller (a test, a notebook) has imported it already, or will again: there it
+    runs here."""
+    if not in_a_process:
+        yield _Here()
+        return
+    context = multiprocessing.get_context("spawn")  # no fork of a process with threads
+    with ProcessPoolExecutor(max_workers=1, mp_context=context) as pool:
+        pool.submit(_import_mlcroissant)
+        yield pool
 
 
 NAME_KEYS = ("contentUrl", "includes", "excludes")  # Croissant's file names and patterns
@@ -235,11 +262,11 @@ def _unsafe(rel: str, names: list[object]) -> list[str]:
 
 # mlcroissant yields about 2,000 sample records a second (a pandas row apply per record), so
 # a 280-session release (266,000 rows) would take over 2 minutes to count, and a 3-session
-# one 1.3 s of a verify that should take a few. Up to this many rows every record is loaded
-# and counted; past it the first records of the set are loaded, and the row counts come from
-# the Parquet files (`_session_file`).
+# one 1.3 s of a verify that should take a few. Up to 1,000 rows every record is loaded and
+# counted; past it the first 300 are loaded (their fields and types checked by loading), and
+# the row counts come from the Parquet files (`_session_file`).
 CROISSANT_FULL_ROWS = 1_000
-CROISSANT_SAMPLED = 1_000
+CROISSANT_SAMPLED = 300
 
 
 def _croissant(root: Path, rows: int, sessions: int) -> list[str]:
@@ -274,11 +301,17 @@ def _croissant(root: Path, rows: int, sessions: int) -> list[str]:
     return problems
 
 
+# Up to this many video rows the `video` config is loaded whole (at 40 KB a frame, 200 MB to
+# copy into the check's cache, 0.2 s for a 3-session release); past it, streamed for its first
+# frame, which costs 1.5 s of set-up in a fresh process but copies nothing.
+VIDEO_FULL_ROWS = 5_000
+
+
 def _hugging_face(root: Path, rows: int, video_rows: int) -> list[str]:
     """Every config in the card's YAML loads offline with `datasets` (cache in a temp dir):
-    `samples` whole, with its row count; `video` streamed, its first frame decoded to a
-    picture (its rows are checked against the data files by `_video`, and copying every
-    frame into a cache would cost more than the rest of the build)."""
+    `samples` whole, with its row count; `video` whole with its row count when small, else
+    streamed; either way its first frame decoded to a picture (its rows are checked against
+    the data files by `_video`)."""
     import os
 
     os.environ["HF_DATASETS_OFFLINE"] = "1"
@@ -288,30 +321,31 @@ def _hugging_face(root: Path, rows: int, video_rows: int) -> list[str]:
     datasets.disable_progress_bars()  # verify's own output stays its own
     datasets.logging.set_verbosity_error()
 
-    problems = []
     try:
         configs = datasets.get_dataset_config_names(str(root))
     except Exception as e:  # datasets raises its own errors for a folder it cannot read
         return [f"README.md: the card's configs cannot be read ({type(e).__name__}: {e})"]
+    want = {"samples": rows, "video": video_rows}
+    problems = []
     with tempfile.TemporaryDirectory() as cache:
         for config in configs:
-            streamed = config == "video"
+            streamed = config == "video" and video_rows > VIDEO_FULL_ROWS
             try:
                 loaded = datasets.load_dataset(
                     str(root), config, split="train", cache_dir=cache, streaming=streamed
                 )
-                first = next(iter(loaded), None) if streamed else None
+                first = next(iter(loaded), None) if config == "video" else None
             except Exception as e:
                 problems.append(
                     f"README.md: config {config} does not load ({type(e).__name__}: {e})"
                 )
                 continue
-            if streamed:
-                if video_rows and not hasattr((first or {}).get("frame"), "size"):
-                    problems.append("README.md: config video does not decode frames to images")
-            elif loaded.num_rows != rows:
+            if config == "video" and video_rows and not hasattr((first or {}).get("frame"), "size"):
+                problems.append("README.md: config video does not decode frames to images")
+            if not streamed and loaded.num_rows != want.get(config, rows):
                 problems.append(
-                    f"README.md: config {config} loads {loaded.num_rows} rows, want {rows}"
+                    f"README.md: config {config} loads {loaded.num_rows} rows, "
+                    f"want {want.get(config, rows)}"
                 )
     return problems
 
