@@ -99,7 +99,10 @@ def _build_or_reuse(
     if cache is None or not labels or session.participant not in people:
         return _build_session(*args)  # no cache, or left out before reading its logs
     inputs = SessionInputs(data_dir, session, labels, key, people[session.participant], SETTINGS)
-    entry = session_key(cache, inputs)
+    try:
+        entry = session_key(cache, inputs)
+    except OSError:  # a log it cannot read (a FIFO, no permission): the build says why
+        return _build_session(*args)
     hit = session_cache.load(cache, entry, staging)
     if hit is not None:
         record, arrays = hit

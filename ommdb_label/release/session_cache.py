@@ -27,6 +27,7 @@ import numpy as np
 
 from ommdb_collect.log.alignment import Lag
 from ommdb_collect.log.layout import SessionId, session_files
+from ommdb_collect.log.regular_files import open_regular
 from ommdb_label.label_store import AnnotatorLabels
 
 FORMAT = 1  # of an entry; a change of the entry's layout changes every key
@@ -72,7 +73,7 @@ def log_digest(cache: Path, path: Path) -> str:
     if stamp in known:
         return known[stamp]
     digest = hashlib.sha256()
-    with path.open("rb") as f:
+    with open_regular(path) as f:
         for block in iter(lambda: f.read(1 << 20), b""):
             digest.update(block)
     known = _read_json(cache / DIGESTS)  # another worker may have added some meanwhile
