@@ -30,7 +30,7 @@ def test_a_build_on_a_dask_cluster_is_byte_identical(release, cluster, tmp_path)
     data = release.parent.parent / "data"
     report = build_release(data, tmp_path, "1.0.0", KEY.encode(), executor=client.get_executor())
     assert report.problems == []
-    assert "build_session" in local.scheduler.task_prefixes  # the cluster did the work
+    assert "build_or_reuse" in local.scheduler.task_prefixes  # the cluster did the work
     assert digests(report.root) == digests(release)
     assert len(report.included) == 2
 

@@ -81,7 +81,7 @@ def test_build_then_verify(data, tmp_path):
     done = build(data, tmp_path / "out")
     assert done.returncode == 0, done.stderr
     root = tmp_path / "out" / "ommdb-1.0.0"
-    assert "4 sessions, verified" in done.stdout
+    assert "4 sessions, 0 of them from the cache, verified" in done.stdout
     assert "left out 103_breathing-lap_323: no labels" in done.stdout
     sessions = pq.read_table(root / "sessions.parquet").to_pylist()
     assert len(sessions) == 4 and all(r["participant"].startswith("P") for r in sessions)
