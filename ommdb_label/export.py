@@ -27,6 +27,12 @@ def completed_sessions(data_dir: Path) -> tuple[list[Session], list[str]]:
         except LogError as e:
             skipped.append(f"{sid}: {e}")
             continue
+        if session.id != sid:  # a file renamed by hand would give a second task of a session
+            skipped.append(
+                f"{sid}: its metadata names session {session.id}, its file name {sid}; give "
+                "the file back its name"
+            )
+            continue
         if not session.metadata.completed:
             skipped.append(f"{sid}: incomplete ({session.metadata.end_reason})")
             continue

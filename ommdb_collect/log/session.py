@@ -155,13 +155,7 @@ def load_session(data_dir: Path, session: SessionId, frames: bool = False) -> Se
     paths = session_files(data_dir, session)
     if not paths:
         raise LogError(f"{data_dir}: no log of session {session}")
-    loaded = read_session(paths, frames)
-    if loaded.id != session:  # a file renamed by hand: the log's own record decides
-        raise LogError(
-            f"{paths[0]}: its metadata names session {loaded.id}, its file name {session}; "
-            "give the file back its name"
-        )
-    return loaded
+    return read_session(paths, frames)
 
 
 class _Collected:
