@@ -199,13 +199,13 @@ def build(
     version: Annotated[str, typer.Option(help="release version, X.Y.Z")],
     data: DataOpt = Path("data"),
     jobs: Annotated[
-        int | None, typer.Option(help="sessions built in parallel processes [default: cores]")
+        int | None, typer.Option(help="sessions built in parallel processes (default: one per core)")
     ] = None,
     cache: Annotated[
         Path | None,
         typer.Option(
-            help="where built sessions are kept for the next build [default: DATA/cache/"
-            "release-sessions]"
+            help="where built sessions are kept for the next build (default: DATA/cache/"
+            "release-sessions)"
         ),
     ] = None,
     no_cache: Annotated[
