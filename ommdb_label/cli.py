@@ -199,7 +199,7 @@ def build(
     version: Annotated[str, typer.Option(help="release version, X.Y.Z")],
     data: DataOpt = Path("data"),
     jobs: Annotated[
-        int | None, typer.Option(help="sessions built in parallel processes (default: one per core)")
+        int | None, typer.Option(help="sessions built in parallel (default: one per core)")
     ] = None,
     cache: Annotated[
         Path | None,
