@@ -3,7 +3,6 @@ folders; nothing is ever overwritten (DESIGN.md 3, 9)."""
 
 from __future__ import annotations
 
-import os
 import socket
 from pathlib import Path
 from typing import BinaryIO
@@ -17,9 +16,7 @@ from ommdb_collect.log.layout import (
     log_name,
     raw_dir,
 )
-
-LOG_MODE = 0o600
-FOLDER_MODE = 0o700
+from ommdb_collect.log.private_files import create_private, private_folder
 
 
 def check_participant(value: str) -> str:
@@ -43,17 +40,11 @@ def host_name() -> str:
 
 def _folder(data_dir: Path, participant: str) -> Path:
     """DATA/raw/<participant>/, each folder this makes private whatever the umask."""
-    folder = raw_dir(data_dir, participant)
-    for d in (data_dir, folder.parent, folder):
-        if not d.exists():
-            d.mkdir(mode=FOLDER_MODE, parents=True, exist_ok=True)
-            os.chmod(d, FOLDER_MODE)
-    return folder
+    return private_folder(raw_dir(data_dir, participant))
 
 
 def _create(path: Path) -> BinaryIO:
-    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, LOG_MODE)
-    return os.fdopen(fd, "wb")
+    return create_private(path, "wb")
 
 
 def create_host_log(

@@ -14,7 +14,6 @@ printed.
 from __future__ import annotations
 
 import json
-import os
 import secrets
 import tomllib
 from dataclasses import dataclass
@@ -25,6 +24,7 @@ import numpy as np
 from ommdb_collect.errors import UsageError
 from ommdb_collect.log.errors import LogError
 from ommdb_collect.log.layout import SessionId, log_name, raw_dir
+from ommdb_collect.log.private_files import create_private
 from ommdb_collect.log.reader import SessionLog
 from ommdb_collect.log.regular_files import read_regular
 from protocols.cadence import CADENCE_NAMES
@@ -56,8 +56,7 @@ def study_seed(data_dir: Path) -> int:
             raise LogError(f"{path}: want `seed = <number>` ({e}); restore it from a backup") from e
     seed = secrets.randbelow(2**31)
     data_dir.mkdir(parents=True, exist_ok=True)
-    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
-    with os.fdopen(fd, "w") as f:
+    with create_private(path) as f:
         f.write(
             f"# the study's seed: session orders follow from it; never change it\nseed = {seed}\n"
         )
@@ -127,8 +126,7 @@ def plan_for(data_dir: Path, participant: str, conditions: tuple[str, ...]) -> P
     order = tuple(planned[symbol[v]] for v in rows[row])
     folder.mkdir(parents=True, exist_ok=True)
     text = json.dumps({"row": row, "sessions": [str(s) for s in order]}, indent=1) + "\n"
-    fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600)
-    with os.fdopen(fd, "w") as f:
+    with create_private(path) as f:
         f.write(text)
     return Plan(participant, conditions, row, order)
 

@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import json
-import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 from ommdb_collect.log.errors import LogError
 from ommdb_collect.log.layout import list_sessions
+from ommdb_collect.log.private_files import create_private, private_folder
 from ommdb_collect.log.session import Session, load_session
 from ommdb_label.errors import LabelError
 from ommdb_label.studio import Project, call, connect, ensure_project, project_tasks
@@ -56,11 +56,9 @@ def write_task_files(folder: Path, tasks: list[dict[str, Any]]) -> Path:
         raise LabelError(f"{existing[0]} exists; nothing is overwritten, choose an empty --to-dir")
     written = []
     try:
-        if not folder.exists():
-            folder.mkdir(mode=0o700, parents=True)
-            folder.chmod(0o700)
+        private_folder(folder)
         for path, text in targets.items():
-            with os.fdopen(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600), "w") as f:
+            with create_private(path) as f:
                 written.append(path)
                 f.write(text)
     except OSError as e:

@@ -7,13 +7,12 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import re
-import tempfile
 from dataclasses import asdict, dataclass
 from pathlib import Path
 from typing import Any
 
+from ommdb_collect.log.private_files import private_folder, replace_private, staged_beside
 from ommdb_label.cleaning import Cleaned, Issue
 from ommdb_label.errors import LabelFileError
 from ommdb_label.phases import Region
@@ -43,32 +42,6 @@ def slug(name: str) -> str:
     if len(safe) <= SLUG_MAX:
         return safe
     return f"{safe[: SLUG_MAX - 9]}-{hashlib.sha256(name.encode()).hexdigest()[:8]}"
-
-
-def _private_folder(folder: Path) -> Path:
-    """`folder` and the folders above it that this makes, 0700 whatever the umask."""
-    missing = [p for p in (folder, *folder.parents) if not p.exists()]
-    for p in reversed(missing):
-        p.mkdir(mode=0o700)
-        os.chmod(p, 0o700)
-    return folder
-
-
-def _write_private(path: Path, text: str) -> None:
-    """Write `path` whole (through a 0600 temporary file, then a rename)."""
-    _staged(path, text).replace(path)
-
-
-def _staged(path: Path, text: str) -> Path:
-    """`text` in a new 0600 file beside `path`, to be renamed over it."""
-    fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-    except BaseException:
-        Path(name).unlink(missing_ok=True)
-        raise
-    return Path(name)
 
 
 @dataclass(frozen=True)
@@ -102,9 +75,9 @@ def write_all(data_dir: Path, writes: list[LabelWrite]) -> list[Path]:
     staged: list[tuple[Path, Path]] = []
     try:
         for w in writes:
-            folder = _private_folder(labels_dir(data_dir) / w.session)
+            folder = private_folder(labels_dir(data_dir) / w.session)
             path = folder / f"{slug(w.annotator)}.json"
-            staged.append((path, _staged(path, w.text())))
+            staged.append((path, staged_beside(path, w.text())))
     except OSError as e:
         for _, tmp in staged:
             tmp.unlink(missing_ok=True)
@@ -177,6 +150,6 @@ def session_labels(data_dir: Path) -> dict[str, list[AnnotatorLabels]]:
 
 
 def write_overlap(data_dir: Path, sessions: list[str], share: float, seed: int) -> Path:
-    path = _private_folder(labels_dir(data_dir)) / "overlap.json"
-    _write_private(path, json.dumps({"share": share, "seed": seed, "sessions": sessions}) + "\n")
+    path = private_folder(labels_dir(data_dir)) / "overlap.json"
+    replace_private(path, json.dumps({"share": share, "seed": seed, "sessions": sessions}) + "\n")
     return path

@@ -9,7 +9,6 @@ header overwritten), the index reaches past it, so what it reads is kept when it
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -21,6 +20,7 @@ from mcap.writer import CompressionType, Writer
 from ommdb_collect.log.errors import CORRUPT_LOG, LogError
 from ommdb_collect.log.layout import recovered_path
 from ommdb_collect.log.metadata import RECORD_NAME
+from ommdb_collect.log.private_files import create_private
 from ommdb_collect.log.reader import size_limit
 from ommdb_collect.log.regular_files import open_regular
 from ommdb_collect.log.writer import PROFILE
@@ -115,7 +115,7 @@ def _write(output: Path, read: _Read) -> None:
         read.metadata,
         read.damage,
     )
-    with os.fdopen(os.open(output, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600), "wb") as f:
+    with create_private(output, "wb") as f:
         writer = Writer(f, compression=CompressionType.ZSTD)
         writer.start(profile=PROFILE, library="ommdb-toolkit recover")
         schema_ids = {

@@ -26,6 +26,7 @@ from ommdb_collect.log.alignment import BOUND_MS, PAIRS, Lag, session_lags
 from ommdb_collect.log.errors import LogError, MissingStreamError, UnsynchronisedClockError
 from ommdb_collect.log.layout import SessionId, list_sessions
 from ommdb_collect.log.participants import read_participants
+from ommdb_collect.log.private_files import create_private, private_tree
 from ommdb_collect.log.session import load_session
 from ommdb_label.agreement import session_agreement
 from ommdb_label.errors import InputError, JpegError
@@ -257,7 +258,8 @@ def build_release(
         hashes |= write_files(staging, {"croissant.json": croissant(info, version, hashes)})
         sums = "".join(f"{hashes[rel]}  {rel}\n" for rel in sorted(hashes))
         (staging / "SHA256SUMS").write_text(sums)
-        _gate_video(staging)
+        if (staging / "video").is_dir():  # the gated tier (faces): private until uploaded
+            private_tree(staging / "video")
         staging.chmod(0o777 & ~_umask())  # mkdtemp's 0700, as a plain mkdir would have made it
         staging.rename(root)
     except BaseException:
@@ -268,14 +270,15 @@ def build_release(
     no_video = "".join(f"- {s}\n" for s in report.without_video) or "- none\n"
     stalls = "".join(f"- {s}\n" for s in report.stalls) or "- none\n"
     misaligned = "".join(f"- {s}\n" for s in report.misaligned) or "- none\n"
-    _write_private(
-        report_path(root),
-        f"# Build report of {root.name}\n\nIncluded: {len(built)} sessions.\n\n"
-        f"Left out:\n{left_out}\nVideo left out (no consent):\n{no_video}\n"
-        f"Included, with a stream silent for over {STALL_REPORT_S:g} s (check them):\n{stalls}\n"
-        f"Included, with streams misaligned by over {BOUND_MS:g} ms as their content shows "
-        f"(check them):\n{misaligned}",
-    )
+    with create_private(report_path(root)) as f:  # it names sessions by their original ids
+        f.write(
+            f"# Build report of {root.name}\n\nIncluded: {len(built)} sessions.\n\n"
+            f"Left out:\n{left_out}\nVideo left out (no consent):\n{no_video}\n"
+            f"Included, with a stream silent for over {STALL_REPORT_S:g} s "
+            f"(check them):\n{stalls}\n"
+            f"Included, with streams misaligned by over {BOUND_MS:g} ms as their content shows "
+            f"(check them):\n{misaligned}"
+        )
     hosts = {host for b in built for host in b.hosts}
     report.problems = verify_release(root, data_dir, hosts, fresh_process)
     return report
@@ -357,22 +360,6 @@ def _check_out(out_dir: Path, data_dir: Path) -> None:
             f"--out {out_dir} is inside the data folder {data_dir}, which is private; build the "
             "public release outside it"
         )
-
-
-def _gate_video(root: Path) -> None:
-    """video/ is the gated tier (faces): 0700 and 0600 on this machine, whatever the umask,
-    until it is uploaded to the gated repository; the rest of the release is public."""
-    folder = root / "video"
-    if folder.is_dir():
-        folder.chmod(0o700)
-        for path in folder.iterdir():
-            path.chmod(0o600)
-
-
-def _write_private(path: Path, text: str) -> None:
-    """A new file only its owner can read (the build report names sessions by original id)."""
-    with os.fdopen(os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600), "w") as f:
-        f.write(text)
 
 
 def _single_threaded_blas() -> None:

@@ -16,7 +16,6 @@ from __future__ import annotations
 
 import hashlib
 import json
-import os
 import shutil
 import tempfile
 from dataclasses import asdict, dataclass
@@ -27,6 +26,7 @@ import numpy as np
 
 from ommdb_collect.log.alignment import Lag
 from ommdb_collect.log.layout import SessionId, session_files
+from ommdb_collect.log.private_files import private_folder, private_tree, replace_private
 from ommdb_collect.log.regular_files import open_regular
 from ommdb_label.label_store import AnnotatorLabels
 
@@ -78,7 +78,7 @@ def log_digest(cache: Path, path: Path) -> str:
             digest.update(block)
     known = _read_json(cache / DIGESTS)  # another worker may have added some meanwhile
     known[stamp] = digest.hexdigest()
-    _write_private(cache / DIGESTS, json.dumps(known, sort_keys=True).encode())
+    replace_private(private_folder(cache) / DIGESTS, json.dumps(known, sort_keys=True))
     return known[stamp]
 
 
@@ -106,7 +106,7 @@ def store(
     entry = _entry(cache, key)
     if entry.exists():
         return
-    _private_folders(entry.parent)
+    private_folder(entry.parent)
     tmp = Path(tempfile.mkdtemp(prefix=f".{key[:12]}-", dir=entry.parent))
     try:
         for rel in record["hashes"]:
@@ -116,7 +116,7 @@ def store(
         kept = {**record, "lags": [asdict(g) for g in record["lags"]]}
         (tmp / "built.json").write_text(json.dumps(kept, sort_keys=True))
         np.savez(tmp / "arrays.npz", **arrays)
-        _owner_only(tmp)
+        private_tree(tmp)
         tmp.rename(entry)
     except OSError:
         shutil.rmtree(tmp, ignore_errors=True)  # a cache that cannot be written: built anyway
@@ -126,30 +126,8 @@ def _entry(cache: Path, key: str) -> Path:
     return cache / key[:2] / key
 
 
-def _private_folders(folder: Path) -> None:
-    missing = [p for p in (folder, *folder.parents) if not p.exists()]
-    for p in reversed(missing):
-        p.mkdir(mode=0o700, exist_ok=True)
-        os.chmod(p, 0o700)
-
-
-def _owner_only(root: Path) -> None:
-    for folder, _dirs, names in os.walk(root):
-        os.chmod(folder, 0o700)
-        for name in names:
-            os.chmod(Path(folder, name), 0o600)
-
-
 def _read_json(path: Path) -> dict:
     try:
         return json.loads(path.read_text())
     except (OSError, ValueError):
         return {}
-
-
-def _write_private(path: Path, blob: bytes) -> None:
-    _private_folders(path.parent)
-    fd, name = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.")
-    with os.fdopen(fd, "wb") as f:
-        f.write(blob)
-    Path(name).replace(path)

@@ -2,8 +2,6 @@
 changed line of ommdb_collect/log/recover.py it catches (mutation testing, docs/mutation-
 testing.md)."""
 
-import os
-
 import pytest
 from mcap.reader import SeekingReader
 from mcap.records import Metadata
@@ -76,14 +74,10 @@ def test_a_copy_that_cannot_even_be_created_is_one_error(complete_log, tmp_path,
     log = tmp_path / "log.mcap"
     log.write_bytes(complete_log.read_bytes())
 
-    real_open = recover_module.os.open
+    def refuse(*_args, **_kwargs):  # reading the log still works; creating the copy does not
+        raise PermissionError(13, "Permission denied")
 
-    def refuse(path, flags, *args, **kwargs):
-        if flags & os.O_CREAT:  # reading the log still works; creating the copy does not
-            raise PermissionError(13, "Permission denied")
-        return real_open(path, flags, *args, **kwargs)
-
-    monkeypatch.setattr(recover_module.os, "open", refuse)
+    monkeypatch.setattr(recover_module, "create_private", refuse)
     with pytest.raises(LogError, match=r"cannot write the recovered copy \(Permission denied\)"):
         recover_module.recover(log)
     assert not (tmp_path / "log.recovered.mcap").exists()
