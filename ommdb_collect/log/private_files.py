@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import IO
 
 FILE_MODE = 0o600
+READ_ONLY_MODE = 0o400  # a private file that is never written again (the release's video)
 FOLDER_MODE = 0o700
 
 
@@ -44,9 +45,9 @@ def replace_private(path: Path, content: str | bytes) -> None:
     staged_beside(path, content).replace(path)
 
 
-def private_tree(root: Path) -> None:
-    """`root`'s folders 0700 and its files 0600, as they are now."""
+def private_tree(root: Path, file_mode: int = FILE_MODE) -> None:
+    """`root`'s folders 0700 and its files `file_mode` (0600), as they are now."""
     for folder, _dirs, names in os.walk(root):
         os.chmod(folder, FOLDER_MODE)
         for name in names:
-            os.chmod(Path(folder, name), FILE_MODE)
+            os.chmod(Path(folder, name), file_mode)

@@ -26,7 +26,7 @@ from ommdb_collect.log.alignment import BOUND_MS, PAIRS, Lag, session_lags
 from ommdb_collect.log.errors import LogError, MissingStreamError, UnsynchronisedClockError
 from ommdb_collect.log.layout import SessionId, list_sessions
 from ommdb_collect.log.participants import read_participants
-from ommdb_collect.log.private_files import create_private, private_tree
+from ommdb_collect.log.private_files import READ_ONLY_MODE, create_private, private_tree
 from ommdb_collect.log.session import load_session
 from ommdb_label.agreement import session_agreement
 from ommdb_label.errors import InputError, JpegError
@@ -36,10 +36,10 @@ from ommdb_label.release.card import BlindInput, card, datasheet, person_blind, 
 from ommdb_label.release.croissant import croissant
 from ommdb_label.release.inputs import ReleaseInfo, read_release_toml
 from ommdb_label.release.pseudonyms import age_band, pseudonym
-from ommdb_label.release.session_cache import ARRAYS, SessionInputs, session_key
+from ommdb_label.release.session_cache import ARRAYS, LINKED, SessionInputs, session_key
 from ommdb_label.release.session_table import build_table, grid, phase_codes, video_frames
 from ommdb_label.release.splits import SessionRow, condition_folds, participant_folds
-from ommdb_label.release.verify import verify_release
+from ommdb_label.release.verify import Vouched, verify_release
 
 MIN_ROWS = 100  # 10 s at 10 Hz
 STALL_REPORT_S = 1.0  # a stream silent this long is named in the build report
@@ -115,8 +115,12 @@ def _build_or_reuse(
 
 
 def parquet_bytes(table: pa.Table) -> bytes:
+    """zstd, but for JPEG frames, which it does not shrink (docs/benchmarks.md): compressing
+    them cost the build and every reader of the video tier CPU for 2% of its size."""
+    leaves = table.flatten().column_names  # Parquet's names for a struct's fields: frame.bytes
+    codecs = {name: "none" if name == "frame.bytes" else "zstd" for name in leaves}
     sink = io.BytesIO()
-    pq.write_table(table, sink, compression="zstd", use_dictionary=False, write_statistics=False)
+    pq.write_table(table, sink, compression=codecs, use_dictionary=False, write_statistics=False)
     return sink.getvalue()
 
 
@@ -258,8 +262,8 @@ def build_release(
         hashes |= write_files(staging, {"croissant.json": croissant(info, version, hashes)})
         sums = "".join(f"{hashes[rel]}  {rel}\n" for rel in sorted(hashes))
         (staging / "SHA256SUMS").write_text(sums)
-        if (staging / "video").is_dir():  # the gated tier (faces): private until uploaded
-            private_tree(staging / "video")
+        if (staging / "video").is_dir():  # the gated tier (faces): private until uploaded,
+            private_tree(staging / "video", READ_ONLY_MODE)  # and shared with the cache
         staging.chmod(0o777 & ~_umask())  # mkdtemp's 0700, as a plain mkdir would have made it
         staging.rename(root)
     except BaseException:
@@ -280,7 +284,9 @@ def build_release(
             f"(check them):\n{misaligned}"
         )
     hosts = {host for b in built for host in b.hosts}
-    report.problems = verify_release(root, data_dir, hosts, fresh_process)
+    cached = frozenset(rel for b in built if b.reused for rel in b.hashes if rel.startswith(LINKED))
+    vouched = Vouched(hashes, cached)
+    report.problems = verify_release(root, data_dir, hosts, fresh_process, vouched)
     return report
 
 

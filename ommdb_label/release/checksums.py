@@ -2,8 +2,9 @@
 folder until this says its bytes are the ones listed (docs/reliability.md, hostile input).
 
 A name in SHA256SUMS must be relative, normalised and inside the release; every entry of the
-folder must be a regular file or folder with one link (no symlink, hardlink, FIFO or
-device), and each file must be listed exactly once."""
+folder must be a regular file or folder (no symlink, FIFO or device), and each file must be
+listed exactly once. A file with more than one link must be read-only: the build shares its
+video files with its cache that way, and a writable link could change with its other name."""
 
 from __future__ import annotations
 
@@ -18,6 +19,7 @@ from pathlib import Path
 SUMS = "SHA256SUMS"
 SUMS_MAX_BYTES = 8 << 20  # 80 bytes a line: room for 100,000 files
 LINE = re.compile(r"([0-9a-f]{64})  (.+)")
+WRITE_BITS = 0o222
 
 
 @dataclass
@@ -49,7 +51,12 @@ def safe_name(rel: str) -> bool:
     )
 
 
-def check_release(root: Path) -> Checked:
+def check_release(root: Path, vouched: dict[str, str] | None = None) -> Checked:
+    """`vouched`: the digests its caller, the build, vouches for: of the bytes it wrote, hashed
+    as it wrote them (a read right after the write comes from the page cache, so it would
+    prove nothing the first hash did not), and of the video files it linked from its cache
+    unchanged in size and time. Those files are not read again; every other check runs."""
+    vouched = vouched or {}
     checked = Checked()
     listed = _listed(root, checked)
     entries = _entries(root, checked)
@@ -64,7 +71,7 @@ def check_release(root: Path) -> Checked:
             checked.problems.append(f"{rel}: listed in {SUMS} but missing")
             continue
         try:
-            right = _digest(root / rel) == digest
+            right = vouched.get(rel) == digest or _digest(root / rel) == digest
         except OSError as e:
             checked.problems.append(f"{rel}: cannot read ({e.strerror}); check its permissions")
             continue
@@ -140,8 +147,10 @@ def _entries(root: Path, checked: Checked) -> set[str]:
             if not stat.S_ISREG(info.st_mode):
                 checked.problems.append(f"{rel}: a symlink or special file; releases hold files")
                 checked.sound = False
-            elif info.st_nlink > 1:
-                checked.problems.append(f"{rel}: hard-linked ({info.st_nlink} links); copy it")
+            elif info.st_nlink > 1 and info.st_mode & WRITE_BITS:
+                checked.problems.append(
+                    f"{rel}: hard-linked ({info.st_nlink} links) and writable; copy it"
+                )
                 checked.sound = False
             elif rel != SUMS:
                 files.add(rel)

@@ -4,8 +4,16 @@ late consent, a new version note), and only the sessions whose inputs changed ne
 A session's part of a release (its files, and what the shared files need of it) is kept under
 the SHA-256 of everything it is made from: its raw logs, its labels, its participant's row,
 the pseudonym key, the build's settings and the toolkit's version. A rebuild whose key is
-unchanged copies the kept files back. The cache is private (0700, 0600 files) and holds
-pseudonymous files only, as the release does, with the recording hosts' names.
+unchanged takes the kept files back. The small ones are copied, hashing the bytes copied, so
+an entry damaged since it was kept is found there, removed and built again. The video files
+(about 36 MB a session at the Pi camera's frame weight, 7.6 GB for a 280-session study) are
+hard-linked instead, where the cache and the release share a filesystem: copying them would
+cost more than the whole 10 s budget of a rebuild on a 550 MB/s disk. A linked file is
+read-only (0400) under both names, and its size and modification time must still be the ones
+kept, or the entry counts as damaged; a flipped bit that leaves both is found by `label
+verify`, which hashes every file (docs/decisions.md, round 23). The cache is private (0700
+folders, 0600 and 0400 files) and holds pseudonymous files only, as the release does, with
+the recording hosts' names.
 
 A log is hashed once: its digest is kept beside the entries by the log's path, size, time and
 inode, since a finished log is never rewritten (`collect` writes it 0600 and recover writes a
@@ -16,6 +24,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import os
 import shutil
 import tempfile
 from dataclasses import asdict, dataclass
@@ -26,13 +35,22 @@ import numpy as np
 
 from ommdb_collect.log.alignment import Lag
 from ommdb_collect.log.layout import SessionId, session_files
-from ommdb_collect.log.private_files import private_folder, private_tree, replace_private
+from ommdb_collect.log.private_files import (
+    READ_ONLY_MODE,
+    create_private,
+    private_folder,
+    private_tree,
+    replace_private,
+)
 from ommdb_collect.log.regular_files import open_regular
 from ommdb_label.label_store import AnnotatorLabels
 
-FORMAT = 1  # of an entry; a change of the entry's layout changes every key
+FORMAT = 2  # of an entry; a change of the entry's layout changes every key
 ARRAYS = ("phase3", "phase4", "cue_phase", "motor_mm")
 DIGESTS = "log-digests.json"
+COPY_BLOCK = 4 << 20
+LINKED = "video/"  # the files taken back by a hard link, not a copy
+WRITE_BITS = 0o222
 
 
 def default_cache(data_dir: Path) -> Path:
@@ -83,26 +101,79 @@ def log_digest(cache: Path, path: Path) -> str:
 
 
 def load(cache: Path, key: str, staging: Path) -> tuple[dict, dict[str, np.ndarray]] | None:
-    """The kept record and arrays of `key`, its files copied under `staging`; None if none."""
+    """The kept record and arrays of `key`, its files copied under `staging`; None if there is
+    no entry, or a damaged one (then removed, so that the session built again is kept)."""
     entry = _entry(cache, key)
+    if not entry.is_dir():
+        return None
+    copied: list[Path] = []
     try:
         record = json.loads((entry / "built.json").read_text())
         with np.load(entry / "arrays.npz", allow_pickle=False) as kept:
             arrays = {name: kept[name] for name in ARRAYS}
-        for rel in record["hashes"]:
+        kept_as = record.pop("kept_as")
+        for rel, digest in record["hashes"].items():
             target = staging / rel
             target.parent.mkdir(parents=True, exist_ok=True)
-            shutil.copyfile(entry / "files" / rel, target)
-    except (OSError, ValueError, KeyError):
-        return None  # no entry, or a damaged one: the session is built again
-    record["lags"] = [Lag(**g) for g in record["lags"]]
+            copied.append(target)
+            if not _taken(entry / "files" / rel, target, digest, kept_as.get(rel)):
+                raise ValueError(f"{rel} changed since it was kept")
+        record["lags"] = [Lag(**g) for g in record["lags"]]
+    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+        for path in copied:
+            path.unlink(missing_ok=True)
+        _remove(entry)
+        return None
     return record, arrays
+
+
+def _taken(source: Path, target: Path, digest: str, kept_as: list[int] | None) -> bool:
+    """`source` placed at `target`, linked if it is a read-only file kept as it was, else
+    copied; False if its bytes (or, for a link, its size and time) are not the kept ones."""
+    if kept_as is not None:
+        info = source.stat()
+        if [info.st_size, info.st_mtime_ns] != kept_as or info.st_mode & WRITE_BITS:
+            return False
+        try:
+            os.link(source, target)
+            return True
+        except OSError:  # another filesystem, or one without hard links: a copy
+            pass
+    return _copy_hashed(source, target) == digest
+
+
+def _link_or_copy(source: Path, target: Path) -> None:
+    try:
+        os.link(source, target)
+    except OSError:
+        shutil.copyfile(source, target)
+
+
+def _copy_hashed(source: Path, target: Path) -> str:
+    """Copy `source` to a new file `target`; the SHA-256 of the bytes copied."""
+    digest = hashlib.sha256()
+    with open_regular(source) as src, target.open("xb") as dst:
+        for block in iter(lambda: src.read(COPY_BLOCK), b""):
+            digest.update(block)
+            dst.write(block)
+    return digest.hexdigest()
+
+
+def _remove(entry: Path) -> None:
+    """A damaged entry, out of the way first (another worker may be reading the same key)."""
+    aside = entry.with_name(f".{entry.name}.damaged-{os.getpid()}")
+    try:
+        entry.rename(aside)
+    except OSError:
+        return
+    shutil.rmtree(aside, ignore_errors=True)
 
 
 def store(
     cache: Path, key: str, record: dict, arrays: dict[str, np.ndarray], staging: Path
 ) -> None:
-    """Keep a built session: written whole in a temporary folder, then renamed into place."""
+    """Keep a built session: written whole in a temporary folder, then renamed into place. Its
+    video shares the release's bytes by a hard link where it can (read-only under both)."""
     entry = _entry(cache, key)
     if entry.exists():
         return
@@ -112,11 +183,19 @@ def store(
         for rel in record["hashes"]:
             target = tmp / "files" / rel
             target.parent.mkdir(parents=True, exist_ok=True)
-            shutil.copyfile(staging / rel, target)
-        kept = {**record, "lags": [asdict(g) for g in record["lags"]]}
-        (tmp / "built.json").write_text(json.dumps(kept, sort_keys=True))
+            place = _link_or_copy if rel.startswith(LINKED) else shutil.copyfile
+            place(staging / rel, target)
         np.savez(tmp / "arrays.npz", **arrays)
         private_tree(tmp)
+        kept_as = {}
+        for rel in record["hashes"]:
+            if rel.startswith(LINKED):  # read-only: a release will share it by a hard link
+                os.chmod(tmp / "files" / rel, READ_ONLY_MODE)
+                info = (tmp / "files" / rel).stat()
+                kept_as[rel] = [info.st_size, info.st_mtime_ns]
+        kept = {**record, "lags": [asdict(g) for g in record["lags"]], "kept_as": kept_as}
+        with create_private(tmp / "built.json") as f:
+            f.write(json.dumps(kept, sort_keys=True))
         tmp.rename(entry)
     except OSError:
         shutil.rmtree(tmp, ignore_errors=True)  # a cache that cannot be written: built anyway

@@ -21,6 +21,7 @@ from pathlib import Path
 
 import numpy as np
 import pyarrow as pa
+import pyarrow.compute as pc
 import pyarrow.parquet as pq
 
 from ommdb_collect.log.alignment import BOUND_MS, PAIRS
@@ -35,12 +36,25 @@ PHASE4 = {DEVIANT, UNLABELED, *range(len(PHASES4))}
 PHASE3 = {DEVIANT, UNLABELED, *range(len(PHASES3))}
 
 
+@dataclass(frozen=True)
+class Vouched:
+    """What `label build` vouches for in the release it has just written, so that its own
+    verify does not read again what it read or made (docs/decisions.md, round 23):
+    `digests` of the bytes it wrote, hashed as written, and of the video files it linked from
+    its cache, unchanged in size, time and mode since; and those linked files by name, whose
+    frames the build that kept them stripped. `label verify` vouches for nothing."""
+
+    digests: dict[str, str] = field(default_factory=dict)
+    cached_video: frozenset[str] = frozenset()
+
+
 @dataclass
 class Files:
     """The release's trusted files, read on demand; a file that does not parse is a problem."""
 
     root: Path
     checked: Checked
+    vouched: Vouched = field(default_factory=Vouched)
     problems: list[str] = field(default_factory=list)
 
     def names(self, folder: str, suffix: str, trusted: bool = True) -> dict[str, str]:
@@ -86,16 +100,18 @@ def verify_release(
     data_dir: Path | None = None,
     recording_hosts: set[str] | None = None,
     fresh_process: bool = False,
+    vouched: Vouched | None = None,
 ) -> list[str]:
     """Every problem found, as lines naming the file; empty when the release is sound.
     `recording_hosts` (the builder knows them) saves reading every log's metadata again.
     `fresh_process` (the command line's): mlcroissant is not imported yet, so its check runs
-    in a process of its own beside the rest (`_beside`)."""
-    checked = check_release(root)
+    in a process of its own beside the rest (`_beside`). `vouched`: the build's own."""
+    vouched = vouched or Vouched()
+    checked = check_release(root, vouched.digests)
     if not checked.sound:
         return checked.problems
     with _beside(fresh_process and checked.whole) as beside:
-        return _content(Files(root, checked), data_dir, recording_hosts, beside)
+        return _content(Files(root, checked, vouched), data_dir, recording_hosts, beside)
 
 
 def _content(
@@ -316,6 +332,7 @@ def _hugging_face(root: Path, rows: int, video_rows: int) -> list[str]:
 
     os.environ["HF_DATASETS_OFFLINE"] = "1"
     os.environ["HF_HUB_OFFLINE"] = "1"
+    os.environ.setdefault("USE_TORCH", "0")  # streaming imports torch (2 s, 177 MB) otherwise
     import datasets
 
     datasets.disable_progress_bars()  # verify's own output stays its own
@@ -415,10 +432,8 @@ def _card_counts(files: Files, sessions: list[dict]) -> list[str]:
 
 def _video(files: Files, sessions: list[dict]) -> list[str]:
     """One video/<session>.parquet for each session flagged `video`, row for row with its
-    data file, every frame a JPEG with no metadata segment left."""
-    from ommdb_label.errors import JpegError
-    from ommdb_label.release.video import strip_metadata
-
+    data file, every frame a JPEG with no metadata segment left (but the frames of the files
+    the build vouches for, `Vouched.cached_video`)."""
     problems = []
     flagged = {r["session"]: r for r in sessions if r.get("video")}
     videos = files.names("video", ".parquet")
@@ -428,21 +443,51 @@ def _video(files: Files, sessions: list[dict]) -> list[str]:
         if f"video/{name}.parquet" not in files.checked.present:
             problems.append(f"video/{name}.parquet: missing for a session flagged video")
     for name in sorted(set(videos) & set(flagged)):
-        table = files.table(videos[name])
+        walk = videos[name] not in files.vouched.cached_video
+        table = files.table(videos[name], columns=None if walk else ["t"])
         data = files.table(f"data/{name}.parquet", columns=["t"])
-        if table is None or data is None or not {"t", "frame"} <= set(table.column_names):
+        wanted = {"t", "frame"} if walk else {"t"}
+        if table is None or data is None or not wanted <= set(table.column_names):
             continue
         if table.num_rows != flagged[name]["n_rows"] or not table.column("t").equals(data["t"]):
             problems.append(f"video/{name}.parquet: rows do not match data/{name}.parquet")
-        for i, frame in enumerate(table.column("frame").to_pylist()):
-            try:
-                clean = strip_metadata(frame["bytes"]) == frame["bytes"] and not frame["path"]
-            except (JpegError, TypeError, KeyError):
-                clean = False
-            if not clean:
-                problems.append(f"video/{name}.parquet: frame {i} carries metadata (EXIF, a path)")
-                break
+        dirty = _first_dirty_frame(table.column("frame")) if walk else None
+        if dirty is not None:
+            problems.append(f"video/{name}.parquet: frame {dirty} carries metadata (EXIF, a path)")
     return problems
+
+
+def _first_dirty_frame(column: pa.ChunkedArray) -> int | None:
+    """The first frame that is not a JPEG free of metadata with an empty path, or None. The
+    frames are read in place from Arrow's buffers; one header is walked per distinct header
+    (`clean_header`), so 190,800 frames cost a comparison each, not a walk and a copy."""
+    from ommdb_label.errors import JpegError
+    from ommdb_label.release.video import clean_header
+
+    frames = column.combine_chunks()
+    if not pa.types.is_struct(frames.type) or {"bytes", "path"} - {f.name for f in frames.type}:
+        return 0
+    jpegs, paths = frames.field("bytes"), frames.field("path")
+    if jpegs.type != pa.binary() or frames.null_count or jpegs.null_count:
+        return 0
+    named = pc.fill_null(pc.not_equal(pc.cast(paths, pa.string()), ""), False)
+    if pc.any(named).as_py():
+        return int(pc.index(named, True).as_py())
+    count = len(jpegs)
+    offsets = np.frombuffer(jpegs.buffers()[1], np.int32, count + 1, jpegs.offset * 4)
+    data = memoryview(jpegs.buffers()[2] or b"")
+    known = None
+    for i in range(count):
+        jpeg = data[offsets[i] : offsets[i + 1]]
+        if known is not None and jpeg[: len(known)] == known:
+            continue
+        try:
+            known = clean_header(bytes(jpeg))
+        except JpegError:
+            known = None
+        if known is None:
+            return i
+    return None
 
 
 def _consent(sessions: list[dict], data_dir: Path) -> list[str]:

@@ -30,7 +30,7 @@ def test_the_build_report_and_the_video_tier_are_private(tmp_path, umask_022):
     root = truth_labeled_release(data, {"501": ("breathing-lap", "yes")}, seconds=12)
     assert mode(report_path(root)) == 0o600
     assert mode(root / "video") == 0o700
-    assert {mode(p) for p in (root / "video").iterdir()} == {0o600}
+    assert {mode(p) for p in (root / "video").iterdir()} == {0o400}  # and read-only
     assert mode(root) == 0o755 and mode(root / "data") == 0o755
     assert {mode(p) for p in root.glob("*") if p.is_file()} == {0o644}
 

@@ -11,9 +11,11 @@ from ommdb_label.cleaning import Cleaned
 from ommdb_label.label_store import session_labels, write_labels
 from ommdb_label.phases import Region
 from ommdb_label.release.build import build_release
+from ommdb_label.release.checksums import check_release
+from ommdb_label.release.verify import verify_release
 from tests.ommdb_label.conftest import label
 from tests.ommdb_label.test_release_build import KEY
-from tests.ommdb_label.test_verify_faults import release  # noqa: F401
+from tests.ommdb_label.test_verify_faults import release, truth_labeled_release  # noqa: F401
 from tests.test_bad_input import digests
 
 
@@ -57,3 +59,72 @@ def test_label_build_says_how_many_it_reused(release, tmp_path):  # noqa: F811
     assert "2 sessions, 2 of them from the cache, verified" in done.stdout
     done = label(*args, "--out", str(tmp_path / "c"), "--no-cache", env=env)
     assert done.stdout.strip().endswith("2 sessions, verified")
+
+
+def test_a_cache_entry_damaged_since_it_was_kept_is_built_again_and_replaced(release, tmp_path):  # noqa: F811
+    data = tmp_path / "data"
+    shutil.copytree(release.parent.parent / "data", data)
+    cache = tmp_path / "cache"
+    build(data, tmp_path / "a", cache)
+    kept = sorted(cache.glob("*/*/files/data/*.parquet"))
+    assert len(kept) == 2
+    blob = bytearray(kept[0].read_bytes())
+    blob[len(blob) // 2] ^= 0xFF  # a bit rotted on disk, or a hand that edited it
+    kept[0].write_bytes(bytes(blob))
+    again = build(data, tmp_path / "b", cache)
+    assert again.reused == 1  # the damaged session was built afresh, the other reused
+    assert digests(again.root) == digests(release)
+    third = build(data, tmp_path / "c", cache)  # and its entry was replaced by a sound one
+    assert third.reused == 2
+    assert digests(third.root) == digests(release)
+    assert not list(cache.glob("*/.*damaged*"))
+
+
+def test_only_the_builds_own_digests_are_taken_unread(release, tmp_path):  # noqa: F811
+    """The build passes the digests of the bytes it wrote; a file changed after that is not
+    read again by the build's own verify, but a later `label verify` reads every file."""
+    root = tmp_path / release.name
+    shutil.copytree(release, root)
+    listed = dict(
+        reversed(line.split("  ", 1)) for line in (root / "SHA256SUMS").read_text().splitlines()
+    )
+    rel = next(r for r in listed if r.startswith("data/"))
+    (root / rel).write_bytes((root / rel).read_bytes()[::-1])
+    assert check_release(root, vouched={rel: listed[rel]}).problems == []
+    assert check_release(root, vouched={rel: "0" * 64}).problems == [f"{rel}: checksum differs"]
+    assert check_release(root).problems == [f"{rel}: checksum differs"]
+
+
+def test_the_video_tier_is_shared_with_the_cache_read_only_and_a_changed_file_is_rebuilt(
+    tmp_path,
+):
+    """Video files are hard-linked between the cache and each release, read-only under every
+    name; a rebuild makes no copy of them. A file changed in the cache (so made writable, or
+    given a new size or time) is not linked again: its session is built afresh."""
+    data = tmp_path / "data"
+    truth_labeled_release(data, {"501": ("breathing-lap", "yes")}, seconds=12)
+    clean = tmp_path / "out" / "ommdb-1.0.0"
+    cache = tmp_path / "cache"
+    first = build(data, tmp_path / "a", cache)
+    [kept] = cache.glob("*/*/files/video/*.parquet")
+    [video] = (first.root / "video").iterdir()
+    assert video.stat().st_ino == kept.stat().st_ino  # the build's bytes, kept by a link
+    again = build(data, tmp_path / "b", cache)
+    assert again.reused == 1
+    [linked] = (again.root / "video").iterdir()
+    assert linked.stat().st_ino == kept.stat().st_ino and kept.stat().st_nlink == 3
+    assert {stat.S_IMODE(p.stat().st_mode) for p in (video, linked, kept)} == {0o400}
+    assert digests(again.root) == digests(first.root) == digests(clean)
+    assert verify_release(again.root) == []  # a read-only link is accepted by verify
+
+    kept.chmod(0o600)
+    blob = bytearray(kept.read_bytes())
+    blob[len(blob) // 2] ^= 0xFF
+    kept.write_bytes(bytes(blob))  # what a hand editing the cache does, to every name
+    says = verify_release(again.root)
+    assert says == [f"video/{linked.name}: hard-linked (3 links) and writable; copy it"]
+    kept.chmod(0o400)  # and made read-only again: the bytes still tell
+    assert verify_release(again.root) == [f"video/{linked.name}: checksum differs"]
+    third = build(data, tmp_path / "c", cache)
+    assert third.reused == 0
+    assert digests(third.root) == digests(clean)

@@ -101,25 +101,35 @@ def test_a_sound_release_with_video_verifies(video_release):
     assert verify_release(video_release) == []
 
 
-def test_a_frame_that_is_not_a_jpeg_is_named(video_release, tmp_path):
-    # verify.py:214 `clean = False` -> True on a JpegError: a frame that is not a JPEG at all
-    # would pass as free of metadata
+@pytest.mark.parametrize(
+    ("index", "change"),
+    [
+        (0, lambda f: {**f, "bytes": b"not a jpeg"}),
+        (5, lambda f: {**f, "path": "/home/lab/faces/101.jpg"}),
+        (5, lambda f: {**f, "bytes": f["bytes"][:3]}),
+    ],
+    ids=["not a JPEG", "a path", "a header cut short"],
+)
+def test_one_bad_frame_is_named(video_release, tmp_path, index, change):
+    """A frame that is not a JPEG must not pass as free of metadata; and verify walks one
+    header per distinct header, so a frame after clean ones that share it is still walked
+    when its own bytes or path differ."""
     copy = tmp_path / video_release.name
     shutil.copytree(video_release, copy)
     [path] = sorted((copy / "video").glob("*.parquet"))
 
-    def corrupt_first_frame(table: pa.Table) -> pa.Table:
+    def spoil(table: pa.Table) -> pa.Table:
         i = table.column_names.index("frame")
         frames = table.column("frame").to_pylist()
-        frames[0] = {**frames[0], "bytes": b"not a jpeg"}
+        frames[index] = change(frames[index])
         return table.set_column(
             i, table.schema.field(i), pa.array(frames, table.schema.field(i).type)
         )
 
-    rewrite(path, corrupt_first_frame)
+    rewrite(path, spoil)
     resum(copy)
     problems = verify_release(copy)
-    assert f"video/{path.name}: frame 0 carries metadata (EXIF, a path)" in problems
+    assert f"video/{path.name}: frame {index} carries metadata (EXIF, a path)" in problems
 
 
 def croissant_rehash(root, rel) -> None:

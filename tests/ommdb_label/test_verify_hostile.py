@@ -64,7 +64,7 @@ def test_a_hard_link_and_a_fifo_fail(copy, tmp_path):
     os.link(copy / "CHANGES", tmp_path / "CHANGES-link")
     os.mkfifo(copy / "pipe")
     assert verify_release(copy) == [
-        "CHANGES: hard-linked (2 links); copy it",
+        "CHANGES: hard-linked (2 links) and writable; copy it",
         "pipe: a symlink or special file; releases hold files",
     ]
 

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from ommdb_label.release.video import JpegError, strip_metadata
+from ommdb_label.release.video import JpegError, clean_header, strip_metadata
 
 
 def jpeg_with_metadata() -> bytes:
@@ -35,3 +35,25 @@ def test_metadata_is_gone_and_the_picture_is_the_same():
 def test_not_a_jpeg():
     with pytest.raises(JpegError):
         strip_metadata(b"PNG....")
+
+
+def test_clean_header_reads_the_headers_as_strip_metadata_does():
+    original = jpeg_with_metadata()
+    stripped = strip_metadata(original)
+    assert clean_header(original) is None
+    header = clean_header(stripped)
+    assert stripped.startswith(header) and header.endswith(b"\xff\xda")
+    assert header.count(b"\xff\xda") >= 1 and len(header) < len(stripped)
+    plain = io.BytesIO()
+    Image.new("RGB", (16, 16), (10, 20, 30)).save(plain, "JPEG")  # Pillow writes a JFIF APP0
+    assert clean_header(plain.getvalue()) is None
+    assert clean_header(strip_metadata(plain.getvalue())) is not None
+
+
+@pytest.mark.parametrize("cut", [3, 5, 21])
+def test_a_header_cut_short_is_a_jpeg_error_not_a_struct_error(cut):
+    """A frame cut inside its headers: one JpegError, which verify turns into one line."""
+    with pytest.raises(JpegError):
+        clean_header(strip_metadata(jpeg_with_metadata())[:cut])
+    with pytest.raises(JpegError):
+        strip_metadata(jpeg_with_metadata()[:cut])
