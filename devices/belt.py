@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 from devices.arrival_clock import ArrivalClock
 from devices.base import DeviceError, DeviceInfo, NoticeBoard, Sample
-from devices.clock import Clock
+from devices.clock import Clock, realtime_offset_ns
 
 PERIOD_MS = 50
 RATE_HZ = 1000 / PERIOD_MS
@@ -40,8 +40,11 @@ class GoDirectBelt:
 
     godirect's blocking `read()` appends each packet's values to the sensor's `values` list
     and gives no timestamps. The belt samples on its own clock every 50 ms, so value i is
-    stamped from the packets' arrival times (`ArrivalClock`): the lower envelope of
-    arrival - i x period, which a late packet cannot move and a lost one moves the index past.
+    stamped from the packets' arrival times (`ArrivalClock`): a line fitted below
+    arrival - i x period, with the belt clock's drift as its slope, which a late packet
+    cannot move and a lost one moves the index past. Arrivals are taken on the monotonic
+    clock, so a chrony step cannot look like a late or lost packet; a stamp becomes realtime
+    as it is handed out.
     A read that times out, or that raises OSError as cython-hidapi does when the cable is
     pulled, is a dropout: the driver reopens the belt (an open can fail with OSError while
     udev applies the permissions, and is retried), starts the timing afresh and logs both.
@@ -66,7 +69,7 @@ class GoDirectBelt:
         self.transport, self.device_name = transport, device_name
         self._library = library
         self._godirect = self._device = self._sensor = None
-        self._ready: list[tuple[int, float]] = []  # (stamp ns, value), to hand out
+        self._ready: list[tuple[int, float]] = []  # (monotonic stamp ns, value), to hand out
         self._suspect: tuple[int, list[float]] | None = None  # a packet that came too late
         self._held: list[tuple[int, list[float]]] = []  # backlog waiting for a fresh packet
         self._timing = ArrivalClock(PERIOD_NS)
@@ -141,7 +144,8 @@ class GoDirectBelt:
                 return None
             self._place(*packet)
         taken_ns, value = self._ready.pop(0)
-        return Sample(taken_ns, BeltReading(round(float(value), 4)))
+        realtime_ns = taken_ns + realtime_offset_ns(self.clock)
+        return Sample(realtime_ns, BeltReading(round(float(value), 4)))
 
     def _receive(self, stop: threading.Event) -> tuple[int, list[float], bool] | None:
         """The next packet: (arrival, values, fresh); None once stopped. `fresh`: the read
@@ -159,9 +163,9 @@ class GoDirectBelt:
                 if not self._reconnect(stop, why):
                     return None
                 if self._ready:
-                    return self.clock.realtime_ns(), [], False
+                    return self.clock.monotonic_ns(), [], False
                 continue
-            arrival = self.clock.realtime_ns()
+            arrival = self.clock.monotonic_ns()
             fresh = self.clock.monotonic_ns() - asked >= PERIOD_NS // 2
             values = list(self._sensor.values)
             self._sensor.clear()

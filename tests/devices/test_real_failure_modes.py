@@ -98,6 +98,56 @@ def test_belt_stamps_from_arrivals_stay_within_5_ms(seed):
     assert len(errors) > 700 and errors.max() < 5.0
 
 
+def drifting_belt(seed: int, drift_ppm: float) -> tuple[ManualClock, FakeGdxRb, GoDirectBelt]:
+    """Issue 23's link: 1-40 ms of latency, 5% of packets lost at random, a belt clock off
+    by `drift_ppm`."""
+    rng = np.random.default_rng(seed)
+    latency = rng.uniform(0.001, 0.040, 3000)
+    lost = {int(i) for i in np.flatnonzero(rng.random(3000) < 0.05) if i > 0}
+    clock = ManualClock()
+    device = FakeGdxRb(
+        clock, latency_s=lambda j: latency[j], first_sample_s=0.05, drop=lost, drift_ppm=drift_ppm
+    )
+    return clock, device, GoDirectBelt(clock, library=FakeGoDirectLibrary([device]))
+
+
+def test_belt_stamps_follow_a_drifting_belt_clock_within_5_ms():
+    """A crystal 2000 ppm off gains 20 ms in 10 s: the driver's line fits that drift, so the
+    stamps stay within 5 ms at p99 after 2 s, over four links of 80 s at +/-2000 ppm, and no
+    loss is reported that did not happen (the offset alone, the previous round's, was off by
+    20 ms at p99 and reported false losses: bench/bench_belt_timing.py)."""
+    errors = []
+    for seed, drift_ppm in [(0, 2000.0), (1, -2000.0), (2, 2000.0), (3, -2000.0)]:
+        _, device, belt = drifting_belt(seed, drift_ppm)
+        belt.open()
+        samples = [belt.read(STOP) for _ in range(1600)]  # 80 s
+        indices = [value_index(s.value.force_n) for s in samples]
+        truth = np.array([device.true_realtime_ns(0, i) for i in indices])
+        later = truth >= truth[0] + 2000 * MS
+        errors += list(np.abs(np.array([s.taken_ns for s in samples]) - truth)[later] / MS)
+        assert belt.missing == indices[-1] + 1 - len(indices)  # exactly the samples lost
+    assert len(errors) > 6000 and np.percentile(errors, 99) < 5.0
+
+
+def test_a_chrony_step_moves_belt_stamps_with_the_clock_and_loses_nothing():
+    """Realtime stepped 1 s ahead mid-session, as chrony's makestep does: arrivals are on the
+    monotonic clock, so the step is not a 1 s late packet (20 samples 'lost'); stamps
+    after it follow the stepped realtime clock, as every other stream's do."""
+    clock = ManualClock()
+    device = FakeGdxRb(clock)
+    belt = GoDirectBelt(clock, library=FakeGoDirectLibrary([device]))
+    belt.open()
+    before = [belt.read(STOP) for _ in range(100)]
+    clock.step_realtime(1.0)
+    after = [belt.read(STOP) for _ in range(100)]
+    indices = [value_index(s.value.force_n) for s in before + after]
+    assert indices == list(range(200)) and belt.missing == 0
+    assert [n.kind for n in belt.notices.drain()] == []
+    steps = np.diff([s.taken_ns for s in before + after])
+    assert set(steps[:99]) == {50 * MS} and steps[99] == 1050 * MS
+    assert after[-1].taken_ns == device.true_realtime_ns(0, 199)
+
+
 # -- 5. the body servo ------------------------------------------------------------------------
 
 

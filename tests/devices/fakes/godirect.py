@@ -4,7 +4,9 @@ driver makes, producing packets on an injected clock.
 Faults: `drop` packet indexes never arrive; `late_s` delays named packets; `latency_s(j)` is
 each packet's link latency; `first_sample_s` is how long after `start()` the belt takes sample
 0; `dead_after` makes `read()` time out after that many packets (`dead_reads` times), as a
-link out of range until the device is reopened; `batch` values per packet (BLE groups them).
+link out of range until the device is reopened; `batch` values per packet (BLE groups them);
+`drift_ppm`, how fast the belt's clock runs against the host's (a crystal is off by tens to a
+few thousand ppm).
 
 `unplug_at = (packet, seconds)` pulls the USB cable as godirect over cython-hidapi sees it:
 `read()` raises OSError("read error"), the device is gone from `list_devices()` until the
@@ -43,6 +45,7 @@ class FakeGdxRb:
     late_s: dict[int, float] = field(default_factory=dict)
     latency_s: callable = lambda _j: 0.0
     first_sample_s: float = 0.0
+    drift_ppm: float = 0.0
     dead_after: int | None = None
     dead_reads: int = 10**9  # how many reads time out once dead
     unplug_at: tuple[int, float] | None = None
@@ -87,9 +90,17 @@ class FakeGdxRb:
         return True
 
     def true_realtime_ns(self, run: int, index: int) -> int:
-        """When value `index` of run `run` (0 = the first start) was measured, in realtime."""
+        """When value `index` of run `run` (0 = the first start) was measured, in realtime
+        as the host's realtime clock reads now."""
         offset = self.clock.realtime_ns() - self.clock.monotonic_ns()
-        return self.starts_ns[run] + index * self._period_ns + offset
+        return self.true_monotonic_ns(run, index) + offset
+
+    def true_monotonic_ns(self, run: int, index: int) -> int:
+        return self.starts_ns[run] + self._ticks_ns(index)
+
+    def _ticks_ns(self, samples: int) -> int:
+        """Host time the belt's own clock takes for `samples` periods."""
+        return round(samples * self._period_ns * (1 + self.drift_ppm * 1e-6))
 
     def read(self, timeout: int = 5000) -> bool:
         if not self.plugged_in:
@@ -107,7 +118,7 @@ class FakeGdxRb:
             index = self._packet
             self._packet += 1
             # a packet leaves once its last value has been measured
-            due = self._start + (index * self.batch + self.batch - 1) * self._period_ns
+            due = self._start + self._ticks_ns(index * self.batch + self.batch - 1)
             delay = self.late_s.get(index, 0.0) + self.latency_s(index)
             self.clock.sleep_until(due + round(delay * NS_PER_S))
             if index in self.drop:
