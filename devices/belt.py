@@ -5,6 +5,7 @@ packets' arrival times, the fake one at start + i x period (DESIGN.md 4)."""
 
 from __future__ import annotations
 
+import struct
 import threading
 from dataclasses import dataclass
 
@@ -74,7 +75,7 @@ class GoDirectBelt:
         self._held: list[tuple[int, list[float]]] = []  # backlog waiting for a fresh packet
         self._timing = ArrivalClock(PERIOD_NS)
         self._index = 0
-        self.missing = self.late = self.reconnects = 0
+        self.missing = self.late = self.reconnects = self.corrupt = 0
 
     def open(self) -> DeviceInfo:
         from devices.hardware import require
@@ -118,6 +119,23 @@ class GoDirectBelt:
             ) from e
         if not opened:
             raise DeviceError(f"belt: {device} did not open over USB")
+        try:
+            sensor = self._start(device)
+        except (OSError, struct.error) as e:  # hidapi gone mid-command, or a reply cut short
+            self._device = device
+            self._safe_close()
+            raise DeviceError(
+                f"belt: {device} failed while starting ({type(e).__name__}: {e})"
+            ) from e
+        self._device, self._sensor = device, sensor
+        self._timing.reset()
+        self._index = 0
+        self._held = []
+        return device
+
+    def _start(self, device):
+        """The force sensor, measuring every period; godirect's own calls, which raise OSError
+        (cython-hidapi) or struct.error (a reply shorter than its parser expects)."""
         device.enable_sensors([FORCE_SENSOR])
         sensors = device.get_enabled_sensors()
         if not sensors or getattr(sensors[0], "sensor_units", "N") != "N":
@@ -126,11 +144,7 @@ class GoDirectBelt:
         if not device.start(period=PERIOD_MS):
             device.close()
             raise DeviceError(f"belt: {device} refused to start measuring at {PERIOD_MS} ms")
-        self._device, self._sensor = device, sensors[0]
-        self._timing.reset()
-        self._index = 0
-        self._held = []
-        return device
+        return sensors[0]
 
     def read(self, stop: threading.Event) -> Sample[BeltReading] | None:
         while not self._ready:
@@ -158,6 +172,11 @@ class GoDirectBelt:
                 why = f"no data for {READ_TIMEOUT_MS} ms"
             except OSError as e:  # cython-hidapi: the device is gone (a pulled cable)
                 got, why = False, f"USB read failed ({e})"
+            except struct.error as e:  # godirect's parser, on a packet cut short
+                self._sensor.clear()  # what it unpacked before the cut: of unknown indices
+                self.corrupt += 1
+                self.notices.post("corrupt", f"a packet cut short ({e}); counted as lost")
+                continue  # the next packet's time tells how many samples were lost
             if not got:
                 self._flush()  # stamped on the old timing, before the reconnect resets it
                 if not self._reconnect(stop, why):

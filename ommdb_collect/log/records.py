@@ -161,7 +161,17 @@ class CueRecord:
 
 # foxglove.Log levels
 INFO, WARNING, ERROR = 2, 3, 4
-WARNING_KINDS = {"warning", "stall", "dropout", "drop", "missing", "late", "implausible", "retry"}
+WARNING_KINDS = {
+    "warning",
+    "stall",
+    "dropout",
+    "drop",
+    "missing",
+    "late",
+    "implausible",
+    "retry",
+    "corrupt",
+}
 ERROR_KINDS = {"error"}
 
 

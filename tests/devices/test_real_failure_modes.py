@@ -298,3 +298,44 @@ def test_a_dropout_right_after_a_late_packet_keeps_the_session_going():
     assert all(s is not None for s in samples)
     stamps = [s.taken_ns for s in samples]
     assert stamps == sorted(stamps) and belt.reconnects == 1 and belt.missing == 0
+
+
+def test_an_oserror_while_restarting_the_belt_is_retried_not_fatal():
+    """godirect's `start()` writes a command through cython-hidapi, which raises OSError when
+    the device goes mid-command: after a dropout, that is one failed reconnect (retried in
+    2 s), not the end of the session."""
+    clock = ManualClock()
+    device = FakeGdxRb(clock, dead_after=10, dead_reads=1)
+    belt = GoDirectBelt(clock, library=FakeGoDirectLibrary([device]))
+    belt.open()
+    device.start_errors = 1  # the first start after the dropout
+    samples = [belt.read(STOP) for _ in range(20)]
+    assert [value_index(s.value.force_n) for s in samples] == [*range(10), *range(10)]
+    kinds = [n.kind for n in belt.notices.drain()]
+    assert kinds == ["dropout", "retry", "reconnect"] and belt.reconnects == 1
+    assert device.closed == 2  # after the dropout, and after the failed start
+
+
+def test_an_oserror_while_opening_the_belt_is_one_line_after_a_retry():
+    clock = ManualClock()
+    device = FakeGdxRb(clock, start_errors=2)
+    belt = GoDirectBelt(clock, library=FakeGoDirectLibrary([device]))
+    with pytest.raises(DeviceError, match=r"^belt: GDX-RB 0K1012 failed while starting \(OSError"):
+        belt.open()
+    assert device.closed == 2
+
+
+def test_a_packet_cut_short_is_counted_and_its_sample_lost_not_misplaced():
+    """godirect's parser raises struct.error on a packet shorter than its value count: the
+    driver counts it, and the next packet's time says a sample is missing, so every later
+    sample keeps its own index and time."""
+    clock = ManualClock()
+    device = FakeGdxRb(clock, cut_short={10: 0})
+    belt = GoDirectBelt(clock, library=FakeGoDirectLibrary([device]))
+    belt.open()
+    samples = [belt.read(STOP) for _ in range(40)]
+    indices = [value_index(s.value.force_n) for s in samples]
+    assert indices == [*range(10), *range(11, 41)]
+    assert [s.taken_ns for s in samples] == [device.true_realtime_ns(0, i) for i in indices]
+    assert belt.corrupt == 1 and belt.missing == 1
+    assert [n.kind for n in belt.notices.drain()] == ["corrupt", "missing"]

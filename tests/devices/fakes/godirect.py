@@ -8,6 +8,12 @@ link out of range until the device is reopened; `batch` values per packet (BLE g
 `drift_ppm`, how fast the belt's clock runs against the host's (a crystal is off by tens to a
 few thousand ppm).
 
+Failures as godirect 1.2.1's source shows them: `start_errors` makes that many `start()` calls
+raise OSError, as cython-hidapi's write does on a device gone mid-command; `cut_short` packet
+indexes raise struct.error from `read()` after their first `cut_short[j]` values, as
+`_GDX_handle_measurement` does on a packet shorter than its value count says (the values
+unpacked before the cut are already in the sensor's list).
+
 `unplug_at = (packet, seconds)` pulls the USB cable as godirect over cython-hidapi sees it:
 `read()` raises OSError("read error"), the device is gone from `list_devices()` until the
 cable is back, and the first `open()` after that raises OSError("open failed"), as hidapi's
@@ -16,6 +22,7 @@ cable is back, and the first `open()` after that raises OSError("open failed"), 
 
 from __future__ import annotations
 
+import struct
 from dataclasses import dataclass, field
 
 from devices.clock import NS_PER_S, Clock
@@ -49,6 +56,8 @@ class FakeGdxRb:
     dead_after: int | None = None
     dead_reads: int = 10**9  # how many reads time out once dead
     unplug_at: tuple[int, float] | None = None
+    start_errors: int = 0
+    cut_short: dict[int, int] = field(default_factory=dict)
     opened: int = 0
     closed: int = 0
     open_failures: int = 0
@@ -82,6 +91,9 @@ class FakeGdxRb:
         return [self.sensor] if self.sensor.enabled else []
 
     def start(self, period: int | None = None) -> bool:
+        if self.start_errors:
+            self.start_errors -= 1
+            raise OSError("write error")
         self._period_ns = (period or 100) * 1_000_000
         self._start = self.clock.monotonic_ns() + round(self.first_sample_s * NS_PER_S)
         self.starts_ns.append(self._start)
@@ -124,7 +136,10 @@ class FakeGdxRb:
             if index in self.drop:
                 continue
             first = index * self.batch
-            self.sensor.values.extend(self.force(first + k) for k in range(self.batch))
+            kept = self.cut_short.get(index, self.batch)
+            self.sensor.values.extend(self.force(first + k) for k in range(kept))
+            if kept < self.batch:
+                raise struct.error("unpack requires a buffer of 4 bytes")
             return True
 
     def stop(self) -> bool:
