@@ -1,14 +1,17 @@
 """The release build at study scale: 16, 32 and 64 sessions with --jobs 1 and 2, a line fitted
-to each, extrapolated to the paper's 280 sessions; verify included, as `label build` runs it.
+to each, extrapolated to the paper's 280 sessions. Each build is `label build --no-cache` in a
+fresh process, as a user runs it, so its imports and its verify are counted.
 
-Sessions are copies of four recorded 90 s fake sessions (one per condition, 4444), under new
-participant ids, each labeled with its fake participant's truth; three in four participants
-consent to video. `--profile` prints where one 16-session build spends its time.
+Sessions are hard links of four recorded 90 s fake sessions (one per condition, 4444), under
+new participant ids, each labeled with its fake participant's truth; three in four
+participants consent to video. `--rig` picks the fake scene: `fake` (light, memoised frames)
+or `rigs/fake-real-weight.toml` (frames as heavy as the Pi camera's, issue 26). `--profile`
+prints where one 16-session build spends its time, in this process.
 
 First, alignment's camera signal on one session beside the previous way of computing it
 (Pillow's draft decode and a shift search per frame), which must give the same values.
 
-.venv/bin/python bench/bench_build.py [--profile] [--sizes 16,32,64]
+.venv/bin/python bench/bench_build.py [--profile] [--sizes 16,32,64] [--jobs 1,2] [--rig R]
 """
 
 from __future__ import annotations
@@ -20,6 +23,8 @@ import os
 import pstats
 import resource
 import shutil
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -44,8 +49,8 @@ TOML = """title = "bench"\nversion_note = "b"\nauthors = ["A"]\nlicense = "CC-BY
 ethics_approval = "none"\ncitation = "c"\ncontact = "c@example.org"\n"""
 
 
-def record_base(folder: Path) -> None:
-    record(folder, [("300", c, "4444") for c in CONDITIONS])
+def record_base(folder: Path, rig: str = "fake") -> None:
+    record(folder, [("300", c, "4444") for c in CONDITIONS], rig=rig)
 
 
 def prepare(base: Path, data: Path, sessions: int) -> None:
@@ -59,7 +64,8 @@ def prepare(base: Path, data: Path, sessions: int) -> None:
         folder = data / "raw" / participant
         folder.mkdir(parents=True, exist_ok=True)
         session = f"{participant}_{condition}_4444"
-        shutil.copy(base / "raw" / "300" / f"300_{condition}_4444.mcap", folder / f"{session}.mcap")
+        # a link, not a copy: 280 real-weight logs would be 31 GB on disk
+        os.link(base / "raw" / "300" / f"300_{condition}_4444.mcap", folder / f"{session}.mcap")
         write_labels(data, session, "a@lab", 1, truth[condition])
         if participant not in people:
             people.append(participant)
@@ -121,24 +127,36 @@ def cpu_seconds() -> float:
     return own.ru_utime + own.ru_stime + workers.ru_utime + workers.ru_stime
 
 
-def timed_build(data: Path, out: Path, jobs: int) -> tuple[float, float]:
-    """(wall seconds, CPU seconds) of one build."""
+def label_build(data: Path, out: Path, jobs: int, *options: str, version: str = "1.0.0") -> str:
+    """`label build` in a fresh process; its last line (the count of sessions, verified)."""
+    command = [sys.executable, "-m", "ommdb_label", "build", "--data", str(data)]
+    command += ["--out", str(out), "--version", version, "--jobs", str(jobs), *options]
+    env = {**os.environ, "OMMDB_PSEUDONYM_KEY": KEY.decode()}
+    done = subprocess.run(command, env=env, capture_output=True, text=True)
+    if done.returncode != 0:
+        raise SystemExit(f"label build failed: {(done.stderr or done.stdout).strip()[-500:]}")
+    return done.stdout.strip().splitlines()[-1]
+
+
+def timed_build(data: Path, out: Path, jobs: int, *options: str) -> tuple[float, float]:
+    """(wall seconds, CPU seconds of the process and its workers) of one `label build`."""
     start, cpu = time.perf_counter(), cpu_seconds()
-    report = build_release(data, out, "1.0.0", KEY, jobs=jobs)
-    elapsed = time.perf_counter() - start
-    assert not report.problems, report.problems[:3]
-    return elapsed, cpu_seconds() - cpu
+    label_build(data, out, jobs, "--no-cache", *options)
+    return time.perf_counter() - start, cpu_seconds() - cpu
 
 
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--profile", action="store_true")
     parser.add_argument("--sizes", default="16,32,64")
+    parser.add_argument("--jobs", default="1,2", help="the --jobs of each build")
+    parser.add_argument("--rig", default="fake", help="the rig whose scene is recorded")
     args = parser.parse_args()
     sizes = [int(s) for s in args.sizes.split(",")]
+    jobs_list = [int(j) for j in args.jobs.split(",")]
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
-        record_base(root / "base")
+        record_base(root / "base", args.rig)
         signal_side_by_side(root / "base")
         if args.profile:
             prepare(root / "base", root / "p", 16)
@@ -146,14 +164,16 @@ def main() -> None:
             profiler.runcall(build_release, root / "p", root / "pout", "1.0.0", KEY, 1)
             pstats.Stats(profiler).sort_stats("cumulative").print_stats(30)
             return
-        figures: dict[int, list[tuple[int, float]]] = {1: [], 2: []}
+        figures: dict[int, list[tuple[int, float]]] = {j: [] for j in jobs_list}
+        print(f"rig: {args.rig}")
         for n in sizes:
             data = root / f"d{n}"
             prepare(root / "base", data, n)
-            for jobs in (1, 2):
+            for jobs in jobs_list:
                 seconds, cpu = timed_build(data, root / f"out{n}-{jobs}", jobs)
                 figures[jobs].append((n, seconds))
                 print(f"build: {n:3d} sessions, --jobs {jobs}: {seconds:6.1f} s ({cpu:.1f} s CPU)")
+                shutil.rmtree(root / f"out{n}-{jobs}")
         for jobs, points in figures.items():
             if len(points) < 2:  # one size was measured, not fitted
                 continue
@@ -163,7 +183,7 @@ def main() -> None:
                 f"build: --jobs {jobs}: {slope:.3f} s per session + {fixed:.1f} s fixed; "
                 f"280 sessions: {slope * 280 + fixed:.0f} s"
             )
-        for (n, one), (_, two) in zip(figures[1], figures[2], strict=True):
+        for (n, one), (_, two) in zip(figures.get(1, []), figures.get(2, []), strict=False):
             print(f"build: {n} sessions: --jobs 2 is {one / two:.2f}x faster than --jobs 1")
     print(f"machine: {os.cpu_count()} cores")
 

@@ -1,8 +1,9 @@
-"""Peak memory: `collect run` on the fake rig for a 90 s and a 10-minute session (at 50x; the
-recorder's queues and the live view's history are bounded, so it must stay flat), and
-`label build` of 16 sessions, its main process and each worker.
+"""Peak memory: `collect run` on the fake rig for a 90 s and a 10-minute session (in
+simulated time; the recorder's queues and the live view's history are bounded, so it must stay
+flat), with light frames and with frames as heavy as the Pi camera's, side by side; and `label
+build` of 16 sessions, its main process and each worker.
 
-.venv/bin/python bench/bench_memory.py [--minutes 1.5,10] [--sessions 16]
+.venv/bin/python bench/bench_memory.py [--minutes 1.5,10] [--sessions 16] [--rigs R,R]
 """
 
 from __future__ import annotations
@@ -14,10 +15,24 @@ import subprocess
 import sys
 import tempfile
 from pathlib import Path
+from threading import Event
 
 from bench_build import KEY, prepare, record_base  # beside this script
 
-RUN = [sys.executable, "-m", "ommdb_collect", "run", "--rig", "fake", "--speed", "50", "--yes"]
+RUN = [sys.executable, "-m", "ommdb_collect", "run", "--yes"]
+RIGS = "fake,rigs/fake-real-weight.toml"
+
+
+def projected_mb(rig: str, seconds: float) -> float:
+    """What `collect run`'s disk check expects the session's log to take."""
+    from devices.clock import ManualClock
+    from ommdb_collect.disk_space import needed_bytes
+    from ommdb_collect.rig_choice import choose_rig
+    from protocols.conditions import parse_condition
+
+    condition = parse_condition("breathing-lap")
+    built = choose_rig(rig, ManualClock(), condition, "1", "1_breathing-lap_4444", Event())
+    return needed_bytes(built.sensors, seconds) / 1e6
 
 
 def peak_rss_mb(command: list[str]) -> float:
@@ -50,18 +65,24 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--minutes", default="1.5,10", help="session lengths to record")
     parser.add_argument("--sessions", type=int, default=16, help="sessions to build")
+    parser.add_argument("--rigs", default=RIGS, help="the rigs to record on, side by side")
+    parser.add_argument("--speed", default="sim", help="collect run's --speed")
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
-        for minutes in (float(m) for m in args.minutes.split(",")):
-            data = root / f"run{minutes}"
-            session = ["--condition", "breathing-lap", "--cadence", "4444", "--participant", "1"]
-            mb = peak_rss_mb([*RUN, *session, "--duration", str(minutes * 60), "--data", str(data)])
-            size = sum(p.stat().st_size for p in data.rglob("*.mcap")) / 1e6
-            print(
-                f"memory: collect run, {minutes:4g} min session: peak RSS {mb:6.1f} MB "
-                f"(log {size:.0f} MB)"
-            )
+        for rig in args.rigs.split(","):
+            for minutes in (float(m) for m in args.minutes.split(",")):
+                data = root / f"run{minutes}-{Path(rig).stem}"
+                session = ["--condition", "breathing-lap", "--cadence", "4444"]
+                session += ["--participant", "1", "--rig", rig, "--speed", args.speed]
+                duration = ["--duration", str(minutes * 60), "--data", str(data)]
+                mb = peak_rss_mb([*RUN, *session, *duration])
+                size = sum(p.stat().st_size for p in data.rglob("*.mcap")) / 1e6
+                print(
+                    f"memory: collect run --rig {rig}, {minutes:4g} min session: "
+                    f"peak RSS {mb:6.1f} MB (log {size:.0f} MB; the disk check expected "
+                    f"{projected_mb(rig, minutes * 60):.0f} MB for its {minutes:g} min)"
+                )
         record_base(root / "base")
         prepare(root / "base", root / "d", args.sessions)
         for jobs in (1, 2):
