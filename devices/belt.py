@@ -29,6 +29,7 @@ RECONNECT_EVERY_S = 2.0
 PERIOD_NS = PERIOD_MS * 1_000_000
 BEHIND_NS = PERIOD_NS // 5  # a packet this soon after the one before was queued behind it
 HOLD_AT_MOST = 40  # packets of backlog held for a fresh one to time them (2 s)
+CUT_SHORT_RUN = 20  # packets cut short in a row (1 s) that make a dropout
 BLE_REFUSED = (
     "belt: BLE is not supported: godirect 1.1.4 imports bleak.discover, which current bleak no "
     "longer has, and runs asyncio.get_event_loop() in the calling thread, which fails in the "
@@ -76,6 +77,7 @@ class GoDirectBelt:
         self._timing = ArrivalClock(PERIOD_NS)
         self._index = 0
         self.missing = self.late = self.reconnects = self.corrupt = 0
+        self._cut_run = 0  # packets cut short in a row
 
     def open(self) -> DeviceInfo:
         from devices.hardware import require
@@ -173,10 +175,11 @@ class GoDirectBelt:
             except OSError as e:  # cython-hidapi: the device is gone (a pulled cable)
                 got, why = False, f"USB read failed ({e})"
             except struct.error as e:  # godirect's parser, on a packet cut short
-                self._sensor.clear()  # what it unpacked before the cut: of unknown indices
-                self.corrupt += 1
-                self.notices.post("corrupt", f"a packet cut short ({e}); counted as lost")
-                continue  # the next packet's time tells how many samples were lost
+                if stop.is_set():
+                    return None
+                if self._cut_short(e):
+                    continue  # the next packet's time tells how many samples were lost
+                got, why = False, f"{CUT_SHORT_RUN} packets in a row cut short"
             if not got:
                 self._flush()  # stamped on the old timing, before the reconnect resets it
                 if not self._reconnect(stop, why):
@@ -184,11 +187,21 @@ class GoDirectBelt:
                 if self._ready:
                     return self.clock.monotonic_ns(), [], False
                 continue
+            self._cut_run = 0
             arrival = self.clock.monotonic_ns()
             fresh = self.clock.monotonic_ns() - asked >= PERIOD_NS // 2
             values = list(self._sensor.values)
             self._sensor.clear()
             return arrival, values, fresh
+
+    def _cut_short(self, e: struct.error) -> bool:
+        """Count a packet cut short; False once `CUT_SHORT_RUN` have come in a row (a link
+        that garbles every packet is a dropout)."""
+        self._sensor.clear()  # what godirect unpacked before the cut: of unknown indices
+        self.corrupt += 1
+        self._cut_run += 1
+        self.notices.post("corrupt", f"a packet cut short ({e}); counted as lost")
+        return self._cut_run < CUT_SHORT_RUN
 
     def _place(self, arrival_ns: int, values: list[float], fresh: bool) -> None:
         """Give a packet's values their sample indices. A fresh packet a period or more later
@@ -268,11 +281,11 @@ class GoDirectBelt:
     def _safe_close(self) -> None:
         if self._device is None:
             return
-        try:
-            self._device.stop()
-            self._device.close()
-        except Exception as e:  # a vanished device can fail in many ways while closing
-            self.notices.post("warning", f"closing after a dropout: {e}")
+        for step in (self._device.stop, self._device.close):  # close even if stop fails
+            try:
+                step()
+            except Exception as e:  # a vanished device can fail in many ways while closing
+                self.notices.post("warning", f"closing after a dropout: {e}")
         self._device = None
 
     def close(self) -> None:

@@ -78,12 +78,17 @@ class _Built:
     stalls: list[str]  # streams silent for over STALL_REPORT_S, "device 2.3 s"
     lags: list[Lag]  # alignment measured from the content
     hashes: dict[str, str]  # the files written, relative to the release root: sha256
-    reused: bool = False  # copied from the cache, not built
+    reused: bool = False  # taken from the cache, not built
+    entry: str | None = None  # its key in the cache
+    verified: bool = False  # taken from an entry that a build's verify has passed
 
     def kept(self) -> tuple[dict, dict[str, np.ndarray]]:
         """The record and the arrays the session cache keeps."""
-        record = {k: v for k, v in self.__dict__.items() if k not in ARRAYS and k != "reused"}
+        record = {k: v for k, v in self.__dict__.items() if k not in ARRAYS and k not in NOT_KEPT}
         return record, {name: getattr(self, name) for name in ARRAYS}
+
+
+NOT_KEPT = ("reused", "entry", "verified")  # of this build, not of the session
 
 
 def _build_or_reuse(
@@ -106,11 +111,11 @@ def _build_or_reuse(
         return _build_session(*args)
     hit = session_cache.load(cache, entry, staging)
     if hit is not None:
-        record, arrays = hit
-        return _Built(**record, **arrays, reused=True)
+        return _Built(**hit.record, **hit.arrays, reused=True, entry=entry, verified=hit.verified)
     built = _build_session(*args)
     if isinstance(built, _Built):
         session_cache.store(cache, entry, *built.kept(), staging)
+        built.entry = entry
     return built
 
 
@@ -284,9 +289,11 @@ def build_release(
             f"(check them):\n{misaligned}"
         )
     hosts = {host for b in built for host in b.hosts}
-    cached = frozenset(rel for b in built if b.reused for rel in b.hashes if rel.startswith(LINKED))
-    vouched = Vouched(hashes, cached)
+    linked = [rel for b in built if b.verified for rel in b.hashes if rel.startswith(LINKED)]
+    vouched = Vouched(hashes, frozenset(linked))
     report.problems = verify_release(root, data_dir, hosts, fresh_process, vouched)
+    if cache is not None and not report.problems:  # entries whose frames verify has now read
+        session_cache.mark_verified(cache, [b.entry for b in built if b.entry and not b.verified])
     return report
 
 

@@ -6,7 +6,7 @@ the SHA-256 of everything it is made from: its raw logs, its labels, its partici
 the pseudonym key, the build's settings and the toolkit's version. A rebuild whose key is
 unchanged takes the kept files back. The small ones are copied, hashing the bytes copied, so
 an entry damaged since it was kept is found there, removed and built again. The video files
-(about 36 MB a session at the Pi camera's frame weight, 7.6 GB for a 280-session study) are
+(about 38 MB a session at the Pi camera's frame weight, 8 GB for a 280-session study) are
 hard-linked instead, where the cache and the release share a filesystem: copying them would
 cost more than the whole 10 s budget of a rebuild on a 550 MB/s disk. A linked file is
 read-only (0400) under both names, and its size and modification time must still be the ones
@@ -22,6 +22,7 @@ copy beside it).
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
@@ -50,6 +51,7 @@ ARRAYS = ("phase3", "phase4", "cue_phase", "motor_mm")
 DIGESTS = "log-digests.json"
 COPY_BLOCK = 4 << 20
 LINKED = "video/"  # the files taken back by a hard link, not a copy
+VERIFIED = "verified"  # in an entry: a build's verify has passed with it
 WRITE_BITS = 0o222
 
 
@@ -100,8 +102,15 @@ def log_digest(cache: Path, path: Path) -> str:
     return known[stamp]
 
 
-def load(cache: Path, key: str, staging: Path) -> tuple[dict, dict[str, np.ndarray]] | None:
-    """The kept record and arrays of `key`, its files copied under `staging`; None if there is
+@dataclass(frozen=True)
+class Hit:
+    record: dict
+    arrays: dict[str, np.ndarray]
+    verified: bool  # a build with this entry passed its verify, which read its frames
+
+
+def load(cache: Path, key: str, staging: Path) -> Hit | None:
+    """The kept record and arrays of `key`, its files placed under `staging`; None if there is
     no entry, or a damaged one (then removed, so that the session built again is kept)."""
     entry = _entry(cache, key)
     if not entry.is_dir():
@@ -115,16 +124,25 @@ def load(cache: Path, key: str, staging: Path) -> tuple[dict, dict[str, np.ndarr
         for rel, digest in record["hashes"].items():
             target = staging / rel
             target.parent.mkdir(parents=True, exist_ok=True)
+            taken = _taken(entry / "files" / rel, target, digest, kept_as.get(rel))
             copied.append(target)
-            if not _taken(entry / "files" / rel, target, digest, kept_as.get(rel)):
+            if not taken:
                 raise ValueError(f"{rel} changed since it was kept")
         record["lags"] = [Lag(**g) for g in record["lags"]]
-    except (OSError, ValueError, KeyError, TypeError, AttributeError):
+    except (OSError, ValueError, KeyError, TypeError, AttributeError) as e:
         for path in copied:
             path.unlink(missing_ok=True)
-        _remove(entry)
+        if not isinstance(e, OSError) or Path(e.filename or entry).is_relative_to(entry):
+            _remove(entry)  # damaged; an error writing to staging says nothing of the entry
         return None
-    return record, arrays
+    return Hit(record, arrays, (entry / VERIFIED).exists())
+
+
+def mark_verified(cache: Path, keys: list[str]) -> None:
+    """After a build's verify has passed: the frames of these entries were read by it."""
+    for key in keys:
+        with contextlib.suppress(OSError):  # not kept (the cache was not writable), or marked
+            create_private(_entry(cache, key) / VERIFIED).close()
 
 
 def _taken(source: Path, target: Path, digest: str, kept_as: list[int] | None) -> bool:
@@ -153,9 +171,13 @@ def _copy_hashed(source: Path, target: Path) -> str:
     """Copy `source` to a new file `target`; the SHA-256 of the bytes copied."""
     digest = hashlib.sha256()
     with open_regular(source) as src, target.open("xb") as dst:
-        for block in iter(lambda: src.read(COPY_BLOCK), b""):
-            digest.update(block)
-            dst.write(block)
+        try:
+            for block in iter(lambda: src.read(COPY_BLOCK), b""):
+                digest.update(block)
+                dst.write(block)
+        except OSError:
+            target.unlink(missing_ok=True)  # made here: no half copy stays
+            raise
     return digest.hexdigest()
 
 

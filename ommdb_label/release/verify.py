@@ -41,8 +41,9 @@ class Vouched:
     """What `label build` vouches for in the release it has just written, so that its own
     verify does not read again what it read or made (docs/decisions.md, round 23):
     `digests` of the bytes it wrote, hashed as written, and of the video files it linked from
-    its cache, unchanged in size, time and mode since; and those linked files by name, whose
-    frames the build that kept them stripped. `label verify` vouches for nothing."""
+    its cache, unchanged in size and time and still read-only; and those linked files by
+    name whose cache entries a build's verify has passed with (their `verified` mark), so
+    their frames were walked then. `label verify` vouches for nothing."""
 
     digests: dict[str, str] = field(default_factory=dict)
     cached_video: frozenset[str] = frozenset()
@@ -459,24 +460,40 @@ def _video(files: Files, sessions: list[dict]) -> list[str]:
 
 def _first_dirty_frame(column: pa.ChunkedArray) -> int | None:
     """The first frame that is not a JPEG free of metadata with an empty path, or None. The
-    frames are read in place from Arrow's buffers; one header is walked per distinct header
-    (`clean_header`), so 190,800 frames cost a comparison each, not a walk and a copy."""
+    frames are read in place from Arrow's buffers, chunk by chunk; one header is walked per
+    distinct header (`clean_header`), so 190,800 frames cost a comparison each, not a walk
+    and a copy each."""
+    seen, known = 0, None
+    for chunk in column.chunks:
+        found, known = _dirty_in_chunk(chunk, known)
+        if found is not None:
+            return seen + found
+        seen += len(chunk)
+    return None
+
+
+def _dirty_in_chunk(frames: pa.Array, known: bytes | None) -> tuple[int | None, bytes | None]:
     from ommdb_label.errors import JpegError
     from ommdb_label.release.video import clean_header
 
-    frames = column.combine_chunks()
     if not pa.types.is_struct(frames.type) or {"bytes", "path"} - {f.name for f in frames.type}:
-        return 0
-    jpegs, paths = frames.field("bytes"), frames.field("path")
-    if jpegs.type != pa.binary() or frames.null_count or jpegs.null_count:
-        return 0
-    named = pc.fill_null(pc.not_equal(pc.cast(paths, pa.string()), ""), False)
-    if pc.any(named).as_py():
-        return int(pc.index(named, True).as_py())
+        return 0, known
+    fields = dict(zip([f.name for f in frames.type], frames.flatten(), strict=True))
+    jpegs, paths = fields["bytes"], fields["path"]  # flatten: the struct's offset and nulls
+    wide = pa.types.is_large_binary(jpegs.type)
+    text = pa.types.is_string(paths.type) or pa.types.is_large_string(paths.type)
+    if not (wide or pa.types.is_binary(jpegs.type)) or not (text or pa.types.is_null(paths.type)):
+        return 0, known
+    if jpegs.null_count:
+        return int(pc.index(jpegs.is_null(), True).as_py()), known
+    if text:
+        named = pc.fill_null(pc.not_equal(paths, ""), False)
+        if pc.any(named).as_py():
+            return int(pc.index(named, True).as_py()), known
     count = len(jpegs)
-    offsets = np.frombuffer(jpegs.buffers()[1], np.int32, count + 1, jpegs.offset * 4)
-    data = memoryview(jpegs.buffers()[2] or b"")
-    known = None
+    kind = np.dtype(np.int64 if wide else np.int32)
+    offsets = np.frombuffer(jpegs.buffers()[1], kind, count + 1, jpegs.offset * kind.itemsize)
+    data = memoryview(jpegs.buffers()[2] or b"").cast("B")  # Arrow's buffers view as signed
     for i in range(count):
         jpeg = data[offsets[i] : offsets[i + 1]]
         if known is not None and jpeg[: len(known)] == known:
@@ -486,8 +503,8 @@ def _first_dirty_frame(column: pa.ChunkedArray) -> int | None:
         except JpegError:
             known = None
         if known is None:
-            return i
-    return None
+            return i, None
+    return None, known
 
 
 def _consent(sessions: list[dict], data_dir: Path) -> list[str]:

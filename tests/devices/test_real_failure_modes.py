@@ -339,3 +339,34 @@ def test_a_packet_cut_short_is_counted_and_its_sample_lost_not_misplaced():
     assert [s.taken_ns for s in samples] == [device.true_realtime_ns(0, i) for i in indices]
     assert belt.corrupt == 1 and belt.missing == 1
     assert [n.kind for n in belt.notices.drain()] == ["corrupt", "missing"]
+
+
+def test_a_run_of_packets_cut_short_is_a_dropout_and_the_belt_reconnects():
+    """A link that garbles every packet would otherwise keep `read()` in a loop of struct
+    errors: 20 in a row (1 s) are a dropout, and the belt is opened again."""
+    clock = ManualClock()
+    device = FakeGdxRb(clock, cut_short={i: 0 for i in range(10, 10_000)})
+    belt = GoDirectBelt(clock, library=FakeGoDirectLibrary([device]))
+    belt.open()
+    samples = [belt.read(STOP) for _ in range(20)]
+    assert [value_index(s.value.force_n) for s in samples] == [*range(10), *range(10)]
+    kinds = [n.kind for n in belt.notices.drain()]
+    assert kinds == ["corrupt"] * 20 + ["dropout", "reconnect"]
+    assert belt.corrupt == 20 and belt.reconnects == 1
+
+
+def test_a_stop_that_fails_still_closes_the_belt():
+    """godirect's `stop()` writes a command, which fails on a vanished device: the handle is
+    closed all the same, so hidapi does not keep it."""
+    clock = ManualClock()
+    device = FakeGdxRb(clock)
+    belt = GoDirectBelt(clock, library=FakeGoDirectLibrary([device]))
+    belt.open()
+
+    def refuse() -> bool:
+        raise OSError("write error")
+
+    device.stop = refuse
+    belt.close()
+    assert device.closed == 1
+    assert [n.kind for n in belt.notices.drain()] == ["warning"]

@@ -4,6 +4,7 @@ that session alone again."""
 
 from __future__ import annotations
 
+import json
 import shutil
 import stat
 
@@ -17,6 +18,10 @@ from tests.ommdb_label.conftest import label
 from tests.ommdb_label.test_release_build import KEY
 from tests.ommdb_label.test_verify_faults import release, truth_labeled_release  # noqa: F401
 from tests.test_bad_input import digests
+
+
+def modes(root) -> dict[str, int]:
+    return {str(p.relative_to(root)): stat.S_IMODE(p.stat().st_mode) for p in root.rglob("*")}
 
 
 def build(data, out, cache=None):
@@ -115,6 +120,7 @@ def test_the_video_tier_is_shared_with_the_cache_read_only_and_a_changed_file_is
     assert linked.stat().st_ino == kept.stat().st_ino and kept.stat().st_nlink == 3
     assert {stat.S_IMODE(p.stat().st_mode) for p in (video, linked, kept)} == {0o400}
     assert digests(again.root) == digests(first.root) == digests(clean)
+    assert modes(again.root) == modes(clean)
     assert verify_release(again.root) == []  # a read-only link is accepted by verify
 
     kept.chmod(0o600)
@@ -128,3 +134,48 @@ def test_the_video_tier_is_shared_with_the_cache_read_only_and_a_changed_file_is
     third = build(data, tmp_path / "c", cache)
     assert third.reused == 0
     assert digests(third.root) == digests(clean)
+
+
+def test_the_builds_verify_walks_the_frames_of_an_entry_until_a_verify_has_passed_with_it(
+    tmp_path, monkeypatch
+):
+    """An entry is kept before the build's verify runs; only once a verify has passed with it
+    (its `verified` mark) does a rebuild skip walking the frames of its linked video."""
+    import ommdb_label.release.video as video
+
+    real, walked = video.clean_header, []
+
+    def counted(jpeg: bytes) -> bytes | None:
+        walked.append(1)
+        return real(jpeg)
+
+    monkeypatch.setattr(video, "clean_header", counted)
+    data = tmp_path / "data"
+    truth_labeled_release(data, {"501": ("breathing-lap", "yes")}, seconds=12)
+    cache = tmp_path / "cache"
+    build(data, tmp_path / "a", cache)
+    [mark] = cache.glob("*/*/verified")
+    walked.clear()
+    assert build(data, tmp_path / "b", cache).reused == 1 and walked == []
+    mark.unlink()  # as a build interrupted before its verify leaves its entries
+    assert build(data, tmp_path / "c", cache).reused == 1 and walked != []
+    assert mark.exists()
+
+
+def test_an_error_on_the_release_side_leaves_the_cache_entry_alone(release, tmp_path):  # noqa: F811
+    """Only an entry that is itself damaged is removed: a file that cannot be written into
+    the release being built (here one already there) says nothing of the entry."""
+    from ommdb_label.release import session_cache
+
+    data = tmp_path / "data"
+    shutil.copytree(release.parent.parent / "data", data)
+    cache = tmp_path / "cache"
+    build(data, tmp_path / "a", cache)
+    entry = sorted(p.parent for p in cache.glob("*/*/built.json"))[0]
+    staging = tmp_path / "staging"
+    for rel in json.loads((entry / "built.json").read_text())["hashes"]:
+        (staging / rel).parent.mkdir(parents=True, exist_ok=True)
+        (staging / rel).write_bytes(b"in the way")
+    assert session_cache.load(cache, entry.name, staging) is None
+    assert entry.is_dir()
+    assert {p.read_bytes() for p in staging.rglob("*") if p.is_file()} == {b"in the way"}

@@ -6,6 +6,7 @@ from __future__ import annotations
 import shutil
 
 import pyarrow as pa
+import pyarrow.parquet as pq
 import pytest
 
 from ommdb_collect.log.reader import SessionLog
@@ -261,3 +262,22 @@ def test_in_a_fresh_process_the_croissant_check_runs_beside_and_still_reports(re
     resum(copy)
     problems = verify_release(copy, fresh_process=True)
     assert any(p.startswith("croissant.json: samples loads") for p in problems), problems
+
+
+def test_frames_sharing_a_header_are_walked_once(video_release, monkeypatch):
+    """A camera's frames share their headers: verify walks one of them per distinct header
+    and compares the rest in place (a signed view of Arrow's buffer never compared equal)."""
+    import ommdb_label.release.video as video
+
+    real, walked = video.clean_header, []
+
+    def counted(jpeg: bytes) -> bytes | None:
+        walked.append(len(jpeg))
+        return real(jpeg)
+
+    monkeypatch.setattr(video, "clean_header", counted)
+    [path] = sorted((video_release / "video").glob("*.parquet"))
+    frames = pq.read_table(path).column("frame")
+    assert len(frames) > 50
+    assert verify_release(video_release) == []
+    assert len(walked) == 1
