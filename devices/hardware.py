@@ -19,7 +19,14 @@ INSTALL_HINTS = {
 
 # What an extension module built for numpy 1.x says when it meets numpy 2 (picamera2 issues
 # #1088, #1211): Raspberry Pi OS Bookworm's picamera2 and simplejpeg are built for numpy 1.24.
-NUMPY_ABI_SIGNS = ("numpy.dtype size changed", "_ARRAY_API not found", "compiled using NumPy 1")
+# One built with the old C API raises ImportError("numpy.core.multiarray failed to import")
+# after printing its warning to stderr, so the message alone must be recognised too.
+NUMPY_ABI_SIGNS = (
+    "numpy.dtype size changed",
+    "_ARRAY_API not found",
+    "compiled using NumPy 1",
+    "numpy.core.multiarray failed to import",
+)
 
 
 def require(module: str, device: str) -> ModuleType:

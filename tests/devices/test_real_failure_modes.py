@@ -257,12 +257,18 @@ def test_camera_frames_are_stamped_at_mid_exposure(monkeypatch):
 # -- 1. picamera2 on Bookworm with the wrong numpy --------------------------------------------
 
 
-def test_a_numpy_abi_mismatch_names_the_cause_and_the_fix(monkeypatch, tmp_path):
+@pytest.mark.parametrize(
+    "raised",
+    [
+        'ValueError("numpy.dtype size changed, may indicate binary incompatibility. '
+        'Expected 96 from C header, got 88 from PyObject")',
+        'ImportError("numpy.core.multiarray failed to import")',  # the old C API's import_array
+    ],
+    ids=["dtype size", "multiarray"],
+)
+def test_a_numpy_abi_mismatch_names_the_cause_and_the_fix(monkeypatch, tmp_path, raised):
     (tmp_path / "picamera2").mkdir()
-    (tmp_path / "picamera2" / "__init__.py").write_text(
-        'raise ValueError("numpy.dtype size changed, may indicate binary incompatibility. '
-        'Expected 96 from C header, got 88 from PyObject")\n'
-    )
+    (tmp_path / "picamera2" / "__init__.py").write_text(f"raise {raised}\n")
     monkeypatch.syspath_prepend(str(tmp_path))
     monkeypatch.delitem(sys.modules, "picamera2", raising=False)
     with pytest.raises(DeviceError) as caught:
