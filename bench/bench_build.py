@@ -127,15 +127,20 @@ def cpu_seconds() -> float:
     return own.ru_utime + own.ru_stime + workers.ru_utime + workers.ru_stime
 
 
-def label_build(data: Path, out: Path, jobs: int, *options: str, version: str = "1.0.0") -> str:
-    """`label build` in a fresh process; its last line (the count of sessions, verified)."""
-    command = [sys.executable, "-m", "ommdb_label", "build", "--data", str(data)]
-    command += ["--out", str(out), "--version", version, "--jobs", str(jobs), *options]
+def label(command: str, *args: str) -> str:
+    """`label COMMAND ARGS` in a fresh process, as a user runs it; its last line."""
     env = {**os.environ, "OMMDB_PSEUDONYM_KEY": KEY.decode()}
-    done = subprocess.run(command, env=env, capture_output=True, text=True)
+    run = [sys.executable, "-m", "ommdb_label", command, *args]
+    done = subprocess.run(run, env=env, capture_output=True, text=True)
     if done.returncode != 0:
-        raise SystemExit(f"label build failed: {(done.stderr or done.stdout).strip()[-500:]}")
+        raise SystemExit(f"label {command} failed: {(done.stderr or done.stdout).strip()[-500:]}")
     return done.stdout.strip().splitlines()[-1]
+
+
+def label_build(data: Path, out: Path, jobs: int, *options: str) -> str:
+    """`label build` of version 1.0.0; its last line (the count of sessions, verified)."""
+    args = ["--data", str(data), "--out", str(out), "--version", "1.0.0", "--jobs", str(jobs)]
+    return label("build", *args, *options)
 
 
 def timed_build(data: Path, out: Path, jobs: int, *options: str) -> tuple[float, float]:

@@ -17,14 +17,12 @@ from __future__ import annotations
 import argparse
 import hashlib
 import os
-import subprocess
-import sys
 import tempfile
 import time
 from collections import Counter
 from pathlib import Path
 
-from bench_build import KEY, label_build, prepare, record_base  # beside this script
+from bench_build import label, label_build, prepare, record_base  # beside this script
 
 from ommdb_label.cleaning import Cleaned
 from ommdb_label.label_store import session_labels, write_labels
@@ -42,12 +40,8 @@ def timed(data: Path, out: Path, *options: str) -> tuple[float, str]:
 
 
 def timed_verify(root: Path, data: Path) -> float:
-    command = [sys.executable, "-m", "ommdb_label", "verify", str(root), "--data", str(data)]
-    env = {**os.environ, "OMMDB_PSEUDONYM_KEY": KEY.decode()}
     start = time.perf_counter()
-    done = subprocess.run(command, env=env, capture_output=True, text=True)
-    if done.returncode != 0:
-        raise SystemExit(f"label verify failed: {(done.stderr or done.stdout).strip()[-500:]}")
+    label("verify", str(root), "--data", str(data))
     return time.perf_counter() - start
 
 

@@ -45,6 +45,7 @@ from ommdb_collect.log.private_files import (
 )
 from ommdb_collect.log.regular_files import open_regular
 from ommdb_label.label_store import AnnotatorLabels
+from ommdb_label.release.checksums import WRITE_BITS
 
 FORMAT = 2  # of an entry; a change of the entry's layout changes every key
 ARRAYS = ("phase3", "phase4", "cue_phase", "motor_mm")
@@ -52,7 +53,6 @@ DIGESTS = "log-digests.json"
 COPY_BLOCK = 4 << 20
 LINKED = "video/"  # the files taken back by a hard link, not a copy
 VERIFIED = "verified"  # in an entry: a build's verify has passed with it
-WRITE_BITS = 0o222
 
 
 def default_cache(data_dir: Path) -> Path:

@@ -43,7 +43,7 @@ def test_clean_header_reads_the_headers_as_strip_metadata_does():
     assert clean_header(original) is None
     header = clean_header(stripped)
     assert stripped.startswith(header) and header.endswith(b"\xff\xda")
-    assert header.count(b"\xff\xda") >= 1 and len(header) < len(stripped)
+    assert len(header) < len(stripped)  # the headers only, not the scan
     plain = io.BytesIO()
     Image.new("RGB", (16, 16), (10, 20, 30)).save(plain, "JPEG")  # Pillow writes a JFIF APP0
     assert clean_header(plain.getvalue()) is None
