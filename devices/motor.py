@@ -4,10 +4,17 @@ position mode with a time-based profile, so each move lasts exactly the phase it
 Dynamixel's time-based profile (drive mode bit 2) reads Profile Velocity (112) as the move's
 total time and Profile Acceleration (108) as its acceleration time, both in ms; the servo then
 follows a trapezoidal velocity profile. `TimedMove` is that profile.
+
+The bus fails in three ways a session must outlive (docs/reliability.md): a status packet lost
+or corrupted (every instruction here is idempotent, so it is sent again); a hardware error,
+which the servo flags with the Alert bit of every status packet and explains in Hardware Error
+Status; and an adapter pulled out, after which pyserial raises and the SDK's port is left
+marked busy.
 """
 
 from __future__ import annotations
 
+import contextlib
 import threading
 from dataclasses import dataclass
 
@@ -97,12 +104,31 @@ PROFILE_ACCELERATION = (108, 4)
 PROFILE_VELOCITY = (112, 4)
 GOAL_POSITION = (116, 4)
 PRESENT_POSITION = (132, 4)
+HARDWARE_ERROR_STATUS = (70, 1)
 TIME_BASED_PROFILE = 0x04  # drive mode bit 2
 REVERSE_MODE = 0x01  # drive mode bit 0: positive goals turn the other way
 POSITION_CONTROL = 3
 FIRST_TIME_BASED_FIRMWARE = 42  # older firmware ignores TIME_BASED_PROFILE
 MAX_PROFILE_MS = 32737  # Profile Velocity's range in time-based mode
+REBOOT_S = 0.5  # a rebooting X-series answers again after a few hundred ms
 TICKS_RANGE = (0, 4095)  # one turn in position control mode
+
+# dynamixel-sdk's results (robotis_def) for a status packet that never came or came damaged
+COMM_RX_TIMEOUT, COMM_RX_CORRUPT = -3001, -3002
+TRANSFER_ATTEMPTS = 3
+ALERT = 0x80  # of a status packet's error byte: read Hardware Error Status
+HARDWARE_ERRORS = {  # Hardware Error Status bits, X-series e-Manual
+    0x01: "input voltage",
+    0x04: "overheating",
+    0x08: "motor encoder",
+    0x10: "electrical shock",
+    0x20: "overload",
+}
+
+
+def hardware_error_names(status: int) -> str:
+    names = [name for bit, name in HARDWARE_ERRORS.items() if status & bit]
+    return ", ".join(names) or f"status {status:#04x}"
 
 
 class DynamixelBodyMotor:
@@ -135,10 +161,12 @@ class DynamixelBodyMotor:
         self.firmware = 0
         self.limits = TICKS_RANGE
         self._ticker = Ticker(clock, RATE_HZ)
-        self._lock = threading.Lock()
+        self._lock = threading.RLock()  # a lost port is reopened from inside a transfer
         self._port = self._packet = None
+        self._port_lost = False
         self._torque_found = 0
         self._goal = self.calibration.rest_ticks
+        self.hardware_error = 0  # the last Hardware Error Status read, 0 once cleared
 
     def open(self) -> DeviceInfo:
         from devices.hardware import require
@@ -174,6 +202,7 @@ class DynamixelBodyMotor:
                 f"({self._packet.getTxRxResult(result)}); check the id, baud rate and power"
             )
         try:
+            self._clear_old_hardware_error()
             self._configure()
         except DeviceError:
             port.closePort()
@@ -191,6 +220,24 @@ class DynamixelBodyMotor:
                 "limits_ticks": list(self.limits),
             },
         )
+
+    def _clear_old_hardware_error(self) -> None:
+        """A hardware error outlives the session that had it: the servo keeps its torque off
+        until rebooted. Reboot it once, before anyone relies on the body moving."""
+        status = self._read(HARDWARE_ERROR_STATUS)
+        if not status:
+            return
+        what = hardware_error_names(status)
+        with self._lock:
+            result, _error = self._packet.reboot(self._port, self.motor_id)
+        self.clock.sleep_until(self.clock.monotonic_ns() + seconds_to_ns(REBOOT_S))
+        if result != 0 or self._read(HARDWARE_ERROR_STATUS):
+            raise DeviceError(
+                f"motor: the servo reports a hardware error ({what}) that a reboot did not "
+                "clear; power it off, check the body moves freely and the supply, then retry"
+            )
+        self.notices.post("reconnect", f"rebooted the servo to clear a hardware error ({what})")
+        self.hardware_error = 0
 
     def _configure(self) -> None:
         """Time-based position mode, checked by reading it back; torque off while the EEPROM
@@ -220,13 +267,61 @@ class DynamixelBodyMotor:
         self._write(TORQUE_ENABLE, 1)
 
     def _transfer(self, what: str, call):
-        with self._lock:
-            *value, result, error = call()
+        """One instruction and its status packet, sent again if the status was lost."""
+        for attempt in range(1, TRANSFER_ATTEMPTS + 1):
+            with self._lock:
+                self._reopen_if_lost()
+                try:
+                    *value, result, error = call()
+                except Exception as e:  # pyserial's SerialException: the adapter is gone
+                    self._lose_port()
+                    raise DeviceError(
+                        f"motor: {what} failed ({type(e).__name__}: {e}); reconnecting"
+                    ) from e
+            if result not in (COMM_RX_TIMEOUT, COMM_RX_CORRUPT) or attempt == TRANSFER_ATTEMPTS:
+                break
+            self.notices.post("retry", f"{what}: {self._packet.getTxRxResult(result)}, sent again")
         if result != 0:  # COMM_SUCCESS
             raise DeviceError(f"motor: {what} failed ({self._packet.getTxRxResult(result)})")
-        if error:
+        if error & ALERT:
+            self._alerted(what)
+        if error & ~ALERT:
             raise DeviceError(f"motor: {what} refused ({self._packet.getRxPacketError(error)})")
         return value[0] if value else None
+
+    def _alerted(self, what: str) -> None:
+        """The servo has a hardware error and has switched its torque off: say which, once."""
+        if self.hardware_error or what.startswith(f"read of {HARDWARE_ERROR_STATUS[0]}"):
+            return  # known already, or the read below, which carries the Alert bit too
+        status = self._read(HARDWARE_ERROR_STATUS)
+        if status:
+            self.notices.post(
+                "fault",
+                f"hardware error ({hardware_error_names(status)}): the servo has switched its "
+                "torque off and the body stays still until it is rebooted",
+                hardware_error_status=status,
+            )
+        self.hardware_error = status
+
+    def _lose_port(self) -> None:
+        """pyserial raised inside the SDK, which leaves the port marked busy for good."""
+        self._port.is_using = False
+        self._port_lost = True
+        with contextlib.suppress(Exception):  # the port is gone already; reopening will tell
+            self._port.closePort()
+
+    def _reopen_if_lost(self) -> None:
+        if not self._port_lost:
+            return
+        where = f"{self.port_name} at {self.baud} baud"
+        try:
+            opened = self._port.openPort()
+        except Exception as e:  # SerialException while the adapter is still out
+            raise DeviceError(f"motor: cannot reopen {where} ({e}); reconnecting") from e
+        if not opened:
+            raise DeviceError(f"motor: cannot reopen {where}; reconnecting")
+        self._port_lost = False
+        self.notices.post("reconnect", f"reopened {where}")
 
     def _read(self, register: tuple[int, int]) -> int:
         address, size = register

@@ -5,6 +5,8 @@ the chair and a retake costs two minutes.
 The checks:
 - every stream has at least 98% of its nominal rate over the recording (`delivering_window`);
 - no stream stalled for more than 1 s;
+- the robot made every body move the protocol asked for, and no device reported a hardware
+  fault (a servo that switched its torque off);
 - the clock was synchronised;
 - the belt shows breathing: power in the breathing band, whatever the participant breathed.
   How much of the session they followed the cue is measured and reported, never a reason:
@@ -88,6 +90,7 @@ def judge(
             verdict.reasons.append(
                 f"{e.event.fields['device']} stalled for {e.event.fields['duration_s']:.1f} s"
             )
+    _judge_outages(verdict, session)
     if not synchronised:
         verdict.reasons.append("clock not synchronised")
     breathing = "belt" in session.streams and _judge_belt(verdict, session)
@@ -95,6 +98,15 @@ def judge(
         _judge_camera(verdict, session, breathing)
     verdict.usable = not verdict.reasons
     return verdict
+
+
+def _judge_outages(verdict: Verdict, session: Session) -> None:
+    """What the streams' rates cannot show: a robot that stopped breathing with the cue."""
+    events = [e.event for e in session.events]
+    missed = [e for e in events if e.kind == "dropout" and e.fields.get("missed") == "move"]
+    if missed:
+        verdict.reasons.append(f"robot missed {len(missed)} body move(s) ({missed[0].message})")
+    verdict.reasons += [e.message for e in events if e.kind == "fault"]
 
 
 def _judge_rates(

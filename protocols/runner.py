@@ -12,6 +12,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
+from devices.base import DeviceError
 from devices.clock import NS_PER_S, Clock, realtime_offset_ns, seconds_to_ns
 from protocols.cadence import Cadence, Phase
 from protocols.chimes import Chime, ChimeSet, default_chimes
@@ -129,8 +130,7 @@ class ProtocolRunner:
         to_real = realtime_offset_ns(self.clock)
         t0_mono = begin_mono + seconds_to_ns(s.countdown_beats * s.beat_s)
         outcome = RunOutcome(completed=False, cadence_start_ns=t0_mono + to_real)
-        if self.body is not None:
-            self.body.move_to_mm(0.0, s.rest_move_s)
+        self._move(0.0, s.rest_move_s)
         try:
             if not self._countdown(begin_mono):
                 return outcome
@@ -154,8 +154,17 @@ class ProtocolRunner:
             outcome.completed = True
             return outcome
         finally:
-            if self.body is not None:
-                self.body.move_to_mm(0.0, s.rest_move_s)
+            self._move(0.0, s.rest_move_s)
+
+    def _move(self, position_mm: float, duration_s: float) -> None:
+        """A body that fails to move does not end the session: the chimes still guide it, and
+        the event says which moves the robot missed."""
+        if self.body is None:
+            return
+        try:
+            self.body.move_to_mm(position_mm, duration_s)
+        except DeviceError as e:
+            self.sink.event("dropout", f"body move missed: {e}", device="motor", missed="move")
 
     def _countdown(self, begin_mono: int) -> bool:
         s = self.settings
@@ -173,11 +182,10 @@ class ProtocolRunner:
         if not self.clock.sleep_until(at, self.stop):
             return None
         self.speaker.play(self.chimes.phases[planned.phase])
-        if self.body is not None:
-            if planned.phase is Phase.INHALE:
-                self.body.move_to_mm(self.settings.travel_mm, planned.duration_s)
-            elif planned.phase is Phase.EXHALE:
-                self.body.move_to_mm(0.0, planned.duration_s)
+        if planned.phase is Phase.INHALE:
+            self._move(self.settings.travel_mm, planned.duration_s)
+        elif planned.phase is Phase.EXHALE:
+            self._move(0.0, planned.duration_s)
         cue = Cue(
             index=planned.index,
             cycle=planned.cycle,

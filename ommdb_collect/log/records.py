@@ -171,6 +171,7 @@ WARNING_KINDS = {
     "implausible",
     "retry",
     "corrupt",
+    "fault",
 }
 ERROR_KINDS = {"error"}
 

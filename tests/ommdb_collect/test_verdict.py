@@ -11,7 +11,8 @@ import numpy as np
 import pytest
 
 from ommdb_collect.log.layout import SessionId
-from ommdb_collect.log.session import load_session
+from ommdb_collect.log.records import EventRecord
+from ommdb_collect.log.session import TimedEvent, load_session
 from ommdb_collect.verdict import judge
 from tests.conftest import REPO_RIGS, record_fake
 from tests.ommdb_collect.mcap_read import read_raw
@@ -183,3 +184,23 @@ def test_breathing_at_ones_own_pace_all_session_is_usable_and_a_flat_belt_is_not
     assert following.measures["on_cue_share"] > 0.9
     flat = judge(with_belt(follower, lambda t: 0.3 + 0 * t), {}, (0, 0), True)
     assert not flat.usable and flat.reasons[0].startswith("belt shows no breathing")
+
+
+def test_missed_body_moves_and_a_servo_fault_advise_a_retake_by_name(follower):
+    def event(kind, message, **fields):
+        return TimedEvent(0, "ommie", EventRecord(kind, message, fields))
+
+    outages = [
+        event("dropout", "body move missed: motor: write failed", device="motor", missed="move"),
+        event("dropout", "body move missed: motor: write failed", device="motor", missed="move"),
+        event("dropout", "motor: read of 132 failed", device="motor"),  # the rates show it
+        event("fault", "motor: hardware error (overload): torque off", device="motor"),
+    ]
+    session = replace(follower, frames=None, events=[*follower.events, *outages])
+    verdict = judge(session, {}, (0, 0), True)
+    assert not verdict.usable
+    assert verdict.reasons == [
+        "robot missed 2 body move(s) (body move missed: motor: write failed)",
+        "motor: hardware error (overload): torque off",
+    ]
+    assert judge(replace(follower, frames=None), {}, (0, 0), True).usable

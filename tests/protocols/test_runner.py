@@ -2,6 +2,7 @@ import threading
 
 import pytest
 
+from devices.base import DeviceError
 from devices.clock import NS_PER_S, ManualClock
 from devices.fake.motor import FakeBodyMotor
 from devices.fake.speaker import FakeSpeaker
@@ -62,6 +63,28 @@ def test_body_expands_over_inhale_and_contracts_over_exhale():
         assert move.to_ticks == (expanded if cue.phase is Phase.INHALE else rest)
         assert move.total_ms == round(cue.planned_duration_s * 1000)
     assert motor.moves[-1].to_ticks == rest
+
+
+def test_a_body_move_that_fails_is_an_event_and_the_session_goes_on():
+    _clock, runner, speaker, motor, sink = make(cadence="535")
+    moved = motor.move_to_mm
+    calls = []
+
+    def failing_every_third(position_mm, duration_s):
+        calls.append(position_mm)
+        if len(calls) % 3 == 0:
+            raise DeviceError("motor: write of 2848 to 116 failed (SerialException: gone)")
+        moved(position_mm, duration_s)
+
+    motor.move_to_mm = failing_every_third
+    assert runner.run().completed
+    missed = [(m, f) for k, m, f in sink.events if k == "dropout"]
+    assert len(missed) == len(calls) // 3 == 5
+    assert missed[0] == (
+        "body move missed: motor: write of 2848 to 116 failed (SerialException: gone)",
+        {"device": "motor", "missed": "move"},
+    )
+    assert len(sink.cues) == len(runner.schedule) and speaker.played  # every chime played
 
 
 def test_not_breathing_conditions_leave_the_body_alone():

@@ -2,8 +2,14 @@
 the real dynamixel-sdk and the real driver run against it.
 
 Packets: FF FF FD 00 | id | length (2) | instruction | parameters | CRC-16 (poly 0x8005).
-Supported: PING (0x01), READ (0x02), WRITE (0x03). EEPROM addresses (< 64) refuse writes
-while torque is on, with the Access Error (0x07) a real servo returns.
+Supported: PING (0x01), READ (0x02), WRITE (0x03), REBOOT (0x08). EEPROM addresses (< 64)
+refuse writes while torque is on, with the Access Error (0x07) a real servo returns.
+
+Failures as the bus has them: a status packet lost (the SDK waits its packet timeout and
+returns COMM_RX_TIMEOUT) or corrupted (COMM_RX_CORRUPT); a hardware error (overload,
+overheating...) that sets Hardware Error Status (70), switches the torque off and sets the
+Alert bit (0x80) of every status packet until a reboot; and an adapter pulled out, whose
+reads and writes raise pyserial's SerialException with pyserial's own messages.
 
 Like real X-series firmware: the version sits at address 6; firmware before v42 ignores Drive
 Mode's time-based-profile bit (it reads Profile Velocity as a velocity, and the fake horn then
@@ -16,11 +22,16 @@ from __future__ import annotations
 import struct
 from dataclasses import dataclass, field
 
+import serial
+
 from devices.clock import NS_PER_S, Clock
 
 HEADER = b"\xff\xff\xfd\x00"
-PING, READ, WRITE, STATUS = 0x01, 0x02, 0x03, 0x55
-ACCESS_ERROR, INSTRUCTION_ERROR = 0x07, 0x02
+PING, READ, WRITE, REBOOT, STATUS = 0x01, 0x02, 0x03, 0x08, 0x55
+RESULT_FAIL, ACCESS_ERROR, INSTRUCTION_ERROR = 0x01, 0x07, 0x02
+ALERT = 0x80
+HARDWARE_ERROR_STATUS = 70
+OVERLOAD, OVERHEATING, INPUT_VOLTAGE = 0x20, 0x04, 0x01
 XL430_MODEL = 1060
 
 
@@ -58,6 +69,7 @@ class FakeServo:
     writes: list[tuple[int, int]] = field(default_factory=list)
     firmware: int = 45
     drive_mode_mask: int = 0xFF
+    reboots: int = 0
     _move: tuple[int, int, int, int, int] | None = None  # start ns, from, to, total ms, accel ms
 
     def __post_init__(self) -> None:
@@ -98,8 +110,24 @@ class FakeServo:
                 share = 1 - 0.5 * a * (total_s - t) ** 2
         return round(frm + (to - frm) * share)
 
+    def fail(self, error_bits: int) -> None:
+        """A hardware error: the servo holds where it is, torque off, until rebooted."""
+        self._set4(132, self.present())
+        self._move = None
+        self.table[HARDWARE_ERROR_STATUS] |= error_bits
+        self.table[64] = 0
+
     def handle(self, instruction: int, params: bytes) -> tuple[int, bytes]:
+        error, data = self._handle(instruction, params)
+        return error | (ALERT if self.table[HARDWARE_ERROR_STATUS] else 0), data
+
+    def _handle(self, instruction: int, params: bytes) -> tuple[int, bytes]:
         self.table[6] = self.firmware
+        if instruction == REBOOT:
+            self.reboots += 1
+            self.table[HARDWARE_ERROR_STATUS] = 0
+            self.table[64] = 0
+            return 0, b""
         if instruction == PING:
             return 0, self.table[0:2] + bytes([self.firmware])
         if instruction == READ:
@@ -110,6 +138,8 @@ class FakeServo:
             address, data = struct.unpack("<H", params[:2])[0], params[2:]
             if address < 64 and self.table[64]:
                 return ACCESS_ERROR, b""
+            if address == 64 and data[0] and self.table[HARDWARE_ERROR_STATUS]:
+                return RESULT_FAIL, b""  # no torque until a reboot clears the error
             if address == 116 and len(data) == 4:
                 self._start_move(struct.unpack("<i", data)[0])
             if address == 10:
@@ -130,10 +160,32 @@ class FakeServo:
             self._move = (self.clock.monotonic_ns(), here, goal, 0, 0)
 
 
+@dataclass
+class BusTrouble:
+    """What goes wrong on the wire, set by a test: the next `lose` status packets never come,
+    the next `corrupt` arrive with a bad CRC, and while `unplugged` the adapter is gone."""
+
+    lose: int = 0
+    corrupt: int = 0
+    unplugged: bool = False
+
+
 class FakeDynamixelPort:
     """Stands in for `serial.Serial` as dynamixel-sdk's PortHandler opens it."""
 
-    def __init__(self, servos: dict[int, FakeServo], port: str, baudrate: int, **_kw) -> None:
+    def __init__(
+        self,
+        servos: dict[int, FakeServo],
+        port: str,
+        baudrate: int,
+        trouble: BusTrouble | None = None,
+        **_kw,
+    ) -> None:
+        self.trouble = trouble or BusTrouble()
+        if self.trouble.unplugged:
+            raise serial.SerialException(
+                2, f"could not open port {port}: [Errno 2] No such file or directory: {port!r}"
+            )
         self.servos, self.port, self.baudrate = servos, port, baudrate
         self._rx = bytearray()
         self.packets: list[bytes] = []
@@ -147,6 +199,8 @@ class FakeDynamixelPort:
         self._rx.clear()
 
     def write(self, data) -> int:
+        if self.trouble.unplugged:
+            raise serial.SerialException("write failed: [Errno 5] Input/output error")
         data = bytes(data)
         self.packets.append(data)
         assert data[:4] == HEADER, data
@@ -157,10 +211,24 @@ class FakeDynamixelPort:
         servo = self.servos.get(motor_id)
         if servo is not None and servo.baud == self.baudrate:
             error, params = servo.handle(data[7], unstuff(data[8 : 5 + length]))
-            self._rx += packet(motor_id, STATUS, bytes([error]) + params)
+            self._answer(packet(motor_id, STATUS, bytes([error]) + params))
         return len(data)
 
+    def _answer(self, status: bytes) -> None:
+        if self.trouble.lose:
+            self.trouble.lose -= 1
+        elif self.trouble.corrupt:
+            self.trouble.corrupt -= 1
+            self._rx += status[:-1] + bytes([status[-1] ^ 0xFF])
+        else:
+            self._rx += status
+
     def read(self, n: int = 1) -> bytes:
+        if self.trouble.unplugged:
+            raise serial.SerialException(
+                "device reports readiness to read but returned no data "
+                "(device disconnected or multiple access on port?)"
+            )
         out, self._rx = bytes(self._rx[:n]), self._rx[n:]
         return out
 
