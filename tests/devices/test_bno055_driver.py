@@ -8,7 +8,7 @@ import pytest
 
 from devices.base import DeviceError
 from devices.clock import NS_PER_S, ManualClock
-from devices.imu import Bno055Imu
+from devices.imu import BURST_START, Bno055Imu
 from tests.devices.fakes.bno055 import MODE, Bno055Registers, FakeI2C, FakeUart
 
 STOP = threading.Event()
@@ -78,10 +78,15 @@ def test_the_i2c_bus_speed_is_reported_and_a_reset_sensor_is_set_back_to_ndof(tm
     assert imu.open().model == "BNO055 (I2C at 10 kHz)"
     imu.read(STOP)
     regs.pages[0][MODE] = 0x00  # a brown-out: back in CONFIG mode, all outputs zero
-    for _ in range(24):
-        imu.read(STOP)
+    samples = [imu.read(STOP) for _ in range(24)]
     assert regs.mode == 0x0C
-    assert [n.kind for n in imu.notices.drain()] == ["warning"]
+    assert all(s.value.linear_acceleration[2] > 8 for s in samples)  # no zeros recorded
+    notes = [n.message for n in imu.notices.drain()]
+    assert notes[1:] == [
+        "found in mode 0x00; set back to NDOF",
+        "1 sample(s) dropped: values the BNO055 cannot produce, or fusion outputs that "
+        "disagree (a corrupted byte on the bus?)",
+    ]  # after the warning that 10 kHz is too slow
 
 
 class SlowI2C(FakeI2C):
@@ -105,7 +110,7 @@ def test_a_sample_is_stamped_at_the_midpoint_of_its_own_read():
     original = bus.writeto_then_readfrom
 
     def noting(address, out, in_, **kw):
-        if bytes(out)[0] == 0x14:  # the sample's burst, not the status read
+        if bytes(out)[0] == BURST_START:  # the sample's burst, not the status or gyro read
             starts.append(clock.realtime_ns())
         original(address, out, in_, **kw)
 
@@ -133,7 +138,7 @@ class WireI2C(FakeI2C):
 
 
 def test_on_a_known_bus_speed_the_stamp_is_the_middle_of_the_data_bytes(tmp_path):
-    """At 10 kHz a burst takes 26 ms; the midpoint would be 0.9 ms early (the address goes out
+    """At 10 kHz a burst takes 40 ms; the midpoint would be 0.9 ms early (the address goes out
     first). With the bus speed known, the stamp is when the middle data byte passed."""
     speed = tmp_path / "clock-frequency"
     speed.write_bytes((10_000).to_bytes(4, "big"))

@@ -209,13 +209,13 @@ def test_a_baud_rate_the_sdk_cannot_set_is_refused_in_one_line(servo_bus):
 MOTION = ((0.12, -0.34, 0.9), (0.05, -0.025, 0.015))
 
 
-def test_the_imu_reads_each_sample_in_one_i2c_transaction():
+def test_the_imu_reads_each_sample_in_one_burst_and_its_gyro_once_more():
     bus = FakeI2C(Bno055Registers(lambda: MOTION))
     imu = Bno055Imu(ManualClock(), bus=bus)
     imu.open()
     before = bus.transfers
     samples = [imu.read(STOP) for _ in range(24)]
-    assert bus.transfers - before == 24 + 1  # a burst a sample, the status once a second
+    assert bus.transfers - before == 2 * 24 + 1  # burst and gyro a sample, status once a second
     assert samples[-1].value.linear_acceleration == pytest.approx(MOTION[0], abs=0.005)
     assert samples[-1].value.angular_velocity == pytest.approx(MOTION[1], abs=0.002)
 
@@ -229,7 +229,8 @@ def test_corrupted_bytes_that_raise_nothing_are_dropped_and_counted():
     for s in samples:
         assert s.value.linear_acceleration == pytest.approx(MOTION[0], abs=0.005)
         assert s.value.angular_velocity == pytest.approx(MOTION[1], abs=0.002)
-    assert imu.implausible == bus.corrupted > 5
+    in_lia = [start for start, byte in bus.flips if byte == 0x29]  # the gyro's: read again
+    assert imu.implausible == len(in_lia) > 5
     notices = imu.notices.drain()
     assert {n.kind for n in notices} == {"implausible"}
     assert sum(n.fields["count"] for n in notices) == imu.implausible
