@@ -26,9 +26,11 @@ FORCE_SENSOR = 1
 LATE_AFTER_S = 0.2  # a packet this late is reported
 READ_TIMEOUT_MS = 1000
 RECONNECT_EVERY_S = 2.0
+CLOSE_WITHIN_S = 2.0  # the recorder waits 3 s for a reader; godirect's stop can take 5 s
 PERIOD_NS = PERIOD_MS * 1_000_000
 BEHIND_NS = PERIOD_NS // 5  # a packet this soon after the one before was queued behind it
 HOLD_AT_MOST = 40  # packets of backlog held for a fresh one to time them (2 s)
+HID_QUEUE = 30  # reports hidapi's libusb backend keeps for a reader held up; older are dropped
 CUT_SHORT_RUN = 20  # packets cut short in a row (1 s) that make a dropout
 BLE_REFUSED = (
     "belt: BLE is not supported: godirect 1.1.4 imports bleak.discover, which current bleak no "
@@ -61,6 +63,7 @@ class GoDirectBelt:
         transport: str = "usb",
         device_name: str | None = None,
         library: object | None = None,
+        serial: str | None = None,
     ) -> None:
         if transport == "ble":
             raise DeviceError(BLE_REFUSED)
@@ -68,7 +71,7 @@ class GoDirectBelt:
             raise DeviceError(f"belt: transport must be usb, got {transport!r}")
         self.clock = clock
         self.notices = NoticeBoard()
-        self.transport, self.device_name = transport, device_name
+        self.transport, self.device_name, self.serial = transport, device_name, serial
         self._library = library
         self._godirect = self._device = self._sensor = None
         self._ready: list[tuple[int, float]] = []  # (monotonic stamp ns, value), to hand out
@@ -78,6 +81,10 @@ class GoDirectBelt:
         self._index = 0
         self.missing = self.late = self.reconnects = self.corrupt = 0
         self._cut_run = 0  # packets cut short in a row
+        self._returned_ns = 0  # when the last read returned a packet
+        self._idle = threading.Event()  # set while no read is using the device
+        self._idle.set()
+        self._queue_may_overflow = False  # the reader was away long enough for hidapi to drop
 
     def open(self) -> DeviceInfo:
         from devices.hardware import require
@@ -94,25 +101,52 @@ class GoDirectBelt:
             {"transport": self.transport, "sensor": FORCE_SENSOR, "period_ms": PERIOD_MS},
         )
 
-    def _find(self):
-        if self.device_name is None:
-            return self._godirect.get_device(threshold=-100)
-        for device in self._godirect.list_devices():
-            if str(getattr(device, "name", "")).startswith(self.device_name):
-                return device
-        return None
+    @property
+    def _wanted(self) -> str:
+        if self.serial is not None:
+            return f"with serial number {self.serial}"
+        return f"named {self.device_name}*" if self.device_name is not None else ""
+
+    def _matches(self, device) -> bool:
+        """Over USB godirect knows a device's name and serial number only once it is open
+        (before, `name` is the HID product string), so a device is matched after opening."""
+        if self.serial is not None:
+            return str(getattr(device, "serial_number", "")) == self.serial
+        if self.device_name is not None:
+            return str(getattr(device, "name", "")).startswith(self.device_name)
+        return True
 
     def _connect(self):
         try:
-            device = self._find()
+            found = self._godirect.list_devices()
         except OSError as e:  # hid enumeration on a bus that is changing
             raise DeviceError(f"belt: cannot list USB devices ({e})") from e
-        what = f"Go Direct belt {self.device_name or ''}".strip()
-        if device is None:
+        if not found:
             raise DeviceError(
-                f"belt: no {what} found over USB; plug it in and check the udev rule for USB "
-                "vendor 08f7 (docs/pi-setup.md)"
+                "belt: no Go Direct belt found over USB; plug it in and check the udev rule "
+                "for USB vendor 08f7 (docs/pi-setup.md)"
             )
+        seen, failed = [], None
+        for device in found:
+            try:
+                self._open_device(device)
+            except DeviceError as e:
+                failed = e
+                continue
+            if self._matches(device):
+                self._start_device(device)
+                return device
+            seen.append(str(getattr(device, "serial_number", "") or device))
+            self._device = device
+            self._safe_close()
+        if failed is not None:
+            raise failed
+        raise DeviceError(
+            f"belt: no Go Direct belt {self._wanted} over USB (found {', '.join(seen)}); set "
+            "[belt] serial in the rig profile to the one on the belt's label"
+        )
+
+    def _open_device(self, device) -> None:
         try:
             opened = device.open(auto_start=False)
         except OSError as e:  # hidapi's open_path before udev has applied the permissions
@@ -121,6 +155,8 @@ class GoDirectBelt:
             ) from e
         if not opened:
             raise DeviceError(f"belt: {device} did not open over USB")
+
+    def _start_device(self, device) -> None:
         try:
             sensor = self._start(device)
         except (OSError, struct.error) as e:  # hidapi gone mid-command, or a reply cut short
@@ -133,7 +169,6 @@ class GoDirectBelt:
         self._timing.reset()
         self._index = 0
         self._held = []
-        return device
 
     def _start(self, device):
         """The force sensor, measuring every period; godirect's own calls, which raise OSError
@@ -149,6 +184,13 @@ class GoDirectBelt:
         return sensors[0]
 
     def read(self, stop: threading.Event) -> Sample[BeltReading] | None:
+        self._idle.clear()
+        try:
+            return self._read(stop)
+        finally:
+            self._idle.set()
+
+    def _read(self, stop: threading.Event) -> Sample[BeltReading] | None:
         while not self._ready:
             if stop.is_set():
                 self._flush()  # the last packets: no next one will say more of them
@@ -169,6 +211,8 @@ class GoDirectBelt:
         already waiting (this thread was slow) says nothing of when it was sent."""
         while True:
             asked = self.clock.monotonic_ns()
+            if asked - self._returned_ns >= (HID_QUEUE - 1) * PERIOD_NS:  # away long enough
+                self._queue_may_overflow = True  # for hidapi to have dropped reports
             try:
                 got = self._device.read(timeout=READ_TIMEOUT_MS)
                 why = f"no data for {READ_TIMEOUT_MS} ms"
@@ -188,7 +232,7 @@ class GoDirectBelt:
                     return self.clock.monotonic_ns(), [], False
                 continue
             self._cut_run = 0
-            arrival = self.clock.monotonic_ns()
+            arrival = self._returned_ns = self.clock.monotonic_ns()
             fresh = self.clock.monotonic_ns() - asked >= PERIOD_NS // 2
             values = list(self._sensor.values)
             self._sensor.clear()
@@ -208,19 +252,31 @@ class GoDirectBelt:
         than predicted waits for the next one: if that one comes right behind it (within
         `BEHIND_NS`, so it was queued), the first was only late; if it comes about a period
         later, samples were lost in between. Latency jitter under a period less `BEHIND_NS`
-        (40 ms at 20 Hz) keeps the two apart."""
+        (40 ms at 20 Hz) keeps the two apart.
+        A backlog (packets already waiting when read) is held for the next fresh packet to
+        time it: before the timing is anchored, and after this thread was away long enough
+        for hidapi to have dropped the oldest reports, so that the loss falls before the
+        backlog, where hidapi made it, not after it."""
         if self._suspect is not None:  # queued behind it means it was only late
             self._settle(lost=arrival_ns - self._suspect[0] >= BEHIND_NS)
         if not values:
             return
-        last = self._index + len(values) - 1
-        if not self._timing.anchored and not fresh and len(self._held) < HOLD_AT_MOST:
+        backlog = not self._timing.anchored or self._queue_may_overflow
+        if not fresh and backlog and len(self._held) < HOLD_AT_MOST:
             self._held.append((arrival_ns, values))  # a backlog says nothing of send times
             return
+        if fresh:
+            self._queue_may_overflow = False
+        last = self._next_index + len(values) - 1
         if fresh and self._timing.anchored and self._timing.lag_ns(arrival_ns, last) >= PERIOD_NS:
             self._suspect = (arrival_ns, values)
             return
         self._accept(arrival_ns, values)
+
+    @property
+    def _next_index(self) -> int:
+        """The index the next packet's first value gets: after the backlog held for it."""
+        return self._index + sum(len(vs) for _, vs in self._held)
 
     def _flush(self) -> None:
         """Stamp what is still held or suspect, when no next packet will come to judge it:
@@ -235,13 +291,18 @@ class GoDirectBelt:
     def _settle(self, lost: bool) -> None:
         arrival_ns, values = self._suspect
         self._suspect = None
-        lag_ns = self._timing.lag_ns(arrival_ns, self._index + len(values) - 1)
+        lag_ns = self._timing.lag_ns(arrival_ns, self._next_index + len(values) - 1)
         if lost:
             missed = lag_ns // PERIOD_NS
-            self._index += missed
+            self._index += missed  # before the backlog: hidapi drops a full queue's oldest
             self.missing += missed
+            where = (
+                f"while the reader was held up (hidapi keeps the newest {HID_QUEUE} reports)"
+                if self._held
+                else "in transit"
+            )
             self.notices.post(
-                "missing", f"{missed} samples lost in transit; stamps re-anchored", lost=missed
+                "missing", f"{missed} samples lost {where}; stamps re-anchored", lost=missed
             )
         self._accept(arrival_ns, values)
 
@@ -279,16 +340,36 @@ class GoDirectBelt:
         return False
 
     def _safe_close(self) -> None:
-        if self._device is None:
+        """Stop and close the device, for at most `CLOSE_WITHIN_S`: godirect waits 5 s for
+        each answer a vanished device never sends. What is still blocked then is left to end
+        on its own thread; the handle is released when it does, or with the process."""
+        device, self._device = self._device, None
+        if device is None:
             return
-        for step in (self._device.stop, self._device.close):  # close even if stop fails
-            try:
-                step()
-            except Exception as e:  # a vanished device can fail in many ways while closing
-                self.notices.post("warning", f"closing after a dropout: {e}")
-        self._device = None
+
+        def shut() -> None:
+            for step in (device.stop, device.close):  # close even if stop fails
+                try:
+                    step()
+                except Exception as e:  # a vanished device can fail in many ways
+                    self.notices.post("warning", f"closing: {type(e).__name__}: {e}")
+
+        closing = self.clock.spawn(shut, "belt-close")
+        if not self.clock.join(closing, CLOSE_WITHIN_S):
+            self.notices.post(
+                "warning",
+                f"godirect's stop and close still blocked after {CLOSE_WITHIN_S:g} s; "
+                "left to finish on their own",
+            )
 
     def close(self) -> None:
+        """Wait for a read in progress to leave the device (its timeout bounds it), so that
+        the close cannot race it on the same HID handle, then close."""
+        if not self._idle.is_set():
+            waited = self.clock.monotonic_ns() + READ_TIMEOUT_MS * 1_000_000 * 3 // 2
+            self.clock.sleep_until(waited, self._idle)
+            if not self._idle.is_set():
+                self.notices.post("warning", "a read was still in progress when the belt closed")
         self._safe_close()
         if self._godirect is not None:
             self._godirect.quit()

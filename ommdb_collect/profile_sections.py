@@ -98,7 +98,8 @@ class MotorSection:  # Dynamixel X-series, protocol 2.0
 @dataclass(frozen=True)
 class BeltSection:  # Vernier Go Direct
     transport: str = "usb"
-    name: str | None = None  # the first device whose name starts with this
+    name: str | None = None  # the first device whose name starts with this, once opened
+    serial: str | None = None  # the serial number on the belt's label: picks one of several
 
 
 @dataclass(frozen=True)

@@ -21,7 +21,8 @@ mm_per_tick = 0.0125
 max_travel_mm = 20.0
 [belt]              # Vernier Go Direct
 transport = "usb"   # BLE is refused: see docs/decisions.md
-name = "GDX-RB"     # optional: the first device whose name starts with this
+serial = "0K1012"   # optional: the serial number on the belt's label, when several are plugged in
+name = "GDX-RB"     # optional: the first whose name (as the open device reports it) starts so
 [speaker]           # ALSA aplay
 device = "default"
 ```
@@ -80,7 +81,7 @@ def _motor(clock: Clock, s: MotorSection) -> DynamixelBodyMotor:
 
 
 def _belt(clock: Clock, s: BeltSection) -> GoDirectBelt:
-    return GoDirectBelt(clock, s.transport, s.name)
+    return GoDirectBelt(clock, s.transport, s.name, serial=s.serial)
 
 
 # section: (its typed record, what makes the device from it)

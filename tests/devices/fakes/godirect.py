@@ -14,6 +14,13 @@ indexes raise struct.error from `read()` after their first `cut_short[j]` values
 `_GDX_handle_measurement` does on a packet shorter than its value count says (the values
 unpacked before the cut are already in the sensor's list).
 
+Like hidapi's libusb backend, the device queues at most `queue_limit` (30) reports for a reader
+that is held up, dropping the oldest beyond them (`overflowed` counts them). `stop_blocks_s`
+and `close_blocks_s` make `stop()` and `close()` wait that long before returning False, as
+godirect's `_GDX_write_and_check_response` waits up to 5 s for a device that does not answer.
+Over USB a device is known by its HID product string (`usb_product`) until it is opened; only
+then does godirect read its name and serial number from the device.
+
 `unplug_at = (packet, seconds)` pulls the USB cable as godirect over cython-hidapi sees it:
 `read()` raises OSError("read error"), the device is gone from `list_devices()` until the
 cable is back, and the first `open()` after that raises OSError("open failed"), as hidapi's
@@ -45,8 +52,9 @@ class FakeSensor:
 class FakeGdxRb:
     clock: Clock
     force: callable = lambda i: 5.0 + 0.01 * i
-    name: str = "GDX-RB 0K1012"
-    serial_number: str = "0K1012"
+    device_name: str = "GDX-RB 0K1012"  # what the device reports once opened
+    serial: str = "0K1012"
+    usb_product: str = "GDX-RB"
     batch: int = 1
     drop: set[int] = field(default_factory=set)
     late_s: dict[int, float] = field(default_factory=dict)
@@ -58,6 +66,12 @@ class FakeGdxRb:
     unplug_at: tuple[int, float] | None = None
     start_errors: int = 0
     cut_short: dict[int, int] = field(default_factory=dict)
+    queue_limit: int = 30
+    stop_blocks_s: float = 0.0
+    close_blocks_s: float = 0.0
+    overflowed: int = 0
+    closed_mid_read: int = 0  # closes that came while a read was using the handle
+    _reading: bool = False
     opened: int = 0
     closed: int = 0
     open_failures: int = 0
@@ -68,6 +82,14 @@ class FakeGdxRb:
     _packet: int = 0
     _unplugged_until: int | None = None
     _needs_udev: bool = False
+
+    @property
+    def name(self) -> str:  # read from the device at its first open, kept after a close
+        return self.device_name if self.opened else self.usb_product
+
+    @property
+    def serial_number(self) -> str:
+        return self.serial if self.opened else ""
 
     @property
     def plugged_in(self) -> bool:
@@ -115,6 +137,13 @@ class FakeGdxRb:
         return round(samples * self._period_ns * (1 + self.drift_ppm * 1e-6))
 
     def read(self, timeout: int = 5000) -> bool:
+        self._reading = True
+        try:
+            return self._read(timeout)
+        finally:
+            self._reading = False
+
+    def _read(self, timeout: int) -> bool:
         if not self.plugged_in:
             raise OSError("read error")
         if self.unplug_at is not None and self._packet == self.unplug_at[0]:
@@ -127,12 +156,10 @@ class FakeGdxRb:
                 self.dead_reads -= 1
                 self.clock.sleep_until(self.clock.monotonic_ns() + timeout * 1_000_000)
                 return False
+            self._overflow()
             index = self._packet
             self._packet += 1
-            # a packet leaves once its last value has been measured
-            due = self._start + self._ticks_ns(index * self.batch + self.batch - 1)
-            delay = self.late_s.get(index, 0.0) + self.latency_s(index)
-            self.clock.sleep_until(due + round(delay * NS_PER_S))
+            self.clock.sleep_until(self._arrives_ns(index))  # sent once its last value is in
             if index in self.drop:
                 continue
             first = index * self.batch
@@ -142,10 +169,30 @@ class FakeGdxRb:
                 raise struct.error("unpack requires a buffer of 4 bytes")
             return True
 
+    def _arrives_ns(self, index: int) -> int:
+        due = self._start + self._ticks_ns(index * self.batch + self.batch - 1)
+        return due + round((self.late_s.get(index, 0.0) + self.latency_s(index)) * NS_PER_S)
+
+    def _overflow(self) -> None:
+        """Drop the oldest reports while more than `queue_limit` have arrived unread."""
+        now, arrived = self.clock.monotonic_ns(), self._packet
+        while self._arrives_ns(arrived) <= now:
+            arrived += 1
+        queued = [j for j in range(self._packet, arrived) if j not in self.drop]
+        if len(queued) > self.queue_limit:
+            self.overflowed += len(queued) - self.queue_limit
+            self._packet = queued[-self.queue_limit]
+
     def stop(self) -> bool:
+        if self.stop_blocks_s:
+            self.clock.sleep_until(self.clock.monotonic_ns() + round(self.stop_blocks_s * 1e9))
+            return False
         return True
 
     def close(self) -> None:
+        self.closed_mid_read += self._reading
+        if self.close_blocks_s:  # godirect's disconnect command, unanswered
+            self.clock.sleep_until(self.clock.monotonic_ns() + round(self.close_blocks_s * 1e9))
         self.closed += 1
 
     def __str__(self) -> str:
