@@ -31,8 +31,7 @@ def check_rig(clock: Clock, rig: Rig, seconds: float, max_offset_s: float) -> li
     rows = [_check_clock(rig, max_offset_s)]
     if rig.speaker is not None:
         try:
-            rig.speaker.open()
-            rows.append(CheckRow("speaker", True, "ready"))
+            rows.append(CheckRow("speaker", True, rig.speaker.open()))
         except DeviceError as e:
             rows.append(CheckRow("speaker", False, str(e)))
     results: dict[str, CheckRow] = {}

@@ -15,7 +15,9 @@ class RigSpeaker(Speaker, Protocol):
     name: str
     notices: NoticeBoard
 
-    def open(self) -> None: ...
+    def open(self) -> str:
+        """Ready the speaker; what it did to check, for `collect check`."""
+        ...
 
     def close(self) -> None: ...
 

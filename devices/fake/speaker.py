@@ -27,8 +27,8 @@ class FakeSpeaker:
         self.played: list[Played] = []
         self._lock = threading.Lock()
 
-    def open(self) -> None:
-        pass
+    def open(self) -> str:
+        return "fake speaker (keeps what it is asked to play)"
 
     def play(self, chime) -> None:
         with self._lock:

@@ -110,23 +110,58 @@ def fake_aplay(env: dict, log: Path) -> dict:
     return env
 
 
-def test_aplay_speaker_feeds_the_chime_as_raw_pcm(tmp_path, synced_env, monkeypatch):
+def test_aplay_speaker_plays_silence_at_open_then_feeds_each_chime_as_raw_pcm(
+    tmp_path, synced_env, monkeypatch
+):
     fake_aplay(synced_env, tmp_path / "played")
     monkeypatch.setenv("PATH", synced_env["PATH"])
-    speaker = AplaySpeaker("hw:1,0")
-    speaker.open()
+    speaker = AplaySpeaker("plughw:CARD=Headphones,DEV=0")
+    assert speaker.open() == "played 50 ms of silence on plughw:CARD=Headphones,DEV=0"
+    silence = bytes(2 * 2400)  # 50 ms at 48 kHz, 16-bit: played before open returns
+    pcm = tmp_path / "played.pcm"
+    assert pcm.read_bytes() == silence
     chime = phase_chime(Phase.INHALE)
     speaker.play(chime)
     deadline = time.monotonic() + 5
-    pcm = tmp_path / "played.pcm"
-    while (
-        not pcm.exists() or pcm.stat().st_size < len(chime.pcm16())
-    ) and time.monotonic() < deadline:
+    while pcm.stat().st_size < len(silence) + len(chime.pcm16()) and time.monotonic() < deadline:
         time.sleep(0.02)
-    assert pcm.read_bytes() == chime.pcm16()
-    args = (tmp_path / "played.args").read_text().split()
-    assert args == ["-q", "-D", "hw:1,0", "-t", "raw", "-f", "S16_LE", "-r", "48000", "-c", "1"]
+    assert pcm.read_bytes() == silence + chime.pcm16()
+    args = (tmp_path / "played.args").read_text().splitlines()
+    device = "-q -D plughw:CARD=Headphones,DEV=0 -t raw -f S16_LE -r 48000 -c 1"
+    assert args == [device, device]
     assert speaker.notices.drain() == []
+
+
+def failing_aplay(env: dict) -> dict:
+    """The aplay of a host whose card is gone: alsa-utils' own message, exit 1."""
+    script = Path(env["PATH"].split(os.pathsep)[0]) / "aplay"
+    script.write_text(
+        "#!/bin/sh\ncat > /dev/null\n"
+        "echo 'aplay: main:831: audio open error: No such file or directory' >&2\nexit 1\n"
+    )
+    script.chmod(0o755)
+    return env
+
+
+def test_a_speaker_that_cannot_play_fails_at_open_in_one_line(synced_env, monkeypatch):
+    monkeypatch.setenv("PATH", failing_aplay(synced_env)["PATH"])
+    with pytest.raises(DeviceError) as caught:
+        AplaySpeaker("plughw:CARD=USB").open()
+    assert str(caught.value) == (
+        "speaker: plughw:CARD=USB cannot play (aplay: main:831: audio open error: No such "
+        "file or directory); `aplay -L` lists the cards: set [speaker] device to "
+        "plughw:CARD=<name>"
+    )
+
+
+def test_a_card_named_by_number_is_ready_with_advice(tmp_path, synced_env, monkeypatch):
+    fake_aplay(synced_env, tmp_path / "played")
+    monkeypatch.setenv("PATH", synced_env["PATH"])
+    assert (
+        AplaySpeaker("hw:1,0")
+        .open()
+        .endswith("; name the card (plughw:CARD=<name>): card numbers change with USB")
+    )
 
 
 def test_a_missing_aplay_fails_in_one_line(monkeypatch, tmp_path):
