@@ -59,3 +59,25 @@ def test_the_base_install_records_without_the_labeling_stack(tmp_path):
         "datasets, threadpoolctl missing): pip install 'ommdb-toolkit[label]'"
     ]
     assert not (tmp_path / "out").exists()
+
+
+@pytest.mark.slow
+def test_the_robot_and_label_extras_together_fail_at_install_naming_numpy(tmp_path):
+    """pyarrow 26 needs numpy 2 at import but does not declare it; the robot extra keeps numpy
+    below 2. pip must refuse the pair when installing, not leave an install that cannot
+    import pyarrow. The robot extra alone resolves (the label extra alone is the dev venv's)."""
+    source = tmp_path / "source"
+    skip = shutil.ignore_patterns(".*", "*-data", "*.egg-info", "build", "tests", "docs", "bench")
+    shutil.copytree(REPO, source, ignore=skip)
+
+    def dry_run(extras: str) -> subprocess.CompletedProcess:
+        pip = [sys.executable, "-m", "pip", "install", "--dry-run", "--ignore-installed"]
+        return run([*pip, f"{source}[{extras}]"], tmp_path)
+
+    both = dry_run("robot,label")
+    assert both.returncode != 0
+    assert "ResolutionImpossible" in both.stderr
+    assert 'numpy>=2; extra == "label"' in both.stdout + both.stderr
+    assert 'numpy<2 and >=1.24; extra == "robot"' in both.stdout + both.stderr
+    robot = dry_run("robot")
+    assert robot.returncode == 0, robot.stderr[-2000:]
