@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 import threading
+from collections import Counter
 from dataclasses import dataclass
 
 from devices.base import DeviceError, SensorDevice
@@ -87,7 +88,28 @@ def _check_device(clock: Clock, device: SensorDevice, seconds: float, out: dict)
             device.close()
         except Exception as e:
             out.setdefault(device.name, CheckRow(device.name, False, _reason(e)))
-    out[device.name] = _rate_row(device, info.model, info.serial, stamps, seconds)
+    row = _rate_row(device, info.model, info.serial, stamps, seconds)
+    _add_notices(row, device, len(stamps))
+    out[device.name] = row
+
+
+def _add_notices(row: CheckRow, device: SensorDevice, samples: int) -> None:
+    """What the driver noticed while it was read: counts of retries, samples that failed the
+    IMU's redundancy check, lost packets; warnings and hardware faults in full. A fault
+    fails the check: the operator must see to it before a participant sits down."""
+    counts: Counter[str] = Counter()
+    sentences: list[str] = []
+    board = getattr(device, "notices", None)  # a test's stand-in may have none
+    for notice in board.drain() if board is not None else []:
+        if notice.kind in ("warning", "fault") and notice.message not in sentences:
+            sentences.append(notice.message)
+        counts[notice.kind] += int(notice.fields.get("count", notice.fields.get("lost", 1)))
+    if getattr(device, "implausible", None) is not None:
+        failed = counts.pop("implausible", 0)
+        sentences.insert(0, f"redundancy check: {samples} samples kept, {failed} read again")
+    tally = [f"{n} {kind}" for kind, n in counts.items() if kind not in ("warning", "fault")]
+    row.detail = "; ".join(filter(None, [row.detail, *tally, *sentences]))
+    row.ok = row.ok and "fault" not in counts
 
 
 def _reason(e: Exception) -> str:

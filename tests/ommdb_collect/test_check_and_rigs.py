@@ -1,6 +1,7 @@
 """`collect check`, rig profiles and the real drivers' failures on this machine."""
 
 import os
+import re
 import time
 from pathlib import Path
 
@@ -333,3 +334,47 @@ def test_the_host_that_serves_time_has_no_offset_bound(tmp_path, monkeypatch):
     profile.write_text('serves_time = "yes"\n[belt]\n')
     with pytest.raises(ProfileError, match=r"serves_time = 'yes': want true or false"):
         load_rig(profile, ManualClock())
+
+
+def test_check_reports_the_bus_the_redundancy_check_and_a_servo_fault(monkeypatch):
+    """The real IMU and motor drivers over their fakes: what the operator reads before the
+    participant arrives, and a servo in a hardware error fails the check."""
+    import dynamixel_sdk as sdk
+
+    from devices.clock import ManualClock
+    from devices.imu import Bno055Imu
+    from devices.motor import DynamixelBodyMotor
+    from ommdb_collect.check import check_rig
+    from ommdb_collect.rig import Rig
+    from tests.devices.fakes.bno055 import LIA, Bno055Registers, FakeI2C
+    from tests.devices.fakes.dynamixel import OVERLOAD, FakeDynamixelPort, FakeServo
+
+    clock = ManualClock()
+    bus = FakeI2C(Bno055Registers(lambda: ((0.1, 0.0, 0.2), (0.0, 0.01, 0.0))))
+    bus.corrupt_every, bus.corrupt_bytes = 7, (LIA,)
+    servo = FakeServo(clock)
+    monkeypatch.setattr(
+        sdk.port_handler.serial,
+        "Serial",
+        lambda port, baudrate, **kw: FakeDynamixelPort({1: servo}, port, baudrate, **kw),
+    )
+    motor = DynamixelBodyMotor(clock)
+    original = motor.read
+
+    def overloaded_after_a_second(stop):
+        if clock.monotonic_ns() > 1e9 + started:
+            servo.fail(OVERLOAD)
+        return original(stop)
+
+    motor.read = overloaded_after_a_second
+    started = clock.monotonic_ns()
+    rig = Rig("test", [Bno055Imu(clock, bus=bus), motor], None, None, requires_sync=False)
+    rows = {r.device: r for r in check_rig(clock, rig, 3.0, 1e-3)}
+    imu = rows["imu"]
+    assert imu.ok and imu.model == "BNO055 (I2C)"
+    kept, again = re.fullmatch(
+        r"(\d+) samples; redundancy check: (\d+) samples kept, (\d+) read again", imu.detail
+    ).group(1, 3)
+    assert int(kept) == 73 and int(again) > 3  # 3 s at 24 Hz, both ends; every 7th flipped
+    assert not rows["motor"].ok and rows["motor"].model == "Dynamixel model 1060, firmware v45"
+    assert "hardware error (overload)" in rows["motor"].detail
