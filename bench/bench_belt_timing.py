@@ -27,7 +27,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the fake godirec
 
 from devices.belt import PERIOD_NS, GoDirectBelt
 from devices.clock import ManualClock
-from tests.devices.fakes.godirect import FakeGdxRb, FakeGoDirectLibrary
+from devices.fake.vendor.godirect import FakeGdxRb, FakeGoDirectLibrary
 
 STOP = threading.Event()
 MS = 1_000_000

@@ -36,10 +36,10 @@ import dynamixel_sdk as sdk
 
 from devices.camera import PiCamera
 from devices.clock import SystemClock, realtime_offset_ns
+from devices.fake.vendor.bno055 import Bno055Registers, FakeI2C
+from devices.fake.vendor.dynamixel import FakeDynamixelPort, FakeServo
 from devices.imu import Bno055Imu
 from devices.motor import DynamixelBodyMotor
-from tests.devices.fakes.bno055 import Bno055Registers, FakeI2C
-from tests.devices.fakes.dynamixel import FakeDynamixelPort, FakeServo
 from tests.devices.fakes.picamera2 import FakeCameraSystem
 
 CLOCK = SystemClock()

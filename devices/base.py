@@ -39,22 +39,32 @@ class Notice:
 
 
 class NoticeBoard:
-    """What a driver noticed between reads (dropped frames, a reconnect), for the session log."""
+    """What a driver noticed between reads (dropped frames, a reconnect), for the session log.
+    `tally` counts a notice that can come with every read (a sample dropped, a packet cut
+    short) into one per drain, so the log holds one event a flush, not one a sample."""
 
     def __init__(self) -> None:
         self._items: list[Notice] = []
+        self._tallies: dict[tuple[str, str], int] = {}
         self._lock = threading.Lock()
 
     def post(self, kind: str, message: str, **fields: Any) -> None:
         with self._lock:
             self._items.append(Notice(kind, message, fields))
 
+    def tally(self, kind: str, message: str, count: int = 1) -> None:
+        """Add `count` to a notice posted at the next drain as `message` with {count} filled."""
+        with self._lock:
+            self._tallies[(kind, message)] = self._tallies.get((kind, message), 0) + count
+
     def drain(self) -> list[Notice]:
-        if not self._items:
+        if not self._items and not self._tallies:
             return []
         with self._lock:
             items, self._items = self._items, []
-        return items
+            tallies, self._tallies = self._tallies, {}
+        counted = [Notice(k, m.format(count=n), {"count": n}) for (k, m), n in tallies.items()]
+        return items + counted
 
 
 class SensorDevice(Protocol[T]):

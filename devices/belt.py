@@ -244,7 +244,7 @@ class GoDirectBelt:
         self._sensor.clear()  # what godirect unpacked before the cut: of unknown indices
         self.corrupt += 1
         self._cut_run += 1
-        self.notices.post("corrupt", f"a packet cut short ({e}); counted as lost")
+        self.notices.tally("corrupt", f"{{count}} packet(s) cut short ({e}); counted as lost")
         return self._cut_run < CUT_SHORT_RUN
 
     def _place(self, arrival_ns: int, values: list[float], fresh: bool) -> None:
@@ -332,7 +332,7 @@ class GoDirectBelt:
                 wait = self.clock.monotonic_ns() + round(RECONNECT_EVERY_S * 1e9)
                 if not self.clock.sleep_until(wait, stop):
                     return False
-                self.notices.post("retry", str(e))
+                self.notices.post("retry", str(e).removeprefix(f"{self.name}: "))
                 continue
             self.reconnects += 1
             self.notices.post("reconnect", "reconnected; sample times re-anchored")

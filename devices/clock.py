@@ -104,6 +104,14 @@ class ScaledClock(HostThreads):
     def realtime_ns(self) -> int:
         return self._real_origin + self._elapsed_ns()
 
+    def step_realtime(self, seconds: float) -> None:
+        """Move realtime against monotonic, as a chrony step does (the fake rig's chaos)."""
+        self._real_origin += seconds_to_ns(seconds)
+
+    def join(self, thread: threading.Thread, timeout_s: float | None = None) -> bool:
+        """A timeout in this clock's seconds, like every other wait on it."""
+        return super().join(thread, None if timeout_s is None else timeout_s / self.speed)
+
     def sleep_until(self, monotonic_ns: int, stop: threading.Event | None = None) -> bool:
         return _wait(
             lambda: (monotonic_ns - self.monotonic_ns()) / NS_PER_S / self.speed,

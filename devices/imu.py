@@ -100,7 +100,7 @@ class Bno055Imu:
         self.i2c_speed_file = i2c_speed_file
         self.retried = 0
         self.implausible = 0
-        self._ticker = Ticker(clock, RATE_HZ)
+        self._ticker = Ticker(clock, RATE_HZ, regrid=True)  # no burst after an outage
         self._sensor = None
         self._owned_bus = None  # a serial port this driver opened, closed with it
         self._scales = (0.01, math.radians(1 / 16))
@@ -231,11 +231,11 @@ class Bno055Imu:
     def _report(self, dropped: int) -> None:
         if dropped:
             self.implausible += dropped
-            self.notices.post(
+            self.notices.tally(
                 "implausible",
-                f"{dropped} sample(s) dropped: values the BNO055 cannot produce, or fusion "
+                "{count} sample(s) dropped: values the BNO055 cannot produce, or fusion "
                 "outputs that disagree (a corrupted byte on the bus?)",
-                count=dropped,
+                dropped,
             )
 
     def _burst(self, start: int, length: int) -> bytes:

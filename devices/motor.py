@@ -16,7 +16,9 @@ from __future__ import annotations
 
 import contextlib
 import threading
+from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
 from devices.base import DeviceError, DeviceInfo, NoticeBoard, Sample
 from devices.clock import NS_PER_S, Clock, seconds_to_ns
@@ -151,6 +153,7 @@ class DynamixelBodyMotor:
         calibration: MotorCalibration | None = None,
         rest_move_s: float = 1.5,
         reversed_mounting: bool = False,
+        port_handler: Callable[[str], Any] | None = None,
     ) -> None:
         self.clock = clock
         self.notices = NoticeBoard()
@@ -158,9 +161,10 @@ class DynamixelBodyMotor:
         self.calibration = calibration or MotorCalibration()
         self.rest_move_s = rest_move_s
         self.reversed_mounting = reversed_mounting
+        self._port_handler = port_handler  # the SDK's PortHandler, or the fake rig's subclass
         self.firmware = 0
         self.limits = TICKS_RANGE
-        self._ticker = Ticker(clock, RATE_HZ)
+        self._ticker = Ticker(clock, RATE_HZ, regrid=True)  # no burst after an outage
         self._lock = threading.RLock()  # a lost port is reopened from inside a transfer
         self._port = self._packet = None
         self._port_lost = False
@@ -173,7 +177,7 @@ class DynamixelBodyMotor:
 
         sdk = require("dynamixel_sdk", "motor")
         where = f"{self.port_name} at {self.baud} baud"
-        port = sdk.PortHandler(self.port_name)
+        port = (self._port_handler or sdk.PortHandler)(self.port_name)
         if port.getCFlagBaud(self.baud) == -1:
             raise DeviceError(
                 f"motor: {self.baud} baud is not a rate dynamixel-sdk supports; use one the "

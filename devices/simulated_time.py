@@ -70,6 +70,10 @@ class SimulatedClock:
     def realtime_ns(self) -> int:
         return self._now + self._to_real
 
+    def step_realtime(self, seconds: float) -> None:
+        """Move realtime against monotonic, as a chrony step does."""
+        self._to_real += round(seconds * NS_PER_S)
+
     # -- waiting ------------------------------------------------------------------------------
     def sleep_until(self, monotonic_ns: int, stop: threading.Event | None = None) -> bool:
         """Wait until `monotonic_ns`; False when `stop` was set first."""

@@ -17,6 +17,8 @@ from devices.fake.imu import FakeImu
 from devices.fake.motor import FakeBodyMotor
 from devices.fake.shifted import Shifted
 from devices.fake.speaker import FakeSpeaker
+from devices.hardware import require
+from devices.motor import MotorCalibration
 from devices.simulation.belt_artefacts import BeltArtefacts
 from devices.simulation.departures import STYLES
 from devices.simulation.egomotion import LapMotion
@@ -78,6 +80,14 @@ class FakeSettings:
     faults: ProcessFaults = field(default_factory=ProcessFaults)  # a signal or kill at a time
     scene: str = "light"  # "real-weight": noisy frames near frame_bytes, never the same twice
     frame_bytes: int = FRAME_BYTES
+    drivers: str = "fake"  # "real": the IMU, motor and belt drivers on the vendor fakes
+    failures: tuple[Any, ...] = ()  # chaos.Failure: vendor failures at session times
+    chaos: bool = False  # every kind of failure once, at times drawn from the session seed
+    belt_drift_ppm: float = 0.0  # the belt's clock against the host's (real drivers)
+
+    @property
+    def real_drivers(self) -> bool:
+        return self.drivers == "real" or self.chaos or bool(self.failures)
 
 
 def fake_rig(
@@ -101,14 +111,14 @@ def fake_rig(
     if settings.hard_belt:
         traits = traits.harder(np.random.default_rng(person_seed + 1))
     person = SimulatedParticipant(traits, seed=session_seed)
-    motor = FakeBodyMotor(clock, seed=session_seed + 1)
     lap = LapMotion(session_seed + 2) if condition.placement is Placement.LAP else None
     artefacts = BeltArtefacts(session_seed + 7, lap is not None) if settings.hard_belt else None
+    body = _Body(clock, settings, session_seed)
     world = SimulatedWorld(
         person,
         lap,
-        motor.position_mm_at_realtime,
-        motor.acceleration_mm_s2_at_realtime,
+        body.position_mm,
+        body.acceleration_mm_s2,
         fit,
         origin_ns=clock.realtime_ns(),
         belt_artefacts=artefacts,
@@ -122,22 +132,17 @@ def fake_rig(
         person_visible=settings.participant_in_frame,
     )
     belt_force = world.belt_force_n if settings.belt_worn else (lambda _t: UNWORN_BELT_N)
-    sensors: list[SensorDevice] = [
-        FakeCamera(
-            clock,
-            scene,
-            world.camera_offsets_px,
-            session_seed + 3,
-            buffer_count=round(BUFFER_COUNT * max(1.0, getattr(clock, "speed", 1.0))),
-            interrupt=interrupt,
-            stall_s=settings.camera_stall_s,
-        ),
-        FakeImu(clock, world.imu_motion, session_seed + 4),
-        motor,
-        FakeBelt(
-            clock, belt_force, session_seed + 5, HARD_BELT_NOISE_N if settings.hard_belt else 0.02
-        ),
-    ]
+    camera = FakeCamera(
+        clock,
+        scene,
+        world.camera_offsets_px,
+        session_seed + 3,
+        buffer_count=round(BUFFER_COUNT * max(1.0, getattr(clock, "speed", 1.0))),
+        interrupt=interrupt,
+        stall_s=settings.camera_stall_s,
+    )
+    imu, motor, belt = body.devices(world.imu_motion, belt_force)
+    sensors: list[SensorDevice] = [camera, imu, motor, belt]
     sensors = [
         Shifted(s, round(settings.shift_ms[s.name] * 1e6)) if s.name in settings.shift_ms else s
         for s in sensors
@@ -150,9 +155,11 @@ def fake_rig(
         sensors.append(simulated)
     faults = settings.faults
     on_open = [lambda: arm(clock, faults, interrupt)] if faults.any and interrupt else []
+    on_open += body.failures_on_open()
     return Rig(
         name="fake",
         on_open=on_open,
+        on_close=body.failures_on_close(),
         sensors=sensors,
         speaker=FakeSpeaker(clock),
         body=motor,
@@ -166,5 +173,73 @@ def fake_rig(
             "belt_fit": fit.__dict__,
             "session_seed": session_seed,
             "fake": asdict(settings),
+            "failures": [asdict(f) for f in body.failures],  # the chaos plan's, too
         },
     )
+
+
+class _Body:
+    """The rig's IMU, motor and belt: the fake devices, or (`drivers = "real"`) the real
+    drivers on the vendor fakes, with the failures the settings ask for below them. The
+    servo comes first, since the world feels the body it moves."""
+
+    def __init__(self, clock: Clock, settings: FakeSettings, session_seed: int) -> None:
+        self.clock, self.settings, self.seed = clock, settings, session_seed
+        self.calibration = MotorCalibration()
+        self.stop_failures = threading.Event()
+        self.below = None
+        if settings.real_drivers:
+            require("dynamixel_sdk", "motor")  # the real drivers' libraries, in one line
+            require("adafruit_bno055", "imu")
+            from ommdb_collect import fake_drivers
+
+            self.servo = fake_drivers.servo_for(clock)
+            self.position_mm = fake_drivers.body_position_mm(clock, self.servo, self.calibration)
+            self.acceleration_mm_s2 = fake_drivers.body_acceleration_mm_s2(
+                clock, self.servo, self.calibration
+            )
+        else:
+            self.motor = FakeBodyMotor(clock, self.calibration, seed=session_seed + 1)
+            self.position_mm = self.motor.position_mm_at_realtime
+            self.acceleration_mm_s2 = self.motor.acceleration_mm_s2_at_realtime
+
+    def devices(self, imu_motion, belt_force) -> tuple[SensorDevice, SensorDevice, SensorDevice]:
+        s, seed = self.settings, self.seed
+        if not s.real_drivers:
+            noise = HARD_BELT_NOISE_N if s.hard_belt else 0.02
+            imu = FakeImu(self.clock, imu_motion, seed + 4)
+            return imu, self.motor, FakeBelt(self.clock, belt_force, seed + 5, noise)
+        from ommdb_collect import fake_drivers
+
+        real = fake_drivers.real_drivers(
+            self.clock,
+            self.servo,
+            self.calibration,
+            imu_motion,
+            belt_force,
+            seed + 5,
+            s.belt_drift_ppm,
+        )
+        self.below = real.below
+        return real.imu, real.motor, real.belt
+
+    @property
+    def failures(self) -> list:
+        """What `[fake]` lists, and the chaos plan drawn from the session seed."""
+        planned = list(self.settings.failures)
+        if self.settings.chaos:
+            from ommdb_collect.failures import chaos_plan
+
+            planned += chaos_plan(self.seed + 8)
+        return planned
+
+    def failures_on_open(self) -> list:
+        failures = self.failures
+        if not failures:
+            return []
+        from ommdb_collect.chaos import arm_failures
+
+        return [lambda: arm_failures(self.clock, failures, self.below, self.stop_failures)]
+
+    def failures_on_close(self) -> list:
+        return [self.stop_failures.set] if self.below is not None else []

@@ -10,6 +10,7 @@ from typing import Any, TypeVar
 
 from devices.simulation.departures import STYLES
 from devices.simulation.real_weight import SCENES
+from ommdb_collect.failures import failure_list
 from ommdb_collect.stop_signals import STOPPING_SIGNAL_NAMES
 from protocols.runner import BODY_TRAVEL_MM
 
@@ -160,3 +161,7 @@ class FakeSection:
     kill_at_s: float | None = field(default=None, metadata=rule(0.0, 3600.0))
     scene: str = field(default="light", metadata=rule(choices=SCENES))
     frame_kb: float = field(default=40.0, metadata=rule(5.0, 200.0))
+    drivers: str = field(default="fake", metadata=rule(choices=("fake", "real")))
+    failures: tuple = field(default=(), metadata=rule(check=failure_list))
+    chaos: bool = False
+    belt_drift_ppm: float = field(default=0.0, metadata=rule(-5000.0, 5000.0))

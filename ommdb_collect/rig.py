@@ -38,6 +38,7 @@ class Rig:
     warnings: list[str] = field(default_factory=list)
     description: dict[str, Any] = field(default_factory=dict)
     on_open: list[Callable[[], None]] = field(default_factory=list)  # the fake rig's faults
+    on_close: list[Callable[[], None]] = field(default_factory=list)  # ... and their end
     devices: dict[str, DeviceInfo] = field(default_factory=dict, init=False)
     _open: bool = field(default=False, init=False, repr=False)
 
@@ -74,6 +75,8 @@ class Rig:
         if not self._open:
             return
         self._open = False
+        for ending in self.on_close:
+            ending()
         errors = []
         for d in [*self.sensors, *([self.speaker] if self.speaker else [])]:
             try:

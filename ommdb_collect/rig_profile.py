@@ -130,6 +130,10 @@ def fake_settings(path: Path) -> FakeSettings | None:
         faults=ProcessFaults(s.signal_at_s, s.signal, s.kill_at_s),
         scene=s.scene,
         frame_bytes=round(s.frame_kb * 1000),
+        drivers=s.drivers,
+        failures=s.failures,
+        chaos=s.chaos,
+        belt_drift_ppm=float(s.belt_drift_ppm),
     )
 
 

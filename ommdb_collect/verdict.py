@@ -4,7 +4,7 @@ the chair and a retake costs two minutes.
 
 The checks:
 - every stream has at least 98% of its nominal rate over the recording (`delivering_window`);
-- no stream stalled for more than 1 s;
+- no stream stalled for more than 1 s (every stall, however short, is listed as an outage);
 - the robot made every body move the protocol asked for, and no device reported a hardware
   fault (a servo that switched its torque off);
 - the clock was synchronised;
@@ -26,6 +26,7 @@ from dataclasses import asdict, dataclass, field
 import numpy as np
 
 from ommdb_collect.log.alignment import camera_motion
+from ommdb_collect.log.records import time_ns
 from ommdb_collect.log.session import Session
 from ommdb_collect.log.signals import lagged_correlations, smooth
 from ommdb_collect.log.vocabulary import PHASES
@@ -47,15 +48,17 @@ class Verdict:
     reasons: list[str] = field(default_factory=list)
     measures: dict[str, float] = field(default_factory=dict)
     not_judged: list[str] = field(default_factory=list)  # checks the evidence could not settle
+    outages: list[str] = field(default_factory=list)  # every stream's gaps, however short
 
     @property
     def line(self) -> str:
+        outages = [f"outages: {', '.join(self.outages)}"] if self.outages else []
         if not self.usable:
-            return "retake advised: " + "; ".join(self.reasons)
+            return "retake advised: " + "; ".join([*self.reasons, *outages])
         notes = []
         if "on_cue_share" in self.measures:
             notes.append(f"on the cue for {self.measures['on_cue_share']:.0%} of the session")
-        notes += [f"not judged: {n}" for n in self.not_judged]
+        notes += [f"not judged: {n}" for n in self.not_judged] + outages
         return "usable" + (f" ({'; '.join(notes)})" if notes else "")
 
     def as_dict(self) -> dict:
@@ -86,10 +89,13 @@ def judge(
     verdict = Verdict(True)
     _judge_rates(verdict, session, nominal_hz, window_ns)
     for e in session.events:
-        if e.event.kind == "stall" and e.event.fields.get("duration_s", 0) > STALL_S:
-            verdict.reasons.append(
-                f"{e.event.fields['device']} stalled for {e.event.fields['duration_s']:.1f} s"
-            )
+        if e.event.kind != "stall":
+            continue
+        device, duration_s = e.event.fields["device"], e.event.fields.get("duration_s", 0)
+        began_s = (time_ns(e.event.fields["start"]) - window_ns[0]) / 1e9
+        verdict.outages.append(f"{device} {duration_s:.2f} s at {began_s:.1f} s")
+        if duration_s > STALL_S:
+            verdict.reasons.append(f"{device} stalled for {duration_s:.1f} s")
     _judge_outages(verdict, session)
     if not synchronised:
         verdict.reasons.append("clock not synchronised")

@@ -8,8 +8,8 @@ import pytest
 
 from devices.base import DeviceError
 from devices.clock import NS_PER_S, ManualClock
+from devices.fake.vendor.bno055 import MODE, Bno055Registers, FakeI2C, FakeUart
 from devices.imu import BURST_START, Bno055Imu
-from tests.devices.fakes.bno055 import MODE, Bno055Registers, FakeI2C, FakeUart
 
 STOP = threading.Event()
 MOTION = ((0.12, -0.34, 9.0), (0.5, -0.25, 0.015))

@@ -2,14 +2,14 @@
 real driver: a flipped bit the range check cannot see, UART replies cut short or refused, a
 sensor still booting when it is opened, and a bus too slow for the rate."""
 
+import itertools
 import threading
 
 import pytest
 
 from devices.base import DeviceError
 from devices.clock import ManualClock
-from devices.imu import BURST_START, Bno055Imu
-from tests.devices.fakes.bno055 import (
+from devices.fake.vendor.bno055 import (
     ACC,
     GRV,
     GYRO,
@@ -19,13 +19,14 @@ from tests.devices.fakes.bno055 import (
     FakeI2C,
     FakeUart,
 )
+from devices.imu import BURST_START, Bno055Imu
 
 STOP = threading.Event()
 MOTION = ((0.12, -0.34, 0.9), (0.05, -0.025, 0.015))
 
 
-def opened(bus, **kw) -> Bno055Imu:
-    imu = Bno055Imu(ManualClock(), bus=bus, **kw)
+def opened(bus, clock=None, **kw) -> Bno055Imu:
+    imu = Bno055Imu(clock or ManualClock(), bus=bus, **kw)
     imu.open()
     return imu
 
@@ -126,3 +127,16 @@ def test_the_i2c_gpio_bus_is_recognised_and_named(tmp_path):
     info = imu.open()
     assert info.model == "BNO055 (i2c-gpio, 2 us delay)"
     assert info.details["i2c_gpio_delay_us"] == 2 and info.details["i2c_hz"] is None
+
+
+def test_polls_missed_in_an_outage_are_not_made_up_in_a_burst():
+    """After a second without reads the next poll comes at once and the rest on the 24 Hz
+    grid; catching up would stamp 24 samples within the same instant."""
+    clock = ManualClock()
+    imu = opened(FakeI2C(Bno055Registers(lambda: MOTION)), clock=clock)
+    before = [imu.read(STOP) for _ in range(10)]
+    clock.advance(1.0)
+    after = [imu.read(STOP) for _ in range(5)]
+    gaps_ms = [(b.taken_ns - a.taken_ns) / 1e6 for a, b in itertools.pairwise(after)]
+    assert after[0].taken_ns - before[-1].taken_ns > 900e6
+    assert min(gaps_ms) > 20.0

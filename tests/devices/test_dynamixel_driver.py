@@ -8,8 +8,8 @@ import pytest
 
 from devices.base import DeviceError
 from devices.clock import NS_PER_S, ManualClock
+from devices.fake.vendor.dynamixel import FakeDynamixelPort, FakeServo, crc16
 from devices.motor import DynamixelBodyMotor, MotorCalibration
-from tests.devices.fakes.dynamixel import FakeDynamixelPort, FakeServo, crc16
 
 STOP = threading.Event()
 

@@ -1,6 +1,7 @@
 """The body servo's bus failing as it does on a robot, under the real dynamixel-sdk and the
 real driver: lost and corrupted status packets, a hardware error, an adapter pulled out."""
 
+import itertools
 import threading
 
 import dynamixel_sdk as sdk
@@ -8,8 +9,8 @@ import pytest
 
 from devices.base import DeviceError
 from devices.clock import ManualClock
+from devices.fake.vendor.dynamixel import OVERLOAD, BusTrouble, FakeDynamixelPort, FakeServo
 from devices.motor import DynamixelBodyMotor
-from tests.devices.fakes.dynamixel import OVERLOAD, BusTrouble, FakeDynamixelPort, FakeServo
 
 STOP = threading.Event()
 
@@ -112,3 +113,17 @@ def test_a_pulled_adapter_is_a_dropout_then_the_port_is_reopened(bus):
     assert [n.kind for n in motor.notices.drain()] == ["reconnect"]
     motor.move_to_mm(5.0, 1.0)
     assert servo.get(116, 4) == 2448
+
+
+def test_polls_missed_while_the_adapter_was_out_are_not_made_up_in_a_burst(bus):
+    clock, _servo, trouble = bus
+    motor = opened(clock)
+    [motor.read(STOP) for _ in range(5)]
+    trouble.unplugged = True
+    with pytest.raises(DeviceError):
+        motor.read(STOP)
+    clock.advance(2.0)
+    trouble.unplugged = False
+    after = [motor.read(STOP) for _ in range(5)]
+    gaps_ms = [(b.taken_ns - a.taken_ns) / 1e6 for a, b in itertools.pairwise(after)]
+    assert min(gaps_ms) > 20.0  # on the 21 Hz grid, not 40 polls at one instant

@@ -7,7 +7,7 @@ import pytest
 from devices.base import DeviceError
 from devices.belt import GoDirectBelt
 from devices.clock import ManualClock
-from tests.devices.fakes.godirect import FakeGdxRb, FakeGoDirectLibrary
+from devices.fake.vendor.godirect import FakeGdxRb, FakeGoDirectLibrary
 
 STOP = threading.Event()
 MS = 1_000_000

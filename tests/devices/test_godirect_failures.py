@@ -10,8 +10,8 @@ import pytest
 from devices.base import DeviceError
 from devices.belt import GoDirectBelt
 from devices.clock import NS_PER_S, ManualClock
+from devices.fake.vendor.godirect import FakeGdxRb, FakeGoDirectLibrary
 from devices.simulated_time import SimulatedClock
-from tests.devices.fakes.godirect import FakeGdxRb, FakeGoDirectLibrary
 
 STOP = threading.Event()
 MS = 1_000_000

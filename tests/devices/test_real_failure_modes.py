@@ -17,11 +17,11 @@ from devices.base import DeviceError
 from devices.belt import GoDirectBelt
 from devices.camera import PiCamera
 from devices.clock import ManualClock, ScaledClock
+from devices.fake.vendor.bno055 import Bno055Registers, FakeI2C
+from devices.fake.vendor.dynamixel import FakeDynamixelPort, FakeServo
+from devices.fake.vendor.godirect import FakeGdxRb, FakeGoDirectLibrary
 from devices.imu import Bno055Imu
 from devices.motor import DynamixelBodyMotor
-from tests.devices.fakes.bno055 import Bno055Registers, FakeI2C
-from tests.devices.fakes.dynamixel import FakeDynamixelPort, FakeServo
-from tests.devices.fakes.godirect import FakeGdxRb, FakeGoDirectLibrary
 from tests.devices.fakes.picamera2 import FakeCameraSystem
 
 STOP = threading.Event()
@@ -345,7 +345,7 @@ def test_a_packet_cut_short_is_counted_and_its_sample_lost_not_misplaced():
     assert indices == [*range(10), *range(11, 41)]
     assert [s.taken_ns for s in samples] == [device.true_realtime_ns(0, i) for i in indices]
     assert belt.corrupt == 1 and belt.missing == 1
-    assert [n.kind for n in belt.notices.drain()] == ["corrupt", "missing"]
+    assert [n.kind for n in belt.notices.drain()] == ["missing", "corrupt"]  # tallies last
 
 
 def test_a_run_of_packets_cut_short_is_a_dropout_and_the_belt_reconnects():
@@ -357,8 +357,9 @@ def test_a_run_of_packets_cut_short_is_a_dropout_and_the_belt_reconnects():
     belt.open()
     samples = [belt.read(STOP) for _ in range(20)]
     assert [value_index(s.value.force_n) for s in samples] == [*range(10), *range(10)]
-    kinds = [n.kind for n in belt.notices.drain()]
-    assert kinds == ["corrupt"] * 20 + ["dropout", "reconnect"]
+    notices = belt.notices.drain()
+    assert [n.kind for n in notices] == ["dropout", "reconnect", "corrupt"]  # tallied: one
+    assert notices[-1].fields == {"count": 20} and notices[-1].message.startswith("20 packet(s)")
     assert belt.corrupt == 20 and belt.reconnects == 1
 
 

@@ -342,12 +342,12 @@ def test_check_reports_the_bus_the_redundancy_check_and_a_servo_fault(monkeypatc
     import dynamixel_sdk as sdk
 
     from devices.clock import ManualClock
+    from devices.fake.vendor.bno055 import LIA, Bno055Registers, FakeI2C
+    from devices.fake.vendor.dynamixel import OVERLOAD, FakeDynamixelPort, FakeServo
     from devices.imu import Bno055Imu
     from devices.motor import DynamixelBodyMotor
     from ommdb_collect.check import check_rig
     from ommdb_collect.rig import Rig
-    from tests.devices.fakes.bno055 import LIA, Bno055Registers, FakeI2C
-    from tests.devices.fakes.dynamixel import OVERLOAD, FakeDynamixelPort, FakeServo
 
     clock = ManualClock()
     bus = FakeI2C(Bno055Registers(lambda: ((0.1, 0.0, 0.2), (0.0, 0.01, 0.0))))

@@ -17,6 +17,8 @@ import pytest
 from devices.belt import GoDirectBelt
 from devices.fake.camera import FakeCamera
 from devices.fake.motor import FakeBodyMotor
+from devices.fake.vendor.bno055 import Bno055Registers, FakeI2C
+from devices.fake.vendor.godirect import FakeGdxRb, FakeGoDirectLibrary
 from devices.imu import Bno055Imu
 from devices.simulated_time import SimulatedClock
 from devices.simulation.scene import SyntheticScene
@@ -25,8 +27,6 @@ from ommdb_collect.log.records import EventRecord
 from ommdb_collect.log.writer import SessionLogWriter, durable
 from ommdb_collect.recorder import Recorder
 from tests.conftest import collect, collect_popen, record_fake
-from tests.devices.fakes.bno055 import Bno055Registers, FakeI2C
-from tests.devices.fakes.godirect import FakeGdxRb, FakeGoDirectLibrary
 from tests.ommdb_collect.mcap_read import read_raw
 
 RUN = ("run", "--rig", "fake", "--yes", "--condition", "breathing-lap", "--cadence", "4444")
