@@ -25,6 +25,7 @@ from devices.motor import DynamixelBodyMotor, MotorCalibration
 
 Motion = Callable[[int], tuple[tuple[float, ...], tuple[float, ...]]]
 USB_LATENCY_S = (0.001, 0.004)  # a belt's packets on a quiet USB bus
+IMU_NOISE = (0.015, 0.002)  # m/s^2, rad/s: as the fake IMU's (docs/fake-rig.md)
 
 
 @dataclass
@@ -43,11 +44,6 @@ class RealDrivers:
     motor: DynamixelBodyMotor
     belt: GoDirectBelt
     below: VendorFakes
-
-
-def servo_for(clock: Clock) -> FakeServo:
-    """The servo first: the world feels the body it moves before the drivers exist."""
-    return FakeServo(clock)
 
 
 def body_position_mm(clock: Clock, servo: FakeServo, calibration: MotorCalibration):
@@ -73,7 +69,11 @@ def real_drivers(
     belt_force: Callable[[int], float],
     seed: int,
     belt_drift_ppm: float = 0.0,
+    belt_noise_n: float = 0.02,
 ) -> RealDrivers:
+    """The drivers, and below them the fakes the world feeds: the sensor noise of the fake
+    devices is added where a real sensor would add it, in the register map and the belt."""
+    rng = np.random.default_rng(seed)
     motor_bus = BusTrouble()
     motor = DynamixelBodyMotor(
         clock,
@@ -81,12 +81,25 @@ def real_drivers(
         calibration=calibration,
         port_handler=fake_port_handler({1: servo}, motor_bus),
     )
-    i2c = FakeI2C(Bno055Registers(lambda: imu_motion(clock.realtime_ns())))
-    latency = np.random.default_rng(seed).uniform(*USB_LATENCY_S, 1 << 16)
+
+    def sensed() -> tuple[tuple[float, ...], tuple[float, ...]]:
+        linear, gyro = imu_motion(clock.realtime_ns())
+        return (
+            tuple(rng.normal(linear, IMU_NOISE[0])),
+            tuple(rng.normal(gyro, IMU_NOISE[1])),
+        )
+
+    i2c = FakeI2C(Bno055Registers(sensed, clock=clock))
+    latency = rng.uniform(*USB_LATENCY_S, 1 << 16)
     device = FakeGdxRb(
         clock, latency_s=lambda j: float(latency[j % len(latency)]), drift_ppm=belt_drift_ppm
     )
-    device.force = lambda i: belt_force(device.true_realtime_ns(len(device.starts_ns) - 1, i))
+
+    def force(i: int) -> float:
+        taken = device.true_realtime_ns(len(device.starts_ns) - 1, i)
+        return belt_force(taken) + float(rng.normal(0, belt_noise_n))
+
+    device.force = force
     belt = GoDirectBelt(clock, library=FakeGoDirectLibrary([device]))
     imu = Bno055Imu(clock, bus=i2c)
     return RealDrivers(imu, motor, belt, VendorFakes(servo, motor_bus, i2c, device))

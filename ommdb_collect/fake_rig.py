@@ -26,6 +26,7 @@ from devices.simulation.participant import Instruction, ParticipantTraits, Simul
 from devices.simulation.real_weight import FRAME_BYTES, scene_named
 from devices.simulation.world import BeltFit, SimulatedWorld
 from ommdb_collect.clock_sync import ChronyTracking, SimulatedTracking
+from ommdb_collect.failures import chaos_plan
 from ommdb_collect.fake_faults import ProcessFaults, arm
 from ommdb_collect.rig import Rig
 from protocols.cadence import Phase
@@ -193,7 +194,7 @@ class _Body:
             require("adafruit_bno055", "imu")
             from ommdb_collect import fake_drivers
 
-            self.servo = fake_drivers.servo_for(clock)
+            self.servo = fake_drivers.FakeServo(clock)  # first: the world feels the body
             self.position_mm = fake_drivers.body_position_mm(clock, self.servo, self.calibration)
             self.acceleration_mm_s2 = fake_drivers.body_acceleration_mm_s2(
                 clock, self.servo, self.calibration
@@ -205,8 +206,8 @@ class _Body:
 
     def devices(self, imu_motion, belt_force) -> tuple[SensorDevice, SensorDevice, SensorDevice]:
         s, seed = self.settings, self.seed
+        noise = HARD_BELT_NOISE_N if s.hard_belt else 0.02
         if not s.real_drivers:
-            noise = HARD_BELT_NOISE_N if s.hard_belt else 0.02
             imu = FakeImu(self.clock, imu_motion, seed + 4)
             return imu, self.motor, FakeBelt(self.clock, belt_force, seed + 5, noise)
         from ommdb_collect import fake_drivers
@@ -219,6 +220,7 @@ class _Body:
             belt_force,
             seed + 5,
             s.belt_drift_ppm,
+            noise,
         )
         self.below = real.below
         return real.imu, real.motor, real.belt
@@ -228,8 +230,6 @@ class _Body:
         """What `[fake]` lists, and the chaos plan drawn from the session seed."""
         planned = list(self.settings.failures)
         if self.settings.chaos:
-            from ommdb_collect.failures import chaos_plan
-
             planned += chaos_plan(self.seed + 8)
         return planned
 

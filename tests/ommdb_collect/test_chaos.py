@@ -121,3 +121,54 @@ def test_a_chaos_session_in_simulated_time_finishes_with_every_outage_named(tmp_
 @pytest.mark.parametrize("participant", ["201", "202", "203", "204", "205"])
 def test_chaos_sessions_at_10x_over_5_seeds(tmp_path, participant):
     check_chaos_session(*chaos_session(tmp_path, participant, "10"), host_share=0.02)
+
+
+def test_listed_failures_come_at_their_session_times_and_nothing_else(tmp_path):
+    profile = tmp_path / "two-failures.toml"
+    profile.write_text(
+        'name = "two-failures"\n[fake]\nfailures = [\n'
+        '  { kind = "motor-unplug", at_s = 15, for_s = 2 },\n'
+        '  { kind = "belt-lose", at_s = 20, for_s = 1 },\n]\n'
+    )
+    data = tmp_path / "data"
+    done = collect(
+        *("run", "--rig", str(profile), "--speed", "sim", "--yes", "--duration", "30"),
+        *("--condition", "breathing-table", "--cadence", "4444", "--participant", "101"),
+        *("--data", str(data)),
+    )
+    assert done.returncode == 0, done.stderr
+    path = data / "raw" / "101" / "101_breathing-table_4444.mcap"
+    by_topic, metadata, _ = read_raw(path)
+    failures = json.loads(metadata[-1]["rig_profile"])["failures"]
+    assert [f["kind"] for f in failures] == ["motor-unplug", "belt-lose"]
+    stalls = {
+        e["fields"]["device"]: e["fields"]["duration_s"]
+        for e in events(by_topic["/session/event"])
+        if e["kind"] == "stall"
+    }
+    assert set(stalls) == {"motor", "belt"}
+    assert 2.0 <= stalls["motor"] <= 2.6  # out 2 s, then the next retry and poll
+    assert 1.0 <= stalls["belt"] <= 1.1  # 1 s of packets lost, and one period
+
+
+def test_the_real_drivers_without_failures_give_a_clean_usable_session(tmp_path):
+    """The control: the same rig with nothing brought on has no outage at all, so every
+    outage of a chaos session is one of its failures."""
+    profile = tmp_path / "real-drivers.toml"
+    profile.write_text('name = "real-drivers"\n[fake]\ndrivers = "real"\n')
+    data = tmp_path / "data"
+    done = collect(
+        *("run", "--rig", str(profile), "--speed", "sim", "--yes", "--duration", "30"),
+        *("--condition", "breathing-lap", "--cadence", "4444", "--participant", "103"),
+        *("--data", str(data)),
+    )
+    assert done.returncode == 0, done.stderr
+    assert "verdict: usable" in done.stdout and "outages" not in done.stdout
+    by_topic, metadata, _ = read_raw(data / "raw" / "103" / "103_breathing-lap_4444.mcap")
+    warned = [
+        e
+        for e in events(by_topic["/session/event"])
+        if e["kind"] not in ("countdown", "end", "session-end")
+    ]
+    assert warned == []
+    assert json.loads(metadata[-1]["devices"])["motor"]["model"].startswith("Dynamixel model 1060")

@@ -36,6 +36,23 @@ def test_an_empty_section_takes_the_documented_defaults():
         (FakeSection, {"camera_stall_s": [5, 2]}, "camera_stall_s = [5, 2]: want [from, to]"),
         (FakeSection, {"scene": "heavy"}, "scene = 'heavy': want one of light, real-weight"),
         (FakeSection, {"frame_kb": 1}, "frame_kb = 1: want a number from 5 to 200"),
+        (FakeSection, {"drivers": "mock"}, "drivers = 'mock': want one of fake, real"),
+        (
+            FakeSection,
+            {"failures": [{"kind": "motor-melt", "at_s": 3}]},
+            "failures[0] = {'kind': 'motor-melt', 'at_s': 3}: want a table with kind one of",
+        ),
+        (
+            FakeSection,
+            {"failures": [{"kind": "motor-unplug", "at_s": 3, "count": 2}]},
+            "failures[0]: motor-unplug takes no 'count'",
+        ),
+        (
+            FakeSection,
+            {"failures": [{"kind": "belt-lose", "at_s": "soon"}]},
+            "failures[0]: at_s = 'soon': want a number of seconds or packets",
+        ),
+        (FakeSection, {"belt_drift_ppm": 9000}, "belt_drift_ppm = 9000: want a number from"),
     ],
 )
 def test_a_wrong_value_names_its_key_and_what_it_wants(record, table, message):
