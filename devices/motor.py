@@ -213,7 +213,7 @@ class DynamixelBodyMotor:
             self._port = None
             raise
         return DeviceInfo(
-            f"Dynamixel model {model}, firmware v{self.firmware}",
+            f"Dynamixel model {model}, firmware v{self.firmware}, {self.baud} baud",
             f"id {self.motor_id}",
             {
                 "port": self.port_name,

@@ -39,7 +39,7 @@ def test_open_sets_time_based_position_mode_with_torque_off_first(bus):
     clock, servo, _ports = bus
     motor = DynamixelBodyMotor(clock)
     info = motor.open()
-    assert info.model == "Dynamixel model 1060, firmware v45"
+    assert info.model == "Dynamixel model 1060, firmware v45, 57600 baud"
     assert servo.writes[:4] == [(64, 0), (10, 0x04), (11, 3), (64, 1)]
     assert servo.table[10] & 0x04 and servo.table[64] == 1
 

@@ -376,5 +376,7 @@ def test_check_reports_the_bus_the_redundancy_check_and_a_servo_fault(monkeypatc
         r"(\d+) samples; redundancy check: (\d+) samples kept, (\d+) read again", imu.detail
     ).group(1, 3)
     assert int(kept) == 73 and int(again) > 3  # 3 s at 24 Hz, both ends; every 7th flipped
-    assert not rows["motor"].ok and rows["motor"].model == "Dynamixel model 1060, firmware v45"
+    assert not rows["motor"].ok and rows["motor"].model == (
+        "Dynamixel model 1060, firmware v45, 57600 baud"
+    )
     assert "hardware error (overload)" in rows["motor"].detail
