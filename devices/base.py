@@ -31,6 +31,11 @@ class DeviceError(Exception):
     exit_code = 1
 
 
+class DeviceRefused(DeviceError):
+    """A request the device's settings forbid (a goal past its limits): not a fault of the
+    link, so trying again, or going on without it, cannot help."""
+
+
 @dataclass(frozen=True)
 class Notice:
     kind: str  # e.g. drop, late, dropout, reconnect, resync
@@ -63,7 +68,9 @@ class NoticeBoard:
         with self._lock:
             items, self._items = self._items, []
             tallies, self._tallies = self._tallies, {}
-        counted = [Notice(k, m.format(count=n), {"count": n}) for (k, m), n in tallies.items()]
+        counted = [
+            Notice(k, m.replace("{count}", str(n)), {"count": n}) for (k, m), n in tallies.items()
+        ]
         return items + counted
 
 

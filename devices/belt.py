@@ -84,6 +84,7 @@ class GoDirectBelt:
         self._returned_ns = 0  # when the last read returned a packet
         self._idle = threading.Event()  # set while no read is using the device
         self._idle.set()
+        self._closing = False  # set by close(): a reconnect must not open the belt again
         self._queue_may_overflow = False  # the reader was away long enough for hidapi to drop
 
     def open(self) -> DeviceInfo:
@@ -153,15 +154,20 @@ class GoDirectBelt:
             raise DeviceError(
                 f"belt: {device} did not open ({e}); check the udev rule for 08f7"
             ) from e
-        if not opened:
+        if not opened:  # godirect may have opened the HID handle before a command failed
+            self._device = device
+            self._safe_close()
             raise DeviceError(f"belt: {device} did not open over USB")
 
     def _start_device(self, device) -> None:
+        """Start the opened device; one that fails to start is closed (bounded) again."""
         try:
             sensor = self._start(device)
-        except (OSError, struct.error) as e:  # hidapi gone mid-command, or a reply cut short
+        except (OSError, struct.error, DeviceError) as e:  # hidapi gone, a reply cut short
             self._device = device
             self._safe_close()
+            if isinstance(e, DeviceError):
+                raise
             raise DeviceError(
                 f"belt: {device} failed while starting ({type(e).__name__}: {e})"
             ) from e
@@ -176,10 +182,8 @@ class GoDirectBelt:
         device.enable_sensors([FORCE_SENSOR])
         sensors = device.get_enabled_sensors()
         if not sensors or getattr(sensors[0], "sensor_units", "N") != "N":
-            device.close()
             raise DeviceError(f"belt: {device} has no force sensor in newtons; is it a GDX-RB?")
         if not device.start(period=PERIOD_MS):
-            device.close()
             raise DeviceError(f"belt: {device} refused to start measuring at {PERIOD_MS} ms")
         return sensors[0]
 
@@ -325,7 +329,7 @@ class GoDirectBelt:
     def _reconnect(self, stop: threading.Event, why: str) -> bool:
         self.notices.post("dropout", f"{why}; reconnecting")
         self._safe_close()
-        while not stop.is_set():
+        while not stop.is_set() and not self._closing:
             try:
                 self._connect()
             except DeviceError as e:
@@ -334,6 +338,9 @@ class GoDirectBelt:
                     return False
                 self.notices.post("retry", str(e).removeprefix(f"{self.name}: "))
                 continue
+            if self._closing:  # the session ended while this reconnect was opening it
+                self._safe_close()
+                return False
             self.reconnects += 1
             self.notices.post("reconnect", "reconnected; sample times re-anchored")
             return True
@@ -364,7 +371,9 @@ class GoDirectBelt:
 
     def close(self) -> None:
         """Wait for a read in progress to leave the device (its timeout bounds it), so that
-        the close cannot race it on the same HID handle, then close."""
+        the close cannot race it on the same HID handle, then close. A read that is
+        reconnecting when the wait ends closes whatever it opens itself."""
+        self._closing = True  # a reconnect in progress gives up, and closes what it opened
         if not self._idle.is_set():
             waited = self.clock.monotonic_ns() + READ_TIMEOUT_MS * 1_000_000 * 3 // 2
             self.clock.sleep_until(waited, self._idle)

@@ -261,8 +261,10 @@ class Bno055Imu:
             self.notices.post("warning", f"found in mode {mode:#04x}; set back to NDOF")
 
     def _decode(self, data: bytes) -> ImuReading | None:
+        if not fusion_agrees(data, self._scales[0]):
+            return None  # before the gyro's second read: this burst is read again anyway
         gyro_bytes = self._confirmed_gyro(data[GYRO_AT : GYRO_AT + GYRO_LENGTH])
-        if gyro_bytes is None or not fusion_agrees(data, self._scales[0]):
+        if gyro_bytes is None:
             return None
         linear_scale, gyro_scale = self._scales
         linear = tuple(v * linear_scale for v in struct.unpack_from("<hhh", data, LINEAR_AT))

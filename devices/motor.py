@@ -20,7 +20,7 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
-from devices.base import DeviceError, DeviceInfo, NoticeBoard, Sample
+from devices.base import DeviceError, DeviceInfo, DeviceRefused, NoticeBoard, Sample
 from devices.clock import NS_PER_S, Clock, seconds_to_ns
 from devices.pacing import Ticker
 
@@ -165,7 +165,7 @@ class DynamixelBodyMotor:
         self.firmware = 0
         self.limits = TICKS_RANGE
         self._ticker = Ticker(clock, RATE_HZ, regrid=True)  # no burst after an outage
-        self._lock = threading.RLock()  # a lost port is reopened from inside a transfer
+        self._lock = threading.RLock()  # held across the Alert's status read, a transfer too
         self._port = self._packet = None
         self._port_lost = False
         self._torque_found = 0
@@ -228,14 +228,13 @@ class DynamixelBodyMotor:
     def _clear_old_hardware_error(self) -> None:
         """A hardware error outlives the session that had it: the servo keeps its torque off
         until rebooted. Reboot it once, before anyone relies on the body moving."""
-        status = self._read(HARDWARE_ERROR_STATUS)
+        status = self._read(HARDWARE_ERROR_STATUS, alerts=False)
         if not status:
             return
         what = hardware_error_names(status)
-        with self._lock:
-            result, _error = self._packet.reboot(self._port, self.motor_id)
+        self._transfer("reboot", lambda: self._packet.reboot(self._port, self.motor_id), False)
         self.clock.sleep_until(self.clock.monotonic_ns() + seconds_to_ns(REBOOT_S))
-        if result != 0 or self._read(HARDWARE_ERROR_STATUS):
+        if self._read(HARDWARE_ERROR_STATUS, alerts=False):
             raise DeviceError(
                 f"motor: the servo reports a hardware error ({what}) that a reboot did not "
                 "clear; power it off, check the body moves freely and the supply, then retry"
@@ -270,10 +269,14 @@ class DynamixelBodyMotor:
         self.limits = (low, high)
         self._write(TORQUE_ENABLE, 1)
 
-    def _transfer(self, what: str, call):
-        """One instruction and its status packet, sent again if the status was lost."""
+    def _transfer(self, what: str, call, alerts: bool = True):
+        """One instruction and its status packet, sent again if the status was lost. With
+        `alerts`, an Alert bit in the status reads Hardware Error Status (`_alerted`); the
+        reads of that register, and the reboot that clears it, carry the bit themselves."""
         for attempt in range(1, TRANSFER_ATTEMPTS + 1):
             with self._lock:
+                if self._port is None:
+                    raise DeviceError(f"motor: {what} after the motor was closed")
                 self._reopen_if_lost()
                 try:
                     *value, result, error = call()
@@ -287,7 +290,7 @@ class DynamixelBodyMotor:
             self.notices.post("retry", f"{what}: {self._packet.getTxRxResult(result)}, sent again")
         if result != 0:  # COMM_SUCCESS
             raise DeviceError(f"motor: {what} failed ({self._packet.getTxRxResult(result)})")
-        if error & ALERT:
+        if error & ALERT and alerts:
             self._alerted(what)
         if error & ~ALERT:
             raise DeviceError(f"motor: {what} refused ({self._packet.getRxPacketError(error)})")
@@ -295,9 +298,11 @@ class DynamixelBodyMotor:
 
     def _alerted(self, what: str) -> None:
         """The servo has a hardware error and has switched its torque off: say which, once."""
-        if self.hardware_error or what.startswith(f"read of {HARDWARE_ERROR_STATUS[0]}"):
-            return  # known already, or the read below, which carries the Alert bit too
-        status = self._read(HARDWARE_ERROR_STATUS)
+        with self._lock:  # the poll and a move can both meet the Alert bit: one reads 70
+            if self.hardware_error:
+                return
+            status = self._read(HARDWARE_ERROR_STATUS, alerts=False)
+            self.hardware_error = status
         if status:
             self.notices.post(
                 "fault",
@@ -305,10 +310,11 @@ class DynamixelBodyMotor:
                 "torque off and the body stays still until it is rebooted",
                 hardware_error_status=status,
             )
-        self.hardware_error = status
 
     def _lose_port(self) -> None:
         """pyserial raised inside the SDK, which leaves the port marked busy for good."""
+        if self._port is None:
+            return
         self._port.is_using = False
         self._port_lost = True
         with contextlib.suppress(Exception):  # the port is gone already; reopening will tell
@@ -327,11 +333,11 @@ class DynamixelBodyMotor:
         self._port_lost = False
         self.notices.post("reconnect", f"reopened {where}")
 
-    def _read(self, register: tuple[int, int]) -> int:
+    def _read(self, register: tuple[int, int], alerts: bool = True) -> int:
         address, size = register
         reader = {1: self._packet.read1ByteTxRx, 4: self._packet.read4ByteTxRx}[size]
         value = self._transfer(
-            f"read of {address}", lambda: reader(self._port, self.motor_id, address)
+            f"read of {address}", lambda: reader(self._port, self.motor_id, address), alerts
         )
         return value - (1 << 32) if size == 4 and value >= 1 << 31 else value
 
@@ -348,13 +354,13 @@ class DynamixelBodyMotor:
         goal = self.calibration.ticks(position_mm)
         low, high = self.limits
         if not low <= goal <= high:
-            raise DeviceError(
+            raise DeviceRefused(
                 f"motor: goal {goal} ticks ({position_mm:g} mm) is outside the servo's position "
                 f"limits {low}-{high}; check rest_ticks and mm_per_tick in the rig profile"
             )
         total_ms, accel_ms = profile_times_ms(duration_s)
         if total_ms > MAX_PROFILE_MS:
-            raise DeviceError(
+            raise DeviceRefused(
                 f"motor: a {duration_s:.1f} s move is longer than a time-based profile allows "
                 f"({MAX_PROFILE_MS / 1000:.3f} s)"
             )
@@ -375,12 +381,20 @@ class DynamixelBodyMotor:
         )
 
     def close(self) -> None:
+        """Back to rest, torque as found, port released. With the adapter still out, the body
+        cannot be moved: that is a warning, since the session's log is already whole."""
         if self._port is None:
             return
         try:
             self.move_to_mm(0.0, self.rest_move_s)
             self.clock.sleep_until(self.clock.monotonic_ns() + seconds_to_ns(self.rest_move_s))
             self._write(TORQUE_ENABLE, self._torque_found)
+        except DeviceError as e:
+            if not self._port_lost:
+                raise
+            self.notices.post("warning", f"left where it was: {e}")
         finally:
-            self._port.closePort()
-            self._port = None
+            with self._lock:
+                with contextlib.suppress(Exception):  # a port that is gone is closed already
+                    self._port.closePort()
+                self._port = None

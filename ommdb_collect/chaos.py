@@ -54,7 +54,7 @@ def _actions(
         case "belt-lose":
             return [(f.at_s, lambda: belt.lose(f.for_s))]
         case "belt-blocking-close":
-            return [(0.0, lambda: _block_close(belt))]
+            return [(f.at_s, lambda: _block_close(belt))]
         case "motor-lost-status":
             return [(f.at_s, lambda: setattr(bus, "lose", bus.lose + f.count))]
         case "motor-corrupt-status":

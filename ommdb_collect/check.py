@@ -80,7 +80,9 @@ def _check_device(clock: Clock, device: SensorDevice, seconds: float, out: dict)
                 break
             stamps.append(sample.taken_ns)
     except Exception as e:
-        out[device.name] = CheckRow(device.name, False, _reason(e), info.model, info.serial)
+        row = CheckRow(device.name, False, _reason(e), info.model, info.serial)
+        _add_notices(row, device, len(stamps))  # what it noticed before it failed
+        out[device.name] = row
         return
     finally:
         deadline.cancel()

@@ -17,7 +17,7 @@ KINDS: dict[str, tuple[str, str, tuple[float, float]]] = {
     "belt-start-error": ("belt", "", (0, 0)),  # the next start() raises OSError
     "belt-garble": ("belt", "for_s", (0.3, 1.5)),  # packets cut short: struct.error
     "belt-lose": ("belt", "for_s", (0.3, 1.5)),  # packets lost (or DROPPED: godirect skips)
-    "belt-blocking-close": ("belt", "", (0, 0)),  # stop and close wait 5 s each, at the end
+    "belt-blocking-close": ("belt", "", (0, 0)),  # every stop and close from then: 5 s each
     "motor-lost-status": ("motor", "count", (1, 4)),  # status packets lost in a row
     "motor-corrupt-status": ("motor", "count", (1, 2)),
     "motor-unplug": ("motor", "for_s", (1.0, 3.0)),  # the U2D2 out: SerialException

@@ -12,7 +12,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any, Protocol
 
-from devices.base import DeviceError
+from devices.base import DeviceError, DeviceRefused
 from devices.clock import NS_PER_S, Clock, realtime_offset_ns, seconds_to_ns
 from protocols.cadence import Cadence, Phase
 from protocols.chimes import Chime, ChimeSet, default_chimes
@@ -163,6 +163,8 @@ class ProtocolRunner:
             return
         try:
             self.body.move_to_mm(position_mm, duration_s)
+        except DeviceRefused:
+            raise  # the rig profile is wrong: every move would be missed; say so at once
         except DeviceError as e:
             self.sink.event("dropout", f"body move missed: {e}", device="motor", missed="move")
 

@@ -127,3 +127,30 @@ def test_polls_missed_while_the_adapter_was_out_are_not_made_up_in_a_burst(bus):
     after = [motor.read(STOP) for _ in range(5)]
     gaps_ms = [(b.taken_ns - a.taken_ns) / 1e6 for a, b in itertools.pairwise(after)]
     assert min(gaps_ms) > 20.0  # on the 21 Hz grid, not 40 polls at one instant
+
+
+def test_an_adapter_still_out_when_the_session_ends_is_a_warning_not_a_failed_close(bus):
+    clock, _servo, trouble = bus
+    motor = opened(clock)
+    trouble.unplugged = True
+    with pytest.raises(DeviceError):
+        motor.read(STOP)
+    motor.close()  # the body cannot go to rest: said, and the port released
+    notes = [n.message for n in motor.notices.drain() if n.kind == "warning"]
+    assert len(notes) == 1 and notes[0].startswith("left where it was: motor: cannot reopen")
+    assert motor._port is None
+
+
+def test_an_adapter_pulled_during_the_reboot_at_open_is_one_line(bus, monkeypatch):
+    clock, servo, trouble = bus
+    servo.fail(OVERLOAD)
+    handle = servo._handle
+
+    def pulled_at_reboot(instruction, params):
+        if instruction == 0x08:
+            trouble.unplugged = True
+        return handle(instruction, params)
+
+    monkeypatch.setattr(servo, "_handle", pulled_at_reboot)
+    with pytest.raises(DeviceError, match=r"^motor: (reboot|read of 70) failed"):
+        DynamixelBodyMotor(clock).open()

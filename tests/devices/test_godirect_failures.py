@@ -113,3 +113,37 @@ def test_a_close_waits_for_the_read_in_flight_instead_of_racing_it():
     belt.close()
     assert clock.join(reader, 0.1)
     assert device.closed >= 1 and device.closed_mid_read == 0
+
+
+def test_a_reconnect_still_opening_when_the_session_closes_closes_what_it_opened():
+    """The wanted belt goes quiet; its reconnect opens the other belt first, whose close
+    blocks 2 s, so it is still under way when the session closes. It must not leave the
+    wanted belt open and measuring."""
+    clock = SimulatedClock()
+    other = FakeGdxRb(clock, stop_blocks_s=5.0)
+    wanted = FakeGdxRb(
+        clock, device_name="GDX-RB 0K2077", serial="0K2077", dead_after=20, dead_reads=1
+    )
+    belt = GoDirectBelt(clock, library=FakeGoDirectLibrary([other, wanted]), serial="0K2077")
+    belt.open()
+    stop = threading.Event()
+    reader = clock.spawn(lambda: [None for _ in iter(lambda: belt.read(stop), None)], "reader")
+    clock.sleep_until(clock.monotonic_ns() + round(2.2 * NS_PER_S))
+    stop.set()
+    belt.close()
+    assert clock.join(reader, 10)
+    clock.sleep_until(clock.monotonic_ns() + 10 * NS_PER_S)  # the closes left on their own
+    assert wanted.opened == wanted.closed == 2 and belt._device is None
+
+
+def test_a_tallied_notice_keeps_braces_from_the_error_it_quotes():
+    """A parser's message goes into the tallied text; a brace in it must not break the drain,
+    which runs on the writer thread."""
+    from devices.base import NoticeBoard
+
+    board = NoticeBoard()
+    for _ in range(3):
+        board.tally("corrupt", "{count} packet(s) cut short (bad format {'<f'}); counted as lost")
+    (notice,) = board.drain()
+    assert notice.message == "3 packet(s) cut short (bad format {'<f'}); counted as lost"
+    assert notice.fields == {"count": 3} and board.drain() == []

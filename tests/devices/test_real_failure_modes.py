@@ -225,12 +225,12 @@ def test_corrupted_bytes_that_raise_nothing_are_dropped_and_counted():
     imu = Bno055Imu(ManualClock(), bus=bus)
     imu.open()
     bus.corrupt_every = 5  # the MSB of a byte lost to clock stretching, no error raised
+    bus.corrupt_bytes = (0x29,)  # linear acceleration x's high byte (the gyro's: its own test)
     samples = [imu.read(STOP) for _ in range(50)]
     for s in samples:
         assert s.value.linear_acceleration == pytest.approx(MOTION[0], abs=0.005)
         assert s.value.angular_velocity == pytest.approx(MOTION[1], abs=0.002)
-    in_lia = [start for start, byte in bus.flips if byte == 0x29]  # the gyro's: read again
-    assert imu.implausible == len(in_lia) > 5
+    assert imu.implausible == len(bus.flips) > 5
     notices = imu.notices.drain()
     assert {n.kind for n in notices} == {"implausible"}
     assert sum(n.fields["count"] for n in notices) == imu.implausible

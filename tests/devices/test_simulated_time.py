@@ -166,3 +166,18 @@ def test_an_actor_that_ends_hands_over_to_the_next(waits):
     order.append("main")
     assert clock.join(t)
     assert order == ["short", "main"]
+
+
+def test_a_scaled_clock_waits_for_a_thread_in_its_own_seconds():
+    """At 10x, joining for 1 clock second gives up after 0.1 host seconds; a wait of 2 s
+    for a blocked close must not hold a session 20 s."""
+    from devices.clock import ScaledClock
+
+    clock = ScaledClock(10.0)
+    busy = threading.Event()
+    worker = clock.spawn(lambda: busy.wait(5), "worker")
+    started = time.monotonic()
+    assert not clock.join(worker, 1.0)
+    assert time.monotonic() - started < 0.5
+    busy.set()
+    assert clock.join(worker, 10.0)

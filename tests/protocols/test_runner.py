@@ -2,7 +2,7 @@ import threading
 
 import pytest
 
-from devices.base import DeviceError
+from devices.base import DeviceError, DeviceRefused
 from devices.clock import NS_PER_S, ManualClock
 from devices.fake.motor import FakeBodyMotor
 from devices.fake.speaker import FakeSpeaker
@@ -119,3 +119,20 @@ def test_placement_prompt(condition, words):
     assert all(w in text for w in words)
     if condition.startswith("not"):
         assert "hands" not in text
+
+
+def test_a_move_the_servo_settings_refuse_still_ends_the_session_at_once():
+    """A goal past the position limits is the rig profile's error: every inhale would be
+    missed, so the first one ends the run with the one line that names the setting."""
+    _clock, runner, _speaker, motor, sink = make(cadence="535")
+    moved = motor.move_to_mm
+
+    def refusing_the_top(position_mm, duration_s):
+        if position_mm > 0:
+            raise DeviceRefused("motor: goal 3408 ticks (17 mm) is outside the limits 0-3000")
+        moved(position_mm, duration_s)
+
+    motor.move_to_mm = refusing_the_top
+    with pytest.raises(DeviceRefused, match="outside the limits"):
+        runner.run()
+    assert sink.cues == [] and motor.moves[-1].to_ticks == motor.calibration.ticks(0)  # rest
