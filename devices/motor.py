@@ -176,7 +176,7 @@ class DynamixelBodyMotor:
         from devices.hardware import require
 
         sdk = require("dynamixel_sdk", "motor")
-        where = f"{self.port_name} at {self.baud} baud"
+        where = self.where
         port = (self._port_handler or sdk.PortHandler)(self.port_name)
         if port.getCFlagBaud(self.baud) == -1:
             raise DeviceError(
@@ -291,12 +291,12 @@ class DynamixelBodyMotor:
         if result != 0:  # COMM_SUCCESS
             raise DeviceError(f"motor: {what} failed ({self._packet.getTxRxResult(result)})")
         if error & ALERT and alerts:
-            self._alerted(what)
+            self._alerted()
         if error & ~ALERT:
             raise DeviceError(f"motor: {what} refused ({self._packet.getRxPacketError(error)})")
         return value[0] if value else None
 
-    def _alerted(self, what: str) -> None:
+    def _alerted(self) -> None:
         """The servo has a hardware error and has switched its torque off: say which, once."""
         with self._lock:  # the poll and a move can both meet the Alert bit: one reads 70
             if self.hardware_error:
@@ -320,10 +320,14 @@ class DynamixelBodyMotor:
         with contextlib.suppress(Exception):  # the port is gone already; reopening will tell
             self._port.closePort()
 
+    @property
+    def where(self) -> str:
+        return f"{self.port_name} at {self.baud} baud"
+
     def _reopen_if_lost(self) -> None:
         if not self._port_lost:
             return
-        where = f"{self.port_name} at {self.baud} baud"
+        where = self.where
         try:
             opened = self._port.openPort()
         except Exception as e:  # SerialException while the adapter is still out

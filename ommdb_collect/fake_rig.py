@@ -26,7 +26,7 @@ from devices.simulation.participant import Instruction, ParticipantTraits, Simul
 from devices.simulation.real_weight import FRAME_BYTES, scene_named
 from devices.simulation.world import BeltFit, SimulatedWorld
 from ommdb_collect.clock_sync import ChronyTracking, SimulatedTracking
-from ommdb_collect.failures import chaos_plan
+from ommdb_collect.failures import Failure, chaos_plan
 from ommdb_collect.fake_faults import ProcessFaults, arm
 from ommdb_collect.rig import Rig
 from protocols.cadence import Phase
@@ -82,7 +82,7 @@ class FakeSettings:
     scene: str = "light"  # "real-weight": noisy frames near frame_bytes, never the same twice
     frame_bytes: int = FRAME_BYTES
     drivers: str = "fake"  # "real": the IMU, motor and belt drivers on the vendor fakes
-    failures: tuple[Any, ...] = ()  # chaos.Failure: vendor failures at session times
+    failures: tuple[Failure, ...] = ()  # vendor failures at session times
     chaos: bool = False  # every kind of failure once, at times drawn from the session seed
     belt_drift_ppm: float = 0.0  # the belt's clock against the host's (real drivers)
 
@@ -189,6 +189,10 @@ class _Body:
         self.calibration = MotorCalibration()
         self.stop_failures = threading.Event()
         self.below = None
+        # what `[fake]` lists, and the chaos plan drawn from the session seed
+        self.failures: list[Failure] = list(settings.failures)
+        if settings.chaos:
+            self.failures += chaos_plan(session_seed + 8)
         if settings.real_drivers:
             require("dynamixel_sdk", "motor")  # the real drivers' libraries, in one line
             require("adafruit_bno055", "imu")
@@ -224,14 +228,6 @@ class _Body:
         )
         self.below = real.below
         return real.imu, real.motor, real.belt
-
-    @property
-    def failures(self) -> list:
-        """What `[fake]` lists, and the chaos plan drawn from the session seed."""
-        planned = list(self.settings.failures)
-        if self.settings.chaos:
-            planned += chaos_plan(self.seed + 8)
-        return planned
 
     def failures_on_open(self) -> list:
         failures = self.failures
