@@ -16,7 +16,8 @@ import httpx
 import pytest
 
 REPO = Path(__file__).resolve().parents[2]
-LS_EXE = Path(os.environ.get("OMMDB_LABEL_STUDIO", REPO / ".venv-ls" / "bin" / "label-studio"))
+LS_EXE = REPO / ".venv-ls" / "bin" / "label-studio"
+START_SCRIPT = REPO / "scripts" / "label-studio"  # the demo's and the benchmark's start too
 START_TIMEOUT_S = 240
 
 
@@ -49,24 +50,9 @@ def label_studio(tmp_path_factory) -> Server:
         pytest.fail(f"{LS_EXE} is missing: run scripts/setup (it installs Label Studio)")
     home = tmp_path_factory.mktemp("label-studio")
     port, token, password = free_port(), secrets.token_hex(20), secrets.token_hex(8)
-    env = {
-        **os.environ,
-        "LABEL_STUDIO_BASE_DATA_DIR": str(home / "data"),
-        "XDG_CONFIG_HOME": str(home / "config"),
-        "SENTRY_DSN": "",
-        "LABEL_STUDIO_ENABLE_LEGACY_API_TOKEN": "true",
-        "LABEL_STUDIO_USERNAME": "admin@ommdb.local",
-        "LABEL_STUDIO_PASSWORD": password,
-        "LABEL_STUDIO_USER_TOKEN": token,
-        "LABEL_STUDIO_DISABLE_SIGNUP_WITHOUT_LINK": "true",
-    }
-    log = (home / "server.log").open("w")
+    env = {**os.environ, "LABEL_STUDIO_API_KEY": token, "LABEL_STUDIO_PASSWORD": password}
     proc = subprocess.Popen(
-        [str(LS_EXE), "start", "--internal-host", "127.0.0.1", "--port", str(port), "--no-browser"],
-        env=env,
-        stdout=log,
-        stderr=subprocess.STDOUT,
-        stdin=subprocess.DEVNULL,
+        [str(START_SCRIPT), str(home), str(port)], env=env, stdin=subprocess.DEVNULL
     )
     url = f"http://127.0.0.1:{port}"
     deadline = time.monotonic() + START_TIMEOUT_S
@@ -83,14 +69,13 @@ def label_studio(tmp_path_factory) -> Server:
             pytest.fail(
                 f"Label Studio did not start in {START_TIMEOUT_S} s; see {home / 'server.log'}"
             )
-        time.sleep(1)
+        time.sleep(0.25)
     yield Server(url, token, home, "admin@ommdb.local", password)
     proc.terminate()
     try:
         proc.wait(30)
     except subprocess.TimeoutExpired:
         proc.kill()
-    log.close()
 
 
 def label(*args: str, env: dict | None = None) -> subprocess.CompletedProcess:
