@@ -193,6 +193,19 @@ def evaluate(
     say(f"{saved.fold}: {len(test)} test sessions, {s.frames} frames: macro F1 {s.macro_f1:.3f}")
 
 
+@app.command()
+def export(
+    model: Annotated[Path, typer.Argument(help="a fold's model.pt from `train`")],
+    out: Annotated[Path, typer.Option(help="a new .onnx file")] = Path("model.onnx"),
+) -> None:
+    """Write the fold as ONNX, one frame a call with the LSTM state carried, for the robot."""
+    from ommdb_model.export import export_onnx  # onnx loads only for this command
+
+    saved = load(model)
+    export_onnx(saved, out)
+    say(f"{out}: {saved.fold} of {saved.release}, one frame a call; scaling and flow inside")
+
+
 def _opencv_version() -> str:
     import cv2
 

@@ -8,7 +8,8 @@ from __future__ import annotations
 import torch
 from torch import nn
 
-CLASSES = 3  # inhale, hold, exhale
+CLASS_NAMES = ("inhale", "hold", "exhale")  # the output's order
+CLASSES = len(CLASS_NAMES)
 FLOW_FEATURES = 50
 IMU_EXPANSION = 10
 IMU_FEATURES = 10
@@ -70,7 +71,7 @@ class BreathingPhaseNet(nn.Module):
         state: State | None = None,
     ) -> tuple[torch.Tensor, State]:
         batch, time = flow.shape[:2]
-        seen = self.cnn(flow.flatten(0, 1)).view(batch, time, FLOW_FEATURES)
+        seen = self.cnn(flow.flatten(0, 1)).view(batch, time, -1)
         joined = torch.cat([seen, self.imu(imu), motor.unsqueeze(-1)], dim=-1)
         out, state = self.lstm(joined, state)
         return self.head(out), state

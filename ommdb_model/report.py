@@ -15,9 +15,8 @@ import matplotlib.pyplot as plt
 import numpy as np
 
 from ommdb_model.evaluation import Scores
+from ommdb_model.network import CLASS_NAMES as NAMES
 from ommdb_model.release_data import SessionRows
-
-NAMES = ("inhale", "hold", "exhale")
 
 
 @dataclass(frozen=True)

@@ -1,0 +1,123 @@
+"""The exported model computes what the PyTorch one does: TorchScript on whole sequences, and
+ONNX one frame a call with the state carried, run by onnxruntime (an independent runtime)
+against the network run over the whole session at once."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+torch = pytest.importorskip("torch", reason="the model extra: pip install -e '.[model]'")
+ort = pytest.importorskip("onnxruntime", reason="the dev extra: pip install -e '.[dev]'")
+
+from ommdb_model.export import read_metadata  # noqa: E402
+from ommdb_model.features import Scaling  # noqa: E402
+from ommdb_model.model_file import SavedModel, save  # noqa: E402
+from ommdb_model.network import HIDDEN, BreathingPhaseNet  # noqa: E402
+
+FLOW_SHAPE = (9, 16)  # 160 x 90 frames on 10 x 10 blocks
+FRAMES = 60
+
+
+def model(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "ommdb_model", *args], capture_output=True, text=True, timeout=300
+    )
+
+
+def trained_looking_net(seed: int = 3) -> BreathingPhaseNet:
+    """Random weights, made larger than at init so the LSTM's state matters from frame to
+    frame (a net at init outputs nearly the same scores everywhere)."""
+    torch.manual_seed(seed)
+    net = BreathingPhaseNet(FLOW_SHAPE)
+    with torch.no_grad():
+        for p in net.parameters():
+            p.mul_(3.0)
+    return net.eval()
+
+
+def session(seed: int = 4) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
+    g = torch.Generator().manual_seed(seed)
+    return (
+        torch.randn(1, FRAMES, 2, *FLOW_SHAPE, generator=g),
+        torch.randn(1, FRAMES, 6, generator=g),
+        torch.rand(1, FRAMES, generator=g),
+    )
+
+
+@pytest.fixture(scope="module")
+def exported(tmp_path_factory):
+    folder = tmp_path_factory.mktemp("export")
+    scaling = Scaling(0.25, 1.5, np.arange(6, dtype=np.float32), np.ones(6, np.float32), 2.0, 9.0)
+    saved = SavedModel(trained_looking_net(), scaling, "ommdb-0.1.0", "participant fold 0", [])
+    save(folder / "model.pt", saved)
+    done = model("export", str(folder / "model.pt"), "--out", str(folder / "model.onnx"))
+    assert done.returncode == 0, done.stderr
+    return saved, folder / "model.onnx", done
+
+
+def test_onnx_one_frame_a_call_matches_the_network_over_the_session(exported):
+    saved, path, _ = exported
+    flow, imu, motor = session()
+    with torch.no_grad():
+        expected, (h_end, c_end) = saved.net(flow, imu, motor)
+    runtime = ort.InferenceSession(str(path), providers=["CPUExecutionProvider"])
+    h = c = np.zeros((1, 1, HIDDEN), np.float32)
+    got = []
+    for i in range(FRAMES):
+        frame = {"flow": flow[:, i : i + 1], "imu": imu[:, i : i + 1], "motor": motor[:, i : i + 1]}
+        logits, h, c = runtime.run(
+            None, {**{k: v.numpy() for k, v in frame.items()}, "h": h, "c": c}
+        )
+        got.append(logits[0, 0])
+    expected = expected[0].numpy()
+    assert np.abs(np.array(got) - expected).max() < 1e-5
+    assert np.abs(h - h_end.numpy()).max() < 1e-5
+    # the cell state is unbounded (tens here), so its float32 rounding is relative
+    np.testing.assert_allclose(c, c_end.numpy(), rtol=1e-5, atol=1e-5)
+    classes = expected.argmax(axis=1)
+    assert len(set(classes)) > 1  # the check is of outputs that move, not one constant
+    assert (np.array(got).argmax(axis=1) == classes).all()
+
+
+def test_the_file_carries_the_scaling_the_flow_settings_and_the_class_order(exported):
+    saved, path, done = exported
+    meta = read_metadata(path)
+    assert json.loads(meta["scaling"]) == saved.scaling.to_dict()
+    assert json.loads(meta["classes"]) == ["inhale", "hold", "exhale"]
+    assert json.loads(meta["flow_shape"]) == list(FLOW_SHAPE)
+    assert json.loads(meta["flow_farneback"])["winsize"] == 9
+    assert (meta["release"], meta["fold"]) == ("ommdb-0.1.0", "participant fold 0")
+    assert done.stdout.strip().startswith(f"{path}: participant fold 0 of ommdb-0.1.0")
+
+
+def test_torchscript_compiles_and_gives_the_same_outputs_with_a_carried_state():
+    net = trained_looking_net()
+    scripted = torch.jit.script(net)
+    flow, imu, motor = session()
+    with torch.no_grad():
+        first, state = net(flow[:, :30], imu[:, :30], motor[:, :30])
+        second, _ = net(flow[:, 30:], imu[:, 30:], motor[:, 30:], state)
+        s_first, s_state = scripted(flow[:, :30], imu[:, :30], motor[:, :30], None)
+        s_second, _ = scripted(flow[:, 30:], imu[:, 30:], motor[:, 30:], s_state)
+    assert torch.allclose(first, s_first, atol=1e-6) and torch.allclose(second, s_second, atol=1e-6)
+
+
+def test_an_existing_out_is_never_overwritten_and_a_bad_model_is_named(exported, tmp_path):
+    _, path, _ = exported
+    target = tmp_path / "taken.onnx"
+    target.write_bytes(b"keep")
+    done = model("export", str(path.with_name("model.pt")), "--out", str(target))
+    assert done.returncode == 2
+    assert done.stderr.strip() == (
+        f"error: --out {target}: exists; give a new file (an export never overwrites)"
+    )
+    assert target.read_bytes() == b"keep"
+    done = model("export", str(path), "--out", str(tmp_path / "new.onnx"))
+    assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1
+    assert "not a model saved by `python -m ommdb_model train`" in done.stderr
+    assert not (tmp_path / "new.onnx").exists()
