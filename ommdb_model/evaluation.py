@@ -9,6 +9,7 @@ from dataclasses import dataclass
 import numpy as np
 import torch
 
+from ommdb_estimate.features import Scaling
 from ommdb_label.baselines import (
     RELEASE_LAGS,
     RELEASE_ROW_S,
@@ -18,7 +19,7 @@ from ommdb_label.baselines import (
     naive,
     shifted,
 )
-from ommdb_model.features import CUE_TO_THREE, IGNORED, Inputs, Scaling
+from ommdb_model.features import CUE_TO_THREE, IGNORED, Inputs, scaled
 from ommdb_model.network import CLASSES, BreathingPhaseNet
 
 CHUNK = 100  # frames per step through the session; the state carries between steps
@@ -26,7 +27,7 @@ CHUNK = 100  # frames per step through the session; the state carries between st
 
 def session_logits(net: BreathingPhaseNet, scaling: Scaling, session: Inputs) -> np.ndarray:
     """(n, 3): the network's output at every frame, run from the session's start."""
-    s = scaling.apply(session)
+    s = scaled(scaling, session)
     flow, imu, motor = (torch.from_numpy(a)[None] for a in (s.flow, s.imu, s.motor))
     state, out = None, []
     with torch.no_grad():

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import json
 import logging
+import os
 import warnings
 from pathlib import Path
 
@@ -15,7 +16,7 @@ import onnx
 import torch
 from torch import nn
 
-from ommdb_model import flow
+from ommdb_estimate import features
 from ommdb_model.errors import ModelInputError
 from ommdb_model.model_file import SavedModel
 from ommdb_model.network import CLASS_NAMES, HIDDEN, BreathingPhaseNet
@@ -61,18 +62,24 @@ def metadata(model: SavedModel) -> dict[str, str]:
         "classes": json.dumps(list(CLASS_NAMES)),
         "scaling": json.dumps(model.scaling.to_dict()),
         "flow_shape": json.dumps(list(model.net.flow_shape)),
-        "flow_block": str(flow.BLOCK),
-        "flow_decode": "cv2.IMREAD_REDUCED_GRAYSCALE_4",
-        "flow_farneback": json.dumps(flow.FARNEBACK),
-        "flow_settings_tag": flow.SETTINGS_TAG,
+        "flow_block": str(features.BLOCK),
+        "flow_decode": features.DECODE_NAME,
+        "flow_farneback": json.dumps(features.FARNEBACK),
+        "flow_settings_tag": features.SETTINGS_TAG,
         "release": model.release,
         "fold": model.fold,
     }
 
 
+def _taken(out: Path) -> ModelInputError:
+    return ModelInputError(f"--out {out}: exists; give a new file (an export never overwrites)")
+
+
 def export_onnx(model: SavedModel, out: Path) -> None:
     if out.exists():
-        raise ModelInputError(f"--out {out}: exists; give a new file (an export never overwrites)")
+        raise _taken(out)
+    if not out.parent.is_dir():
+        raise ModelInputError(f"--out {out}: {out.parent} is not a folder; make it first")
     step = FrameStep(model.net.eval())
     # the exporter's own notices (deprecations; "torchvision is not installed") are not ours
     logging.getLogger("torch.onnx").setLevel(logging.ERROR)
@@ -90,9 +97,18 @@ def export_onnx(model: SavedModel, out: Path) -> None:
     for key, value in metadata(model).items():
         entry = proto.metadata_props.add()
         entry.key, entry.value = METADATA_PREFIX + key, value
-    partial = out.with_name(out.name + ".partial")
-    onnx.save(proto, partial)
-    partial.rename(out)
+    partial = out.with_name(f".{out.name}.{os.getpid()}.partial")
+    try:
+        onnx.save(proto, partial)
+        os.link(partial, out)  # fails if `out` appeared meanwhile: nothing is overwritten
+    except FileExistsError:
+        raise _taken(out) from None
+    except OSError as e:
+        raise ModelInputError(
+            f"--out {out}: cannot write ({e.strerror}); give a writable folder"
+        ) from None
+    finally:
+        partial.unlink(missing_ok=True)
 
 
 def read_metadata(path: Path) -> dict[str, str]:

@@ -9,8 +9,8 @@ from pathlib import Path
 
 import torch
 
+from ommdb_estimate.features import Scaling
 from ommdb_model.errors import ModelInputError
-from ommdb_model.features import Scaling
 from ommdb_model.network import BreathingPhaseNet
 
 

@@ -16,7 +16,8 @@ import numpy as np
 import torch
 from torch import nn
 
-from ommdb_model.features import IGNORED, Inputs, Scaling
+from ommdb_estimate.features import Scaling
+from ommdb_model.features import IGNORED, Inputs, fit_scaling, scaled
 from ommdb_model.network import BreathingPhaseNet
 from ommdb_model.windows import Packed
 
@@ -61,9 +62,9 @@ def fit(
 ) -> Trained:
     torch.manual_seed(settings.seed)
     rng = np.random.default_rng(settings.seed)
-    scaling = Scaling.fit(train)
-    train_data = Packed.of([scaling.apply(s) for s in train])
-    validation_data = Packed.of([scaling.apply(s) for s in validation])
+    scaling = fit_scaling(train)
+    train_data = Packed.of([scaled(scaling, s) for s in train])
+    validation_data = Packed.of([scaled(scaling, s) for s in validation])
     net = BreathingPhaseNet(tuple(train[0].flow.shape[2:]))
     optimiser = torch.optim.AdamW(
         net.parameters(), lr=settings.learning_rate, weight_decay=settings.weight_decay

@@ -4,10 +4,12 @@ of every module, lazy ones inside functions included, is checked against the rul
 from __future__ import annotations
 
 import ast
+import subprocess
+import sys
 from pathlib import Path
 
 REPO = Path(__file__).resolve().parents[1]
-OURS = ("devices", "protocols", "ommdb_collect", "ommdb_label", "ommdb_model")
+OURS = ("devices", "protocols", "ommdb_collect", "ommdb_label", "ommdb_model", "ommdb_estimate")
 
 
 def _inside(name: str, package: str) -> bool:
@@ -38,8 +40,10 @@ def allowed(importer: str, imported: str) -> bool:
             or _inside(imported, "ommdb_collect.log")
             or imported == "ommdb_collect.console"
         )
+    if _inside(importer, "ommdb_estimate"):  # the robot runs it: nothing else of ours
+        return _inside(imported, "ommdb_estimate")
     if _inside(importer, "ommdb_model"):  # reads a release's files, not the toolkit's code
-        return _inside(imported, "ommdb_model") or imported in (
+        return any(_inside(imported, p) for p in ("ommdb_model", "ommdb_estimate")) or imported in (
             "ommdb_label.baselines",  # the guesses that read no person, computed one way
             "ommdb_collect.console",  # the command lines' one-line errors
         )
@@ -88,6 +92,20 @@ def violations(root: Path) -> list[str]:
 
 def test_every_import_points_the_right_way():
     assert violations(REPO) == []
+
+
+def test_the_estimator_brings_no_torch():
+    """The robot installs the `estimate` extra, without PyTorch (DESIGN.md 2)."""
+    probe = (
+        "import sys, ommdb_estimate.step, ommdb_estimate.features; print('torch' in sys.modules)"
+    )
+    done = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, cwd=REPO)
+    assert done.stdout.strip() == "False", done.stderr
+    for path in sorted((REPO / "ommdb_estimate").rglob("*.py")):
+        for node in ast.walk(ast.parse(path.read_text())):
+            names = [a.name for a in node.names] if isinstance(node, ast.Import) else []
+            names += [node.module or ""] if isinstance(node, ast.ImportFrom) else []
+            assert not any(n.split(".")[0] == "torch" for n in names), path
 
 
 def test_a_planted_back_edge_is_found(tmp_path):

@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 
 torch = pytest.importorskip("torch", reason="the model extra: pip install -e '.[model]'")
-ort = pytest.importorskip("onnxruntime", reason="the dev extra: pip install -e '.[dev]'")
 
+from ommdb_estimate import features  # noqa: E402
 from ommdb_model.export import read_metadata  # noqa: E402
 from ommdb_model.features import Scaling  # noqa: E402
 from ommdb_model.model_file import SavedModel, save  # noqa: E402
@@ -61,6 +61,9 @@ def exported(tmp_path_factory):
 
 
 def test_onnx_one_frame_a_call_matches_the_network_over_the_session(exported):
+    ort = pytest.importorskip(
+        "onnxruntime", reason="the estimate extra: pip install -e '.[estimate]'"
+    )
     saved, path, _ = exported
     flow, imu, motor = session()
     with torch.no_grad():
@@ -91,6 +94,8 @@ def test_the_file_carries_the_scaling_the_flow_settings_and_the_class_order(expo
     assert json.loads(meta["classes"]) == ["inhale", "hold", "exhale"]
     assert json.loads(meta["flow_shape"]) == list(FLOW_SHAPE)
     assert json.loads(meta["flow_farneback"])["winsize"] == 9
+    assert int(meta["flow_block"]) == 10 and meta["flow_decode"] == "IMREAD_REDUCED_GRAYSCALE_4"
+    assert meta["flow_settings_tag"] == features.SETTINGS_TAG
     assert (meta["release"], meta["fold"]) == ("ommdb-0.1.0", "participant fold 0")
     assert done.stdout.strip().startswith(f"{path}: participant fold 0 of ommdb-0.1.0")
 
@@ -121,3 +126,10 @@ def test_an_existing_out_is_never_overwritten_and_a_bad_model_is_named(exported,
     assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1
     assert "not a model saved by `python -m ommdb_model train`" in done.stderr
     assert not (tmp_path / "new.onnx").exists()
+    nowhere = tmp_path / "no" / "m.onnx"
+    done = model("export", str(path.with_name("model.pt")), "--out", str(nowhere))
+    assert done.returncode == 2
+    assert done.stderr.strip() == (
+        f"error: --out {nowhere}: {nowhere.parent} is not a folder; make it first"
+    )
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["taken.onnx"]  # no partial left

@@ -15,9 +15,9 @@ from sklearn.metrics import confusion_matrix, f1_score
 torch = pytest.importorskip("torch", reason="the model extra: pip install -e '.[model]'")
 cv2 = pytest.importorskip("cv2", reason="the model extra: pip install -e '.[model]'")
 
+from ommdb_estimate.features import Scaling, session_flow  # noqa: E402
 from ommdb_model.evaluation import scores, session_logits  # noqa: E402
-from ommdb_model.features import IGNORED, Inputs, Scaling  # noqa: E402
-from ommdb_model.flow import session_flow  # noqa: E402
+from ommdb_model.features import IGNORED, Inputs, fit_scaling, scaled  # noqa: E402
 from ommdb_model.network import BreathingPhaseNet  # noqa: E402
 from ommdb_model.training import TrainingSettings, fit  # noqa: E402
 from ommdb_model.windows import Packed  # noqa: E402
@@ -158,12 +158,12 @@ def test_windows_are_a_second_every_half_second_within_a_session():
 def test_scaling_comes_from_the_training_sessions_alone():
     train, test = inputs(50, 1), inputs(50, 2)
     test = Inputs(test.session, test.flow * 10 + 5, test.imu, test.motor * 3, test.labels)
-    scaling = Scaling.fit([train])
-    scaled = scaling.apply(test)
-    assert abs(scaled.flow.mean()) > 2  # the test session's own statistics were not used
-    assert scaling.apply(train).imu.std(axis=0) == pytest.approx(np.ones(6), abs=1e-5)
+    scaling = fit_scaling([train])
+    test_scaled = scaled(scaling, test)
+    assert abs(test_scaled.flow.mean()) > 2  # the test session's own statistics were not used
+    assert scaled(scaling, train).imu.std(axis=0) == pytest.approx(np.ones(6), abs=1e-5)
     again = Scaling.from_dict(json.loads(json.dumps(scaling.to_dict())))
-    assert (again.apply(test).motor == scaled.motor).all()
+    assert (scaled(again, test).motor == test_scaled.motor).all()
     trained = fit([train], [test], TrainingSettings(max_epochs=1))
     assert trained.scaling.flow_mean == scaling.flow_mean  # not the validation session's
     assert (trained.scaling.imu_std == scaling.imu_std).all()
@@ -174,9 +174,9 @@ def test_the_state_carries_across_a_whole_session():
     torch.manual_seed(0)
     net = BreathingPhaseNet((8, 12)).eval()
     session = inputs(250, 4)
-    scaling = Scaling.fit([session])
+    scaling = fit_scaling([session])
     chunked = session_logits(net, scaling, session)
-    s = scaling.apply(session)
+    s = scaled(scaling, session)
     with torch.no_grad():
         logits, _ = net(*(torch.from_numpy(a)[None] for a in (s.flow, s.imu, s.motor)))
     assert chunked == pytest.approx(logits[0].numpy(), abs=1e-5)
@@ -239,3 +239,40 @@ def test_cue_and_lag_is_fitted_on_the_training_sessions_alone():
     blind = person_blind([session(5)], [session(5, "breathing-lap")])
     assert 0 <= blind["motor_slope"] <= 1  # a random body: scored, where the body breathes
     assert np.isnan(person_blind([session(5)], [test])["motor_slope"])
+
+
+def test_a_session_replayed_through_the_exported_model_matches_the_offline_evaluation(
+    run, release, tmp_path
+):
+    """The robot's path (ommdb_estimate: JPEG by JPEG, one ONNX call a frame, with the state
+    carried) against `evaluate`'s (the release's flow, the network over the session)."""
+    pytest.importorskip("onnxruntime", reason="the estimate extra: pip install -e '.[estimate]'")
+    from ommdb_estimate.step import PhaseEstimator, softmax
+    from ommdb_model.features import raw_inputs
+    from ommdb_model.model_file import load
+    from ommdb_model.release_data import Release
+
+    out, _, _ = run
+    onnx_file = tmp_path / "fold-0.onnx"
+    done = model("export", str(out / "fold-0" / "model.pt"), "--out", str(onnx_file))
+    assert done.returncode == 0, done.stderr
+    saved = load(out / "fold-0" / "model.pt")
+    the_release = Release.open(release)
+    estimator = PhaseEstimator(onnx_file)
+    frames_compared = 0
+    for entry in [s for s in the_release.sessions if s["session"] in saved.test_sessions]:
+        rows, frames = the_release.rows(entry), the_release.frames(entry)
+        offline = softmax(
+            session_logits(saved.net, saved.scaling, raw_inputs(rows, session_flow(frames)))
+        )
+        estimator.reset()
+        live = np.array(
+            [
+                estimator.estimate(jpeg, rows.imu[i], rows.motor_mm[i]).probabilities
+                for i, jpeg in enumerate(frames)
+            ]
+        )
+        assert np.abs(live - offline).max() < 1e-4
+        assert (live.argmax(axis=1) == offline.argmax(axis=1)).mean() >= 0.999
+        frames_compared += len(frames)
+    assert frames_compared >= 150  # one 20 s session at least
