@@ -75,7 +75,9 @@ class Scaling:
     motor_max: float
 
     @classmethod
-    def fit(cls, flows: list[np.ndarray], imus: list[np.ndarray], motors: list[np.ndarray]):
+    def fit(
+        cls, flows: list[np.ndarray], imus: list[np.ndarray], motors: list[np.ndarray]
+    ) -> Scaling:
         flow = np.concatenate([f.ravel() for f in flows])
         imu, motor = np.concatenate(imus), np.concatenate(motors)
         return cls(

@@ -17,13 +17,13 @@ import torch
 from torch import nn
 
 from ommdb_estimate import features
+from ommdb_estimate.step import METADATA_PREFIX
 from ommdb_model.errors import ModelInputError
 from ommdb_model.model_file import SavedModel
 from ommdb_model.network import CLASS_NAMES, HIDDEN, BreathingPhaseNet
 
 INPUTS = ("flow", "imu", "motor", "h", "c")
 OUTPUTS = ("logits", "h_next", "c_next")
-METADATA_PREFIX = "ommdb."
 
 
 class FrameStep(nn.Module):
@@ -109,13 +109,3 @@ def export_onnx(model: SavedModel, out: Path) -> None:
         ) from None
     finally:
         partial.unlink(missing_ok=True)
-
-
-def read_metadata(path: Path) -> dict[str, str]:
-    """The toolkit's metadata of an exported model, without the prefix."""
-    proto = onnx.load(path, load_external_data=False)
-    return {
-        p.key.removeprefix(METADATA_PREFIX): p.value
-        for p in proto.metadata_props
-        if p.key.startswith(METADATA_PREFIX)
-    }

@@ -9,18 +9,25 @@ import subprocess
 import sys
 
 import numpy as np
+import onnx
 import pytest
 
 torch = pytest.importorskip("torch", reason="the model extra: pip install -e '.[model]'")
 
 from ommdb_estimate import features  # noqa: E402
-from ommdb_model.export import read_metadata  # noqa: E402
 from ommdb_model.features import Scaling  # noqa: E402
 from ommdb_model.model_file import SavedModel, save  # noqa: E402
 from ommdb_model.network import HIDDEN, BreathingPhaseNet  # noqa: E402
 
 FLOW_SHAPE = (9, 16)  # 160 x 90 frames on 10 x 10 blocks
 FRAMES = 60
+
+
+def read_metadata(path) -> dict[str, str]:
+    """The file's `ommdb.` metadata, read with onnx itself (the estimator reads it with
+    onnxruntime)."""
+    props = onnx.load(path).metadata_props
+    return {p.key.removeprefix("ommdb."): p.value for p in props if p.key.startswith("ommdb.")}
 
 
 def model(*args: str) -> subprocess.CompletedProcess:
@@ -133,3 +140,24 @@ def test_an_existing_out_is_never_overwritten_and_a_bad_model_is_named(exported,
         f"error: --out {nowhere}: {nowhere.parent} is not a folder; make it first"
     )
     assert sorted(p.name for p in tmp_path.iterdir()) == ["taken.onnx"]  # no partial left
+
+
+def test_the_estimator_refuses_a_file_that_is_not_a_model_or_has_other_flow_settings(
+    exported, tmp_path
+):
+    pytest.importorskip("onnxruntime", reason="the estimate extra: pip install -e '.[estimate]'")
+    from ommdb_estimate.step import ModelFileError, PhaseEstimator
+
+    _, path, _ = exported
+    junk = tmp_path / "junk.onnx"
+    junk.write_bytes(b"not a model")
+    with pytest.raises(ModelFileError, match=r"junk.onnx: not an ONNX model \("):
+        PhaseEstimator(junk)
+    proto = onnx.load(path)
+    tag = next(p for p in proto.metadata_props if p.key == "ommdb.flow_settings_tag")
+    tag.value = "0ther0cv"
+    other = tmp_path / "other-opencv.onnx"
+    onnx.save(proto, other)
+    with pytest.raises(ModelFileError, match="trained on flow settings 0ther0cv, this estimator"):
+        PhaseEstimator(other)
+    assert PhaseEstimator(path).classes == ("inhale", "hold", "exhale")
