@@ -74,16 +74,7 @@ def main() -> None:
         network = []
         for _ in frames:
             start = time.perf_counter()
-            estimator._session.run(
-                None,
-                {
-                    "flow": scaled[0][None, None],
-                    "imu": scaled[1].reshape(1, 1, 6),
-                    "motor": scaled[2].reshape(1, 1),
-                    "h": estimator._zero,
-                    "c": estimator._zero,
-                },
-            )
+            estimator.step(*scaled)
             network.append(time.perf_counter() - start)
     print(f"estimator: {n} frames of the synthetic lap scene at 10 Hz, one core, flow {flow_shape}")
     print(f"estimator: network alone          {percentiles(network)} (baseline)")

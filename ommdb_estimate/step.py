@@ -67,7 +67,7 @@ class PhaseEstimator:
             )
         self.scaling = Scaling.from_dict(json.loads(self.metadata["scaling"]))
         self.classes = tuple(json.loads(self.metadata["classes"]))
-        hidden = self._session.get_inputs()[3].shape[-1]
+        hidden = next(i for i in self._session.get_inputs() if i.name == "h").shape[-1]
         self._zero = np.zeros((1, 1, hidden), np.float32)
         self.reset()
 
@@ -77,14 +77,16 @@ class PhaseEstimator:
         self._h, self._c = self._zero, self._zero
 
     def logits(self, jpeg: bytes, imu: np.ndarray, motor_mm: float) -> np.ndarray:
-        flow, imu6, motor = self.scaling.scale(
-            self._flow.next(jpeg), np.asarray(imu), np.asarray(motor_mm)
-        )
+        scaled = self.scaling.scale(self._flow.next(jpeg), np.asarray(imu), np.asarray(motor_mm))
+        return self.step(*scaled)
+
+    def step(self, flow: np.ndarray, imu: np.ndarray, motor: np.ndarray) -> np.ndarray:
+        """The network alone on one frame's scaled inputs, the state carried on."""
         out, self._h, self._c = self._session.run(
             None,
             {
                 "flow": flow[None, None],
-                "imu": imu6.reshape(1, 1, 6),
+                "imu": imu.reshape(1, 1, 6),
                 "motor": motor.reshape(1, 1),
                 "h": self._h,
                 "c": self._c,
