@@ -1,16 +1,27 @@
-"""The live phase estimate's cost per frame on one core: JPEG decode, optical flow and the
-exported network (`ommdb_estimate.step.PhaseEstimator`), on the fake rig's synthetic camera
-scene (a lap session's motion) at the model's 10 Hz, with a network of random weights
-exported as `python -m ommdb_model export` does. The baseline, from the same run, is the
-network call alone. Not yet measured beside the recorder (issue 24).
+"""The live phase estimate's cost, measured two ways.
 
-.venv/bin/python bench/bench_estimator.py [--seconds 90]
+Alone, on one core: JPEG decode, optical flow and the exported network
+(`ommdb_estimate.step.PhaseEstimator`) per frame, on the fake rig's synthetic camera scene (a
+lap session's motion) at the model's 10 Hz, with a network of random weights exported as
+`python -m ommdb_model export` does. The baseline, from the same run, is the network alone.
+
+Beside the recorder: the same session recorded twice at real speed on the fake rig with
+real-weight frames (rigs/fake-real-weight.toml), without and then with `--estimator`. The
+recorder's figures without it are the baseline: each stream's drops, and its stamp delay
+p99 (a sample's log time less its publish time: how long the reader took to stamp it,
+which a starved reader shows first). With it, the estimates' own figures from the log:
+compute per frame, latency from the frame's stamp, and the estimator's queue drops.
+
+.venv/bin/python bench/bench_estimator.py [--seconds 90] [--beside 90]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import os
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -19,6 +30,7 @@ import cv2
 import numpy as np
 import torch
 from bench_collect import lap_offsets  # beside this script
+from mcap.reader import make_reader
 
 from devices.simulation.scene import SyntheticScene
 from ommdb_estimate import features
@@ -30,6 +42,8 @@ from ommdb_model.network import BreathingPhaseNet
 
 GOAL_MS = 15.0  # issue 24: per frame, on one core of this machine
 FRAME_PERIOD_MS = 100.0  # the model's 10 Hz
+RIG = Path(__file__).resolve().parents[1] / "rigs" / "fake-real-weight.toml"
+STREAMS = {"/camera/image": "camera", "/imu": "imu", "/motor/body": "motor", "/belt/force": "belt"}
 
 
 def exported_model(folder: Path, flow_shape: tuple[int, int]) -> Path:
@@ -47,10 +61,65 @@ def percentiles(seconds: list[float]) -> str:
     )
 
 
+def record(folder: Path, seconds: float, model: Path | None) -> tuple[dict, dict]:
+    """One session at real speed: ({topic: [(log ns, publish ns, payload)]}, its metadata)."""
+    estimator = ("--estimator", str(model)) if model else ()
+    subprocess.run(
+        [
+            *(sys.executable, "-m", "ommdb_collect", "run", "--rig", str(RIG), "--yes"),
+            *("--condition", "breathing-lap", "--cadence", "4444", "--participant", "101"),
+            *("--duration", str(seconds), "--data", str(folder), *estimator),
+        ],
+        check=True,
+        capture_output=True,
+    )
+    topics: dict[str, list] = {}
+    with (folder / "raw" / "101" / "101_breathing-lap_4444.mcap").open("rb") as f:
+        reader = make_reader(f)
+        for _schema, channel, m in reader.iter_messages(log_time_order=False):
+            topics.setdefault(channel.topic, []).append((m.log_time, m.publish_time, m.data))
+        metadata = [dict(r.metadata) for r in reader.iter_metadata() if r.name == "session"][-1]
+    return topics, metadata
+
+
+def beside_recorder(seconds: float, model: Path, folder: Path) -> None:
+    (off, off_meta), (on, on_meta) = (
+        record(folder / name, seconds, m) for name, m in (("off", None), ("on", model))
+    )
+    print(f"beside the recorder: a {seconds:g} s breathing-lap session at real speed, twice")
+    drops_off, drops_on = json.loads(off_meta["drops"]), json.loads(on_meta["drops"])
+    for topic, name in STREAMS.items():
+        delays = [np.percentile([(t - pub) / 1e6 for t, pub, _ in r[topic]], 99) for r in (off, on)]
+        print(
+            f"  {name:6s} stamp delay p99 {delays[0]:6.2f} ms without (baseline), "
+            f"{delays[1]:6.2f} ms with the estimator, ratio {delays[1] / delays[0]:4.2f}x; "
+            f"drops {drops_off[name]} / {drops_on[name]}; samples {len(off[topic])} / "
+            f"{len(on[topic])}"
+        )
+    estimates = [json.loads(d) for _, _, d in on["/estimate/phase"]]
+    compute = np.array([e["compute_ms"] for e in estimates])
+    latency = np.array([e["latency_ms"] for e in estimates])
+    meta = json.loads(on_meta["estimator"])
+    print(
+        f"  estimator: {len(estimates)} estimates of {len(on['/camera/image'])} frames; compute "
+        f"p50 {np.median(compute):.2f} ms p99 {np.percentile(compute, 99):.2f} ms; from the "
+        f"frame's stamp p50 {np.median(latency):.1f} ms p99 {np.percentile(latency, 99):.1f} ms"
+    )
+    print(
+        f"  estimator: queue drops {meta['dropped']} of {meta['offered']} offered, outage "
+        f"{meta['outage']}"
+    )
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--seconds", type=float, default=90.0)
+    parser.add_argument("--beside", type=float, default=90.0, help="session seconds; 0: skip")
     args = parser.parse_args()
+    if args.beside:
+        with tempfile.TemporaryDirectory() as tmp:
+            model = exported_model(Path(tmp), (9, 16))  # the fake rig's 640 x 360 frames
+            beside_recorder(args.beside, model, Path(tmp))
     os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})  # one core
     cv2.setNumThreads(1)
     torch.set_num_threads(1)

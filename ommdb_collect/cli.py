@@ -9,6 +9,8 @@ import json
 import math
 import sys
 import threading
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import replace
 from pathlib import Path
 from typing import Annotated
@@ -21,6 +23,7 @@ from ommdb_collect.check import check_rig
 from ommdb_collect.clock_sync import DEFAULT_MAX_OFFSET_S
 from ommdb_collect.console import DebugOpt, err, fail, new_app, out, run_app, say, set_debug
 from ommdb_collect.errors import UsageError
+from ommdb_collect.estimator_process import EstimatorProcess
 from ommdb_collect.inspect import inspect_log
 from ommdb_collect.log.layout import SessionId
 from ommdb_collect.log.reader import SessionLog
@@ -95,6 +98,13 @@ UnsyncedOpt = Annotated[
     bool, typer.Option("--allow-unsynced", help="record even if chrony is not synchronised")
 ]
 MaxOffsetOpt = Annotated[float, typer.Option(help="largest clock offset accepted")]
+EstimatorOpt = Annotated[
+    Path | None,
+    typer.Option(
+        help="an exported model (python -m ommdb_model export): the live phase estimate, "
+        "logged on /estimate/phase; companion-* conditions need it"
+    ),
+]
 MAX_OFFSET_MS = DEFAULT_MAX_OFFSET_S * 1e3
 
 
@@ -113,6 +123,7 @@ def run(
     yes: YesOpt = False,
     allow_unsynced: UnsyncedOpt = False,
     max_offset_ms: MaxOffsetOpt = MAX_OFFSET_MS,
+    estimator: EstimatorOpt = None,
 ) -> None:
     """Run the protocol for one session and record every stream to an MCAP log."""
     check_participant(participant)
@@ -122,14 +133,17 @@ def run(
     seed_id = f"{participant}_{condition}_{cadence}"
     inputs = _inputs(rig, speed, seed_id, settings.condition, participant, data)
     synced = _prepare(inputs.rig, allow_unsynced, max_offset_ms)
-    if not yes:
-        typer.prompt(
-            placement_instruction(settings.condition), "", show_default=False, prompt_suffix=" "
-        )
-    with stop_on_signals(inputs.stop) as stop_reason, live_view(inputs.clock, out) as on_start:
-        say(f"opening the {inputs.rig.name} rig's devices", err)  # a Ctrl+C now is handled
-        ready = replace(inputs, stop_reason=stop_reason, synchronised=synced)
-        result = run_session(ready, settings, participant, on_start)
+    if settings.condition.follows_person and estimator is None:
+        raise UsageError(f"--condition {settings.condition.name} needs --estimator MODEL.onnx")
+    with _estimator(estimator) as live_model:
+        if not yes:
+            typer.prompt(
+                placement_instruction(settings.condition), "", show_default=False, prompt_suffix=" "
+            )
+        with stop_on_signals(inputs.stop) as stop_reason, live_view(inputs.clock, out) as on_start:
+            say(f"opening the {inputs.rig.name} rig's devices", err)  # a Ctrl+C now is handled
+            ready = replace(inputs, stop_reason=stop_reason, synchronised=synced)
+            result = run_session(ready, settings, participant, on_start, live_model)
     _summary(result)
     if result.verdict is not None:
         say(f"verdict: {result.verdict.line}")
@@ -137,6 +151,21 @@ def run(
         fail(
             f"session {result.session} incomplete ({result.end_reason}); log kept at {result.path}"
         )
+
+
+@contextmanager
+def _estimator(model: Path | None) -> Iterator[EstimatorProcess | None]:
+    """The estimator's process, started (the model checked) before the placement prompt."""
+    if model is None:
+        yield None
+        return
+    process = EstimatorProcess(model)
+    process.start()
+    say(f"live estimator ready: {model} ({process.metadata['fold']})", err)
+    try:
+        yield process
+    finally:
+        process.close()
 
 
 def _protocol_settings(
@@ -264,6 +293,9 @@ def _summary(result: RunResult) -> None:
     parts = ", ".join(
         f"{s.name} {s.received}" + (f" (-{s.dropped})" if s.dropped else "") for s in stats
     )
+    if result.live is not None:
+        e = result.live.stats
+        parts += f", estimate {e.estimates}" + (f" (-{e.dropped})" if e.dropped else "")
     state = "completed" if result.completed else "incomplete"
     say(f"{result.session}: {state}, wrote {result.path} [{parts}]")
 

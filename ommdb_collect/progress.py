@@ -1,7 +1,9 @@
 """The live view of `collect run`, readable at 80 columns: where the protocol is, how each
 stream keeps up right now (rate over the last 2 s, age of its last sample, drops, stalls),
 the clock's offset, and the belt's last 20 s above the cued phases, so the operator sees the
-breathing follow the chimes. A stale stream turns red before the mean rate would show it.
+breathing follow the chimes; with `--estimator`, the live estimate's phases under them, and
+its last phase, probability, latency and drops. A stale stream turns red before the mean
+rate would show it.
 
 Once the end chime has played, or the recording stops, the view stays as it was: the devices
 then stop one by one, and a view still drawn would mark every stream stale just as the
@@ -19,6 +21,7 @@ from rich.table import Table
 from rich.text import Text
 
 from devices.clock import Clock
+from ommdb_collect.live_estimate import LiveEstimate
 from ommdb_collect.operator_keys import OperatorMarks
 from ommdb_collect.recorder import HISTORY_S, Recorder
 from ommdb_collect.run import RunResult
@@ -29,25 +32,34 @@ OnStart = Callable[[RunResult, ProtocolRunner], None]
 STRIP_COLUMNS = 60
 BLOCKS = " ▁▂▃▄▅▆▇█"
 CUE_MARKS = {"inhale": "i", "top-hold": "‾", "exhale": "e", "bottom-hold": "_"}
+ESTIMATE_MARKS = {"inhale": "i", "hold": "-", "exhale": "e"}
 
 
 class LiveView:
     """The view's renderable: drawn afresh while the session runs, frozen once it ends."""
 
-    def __init__(self, clock: Clock, runner: ProtocolRunner, recorder: Recorder) -> None:
-        self.clock, self.runner, self.recorder = clock, runner, recorder
+    def __init__(
+        self,
+        clock: Clock,
+        runner: ProtocolRunner,
+        recorder: Recorder,
+        live: LiveEstimate | None = None,
+    ) -> None:
+        self.clock, self.runner, self.recorder, self.live = clock, runner, recorder, live
         self.frozen: Group | None = None
 
     def __call__(self) -> Group:
         if self.frozen is not None:
             return self.frozen
-        view = progress_view(self.clock, self.runner, self.recorder)
+        view = progress_view(self.clock, self.runner, self.recorder, self.live)
         if self.runner.state.phase == "finished" or self.recorder.stopping:
             self.frozen = view
         return view
 
 
-def progress_view(clock: Clock, runner: ProtocolRunner, recorder: Recorder) -> Group:
+def progress_view(
+    clock: Clock, runner: ProtocolRunner, recorder: Recorder, live: LiveEstimate | None = None
+) -> Group:
     s = runner.settings
     state = runner.state
     left = s.duration_s
@@ -63,8 +75,14 @@ def progress_view(clock: Clock, runner: ProtocolRunner, recorder: Recorder) -> G
     )
     now = clock.realtime_ns()
     keys = Text("press m to mark a moment (logged as an operator mark)", style="dim")
+    estimate = _estimate_lines(live, now) if live is not None else []
     return Group(
-        head, _streams(recorder, now), _clock_line(recorder), *_belt_strip(recorder, now), keys
+        head,
+        _streams(recorder, now),
+        _clock_line(recorder),
+        *_belt_strip(recorder, now),
+        *estimate,
+        keys,
     )
 
 
@@ -89,8 +107,7 @@ def _streams(recorder: Recorder, now_ns: int) -> Table:
 
 
 def _clock_line(recorder: Recorder) -> Text:
-    tracking = recorder.stats.get("tracking")
-    last = tracking.history[-1][1] if tracking is not None and tracking.history else None
+    last = recorder.latest("tracking")
     if last is None:
         return Text("clock: no tracking sample yet", style="yellow")
     ok = getattr(last, "synchronised", False)
@@ -124,6 +141,29 @@ def _belt_strip(recorder: Recorder, now_ns: int) -> list[Text]:
     ]
 
 
+def _estimate_lines(live: LiveEstimate, now_ns: int) -> list[Text]:
+    """The estimated phase over the belt strip's 20 s, and a line on the estimator."""
+    span_ns = round(HISTORY_S * 1e9)
+    history = list(live.stats.history)
+    marks = []
+    for col in range(STRIP_COLUMNS):
+        at = now_ns - span_ns + (col + 1) * span_ns // STRIP_COLUMNS
+        phase = next((p for t, p in reversed(history) if t <= at), None)
+        marks.append(" " if phase is None or at - history[-1][0] > 1e9 else ESTIMATE_MARKS[phase])
+    strip = Text(f"{'estimate':<13}") + Text("".join(marks), style="cyan")  # under the belt's
+    stats, last = live.stats, live.stats.last
+    if stats.outage:
+        return [strip, Text(f"estimator: stopped ({stats.outage})", style="red")]
+    if last is None:
+        return [strip, Text("estimator: no estimate yet", style="yellow")]
+    line = (
+        f"estimate: {last.phase} ({last.probabilities[last.phase]:.2f}), "
+        f"{last.compute_ms:.1f} ms, {last.latency_ms:.0f} ms after the frame; "
+        f"{stats.estimates} estimates, {stats.dropped} dropped"
+    )
+    return [strip, Text(line, style="red" if stats.dropped else None)]
+
+
 def _cue_mark(recorder: Recorder, at_ns: int) -> str:
     """The phase cued at `at_ns`: the last cue until the next, the last one for its length."""
     cues = recorder.cues
@@ -145,7 +185,7 @@ def live_view(clock: Clock, console: Console) -> Iterator[OnStart]:
         if not console.is_terminal:
             return
         live = Live(
-            get_renderable=LiveView(clock, runner, result.recorder),
+            get_renderable=LiveView(clock, runner, result.recorder, result.live),
             console=console,
             refresh_per_second=4,
         )

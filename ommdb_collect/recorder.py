@@ -10,7 +10,8 @@ device threads run every few messages, so a driver never waits long to stamp a s
 
 A slow disk fills the queues instead of stalling a device; what a full queue drops is counted,
 shows as a gap in the channel's `sequence`, and is reported as a session event every flush.
-Cues, events and tracking never pass a bounded queue: they are few and must not be lost.
+Cues, events, tracking and the live estimates never pass a bounded queue: they are few and
+must not be lost (the estimate has its own bounded queue before it, `live_estimate`).
 
 A stream whose samples are further apart than twice its period (at least 0.5 s) has
 **stalled**: a `stall` event gives the gap's start and end, and the end record counts them.
@@ -41,8 +42,8 @@ from typing import Any
 from devices.base import DeviceError, NoticeBoard, Sample, SensorDevice
 from devices.clock import Clock, seconds_to_ns
 from ommdb_collect.log.rates import mean_rate_hz
-from ommdb_collect.log.records import CueRecord, EventRecord, time_json
-from ommdb_collect.log.topics import CUE, EVENT
+from ommdb_collect.log.records import CueRecord, EstimateRecord, EventRecord, time_json
+from ommdb_collect.log.topics import CUE, ESTIMATE, EVENT
 from ommdb_collect.log.writer import SessionLogWriter
 from ommdb_collect.samples import cue_record, to_record
 from protocols.runner import Cue
@@ -59,6 +60,7 @@ YIELD_EVERY = 16  # messages the writer encodes before it lets a device thread s
 
 Message = tuple[str, int, int, int, bytes]  # topic, sequence, log ns, publish ns, data
 Queued = tuple[int, int, Sample]  # sequence, log ns, the sample as the device handed it over
+Posted = CueRecord | EventRecord | EstimateRecord  # written as they come, never dropped
 
 
 @dataclass
@@ -135,7 +137,8 @@ class Recorder:
         self._wake_at = max(1, queue_size // 2)  # queued samples that wake the writer early
         self._unloggable_devices: set[str] = set()
         self._events: queue.SimpleQueue[Message] = queue.SimpleQueue()
-        self._event_seq = {CUE: 0, EVENT: 0}
+        self._event_seq = {CUE: 0, EVENT: 0, ESTIMATE: 0}
+        self._taps: dict[str, list[Callable[[Sample], None]]] = {}
         self._post_lock = threading.Lock()
         self._stop_readers = threading.Event()
         self._stop_writer = threading.Event()
@@ -152,7 +155,16 @@ class Recorder:
     def event(self, kind: str, message: str, **fields: Any) -> None:
         self._post(EventRecord(kind, message, fields), None)
 
-    def _post(self, record: CueRecord | EventRecord, publish_ns: int | None) -> None:
+    def publish(self, record: EstimateRecord, taken_ns: int) -> None:
+        """A record made from the samples (the live estimate), never dropped."""
+        self._post(record, taken_ns)
+
+    def tap(self, device: str, offer: Callable[[Sample], None]) -> None:
+        """Before `start()`: `offer` gets each sample the device's reader queues, on that
+        thread, so it must only take a copy and return (`live_estimate`)."""
+        self._taps.setdefault(device, []).append(offer)
+
+    def _post(self, record: Posted, publish_ns: int | None) -> None:
         with self._post_lock:  # number, time and queue order agree
             now = self.clock.realtime_ns()
             seq = self._event_seq[record.topic]
@@ -166,6 +178,11 @@ class Recorder:
             if self.failure is None:
                 self.failure = reason
         self.session_stop.set()
+
+    def latest(self, device: str) -> Any | None:
+        """The device's last reading (light devices; a heavy one's last sample), or None."""
+        stats = self.stats.get(device)
+        return stats.history[-1][1] if stats is not None and stats.history else None
 
     @property
     def threads(self) -> list[threading.Thread]:
@@ -204,6 +221,7 @@ class Recorder:
         """Stamp, queue, count: each line here runs cold after a wake-up, once a sample."""
         stats, q, stop = self.stats[device.name], self._queues[device.name], self._stop_readers
         stats.reading_since_ns = self.clock.realtime_ns()
+        taps = self._taps.get(device.name, ())
         sequence = 0
         while not stop.is_set():
             try:
@@ -232,6 +250,8 @@ class Recorder:
                 stats.last_ns = sample.taken_ns
                 stats.recent.append(sample.taken_ns)
                 stats.history.append((sample.taken_ns, sample.value))
+                for offer in taps:
+                    offer(sample)
             sequence += 1
 
     def _check_gap(self, stats: DeviceStats, now_ns: int) -> None:

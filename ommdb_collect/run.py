@@ -18,6 +18,8 @@ from ommdb_collect import __version__
 from ommdb_collect.clock_sync import check_tracking, read_chrony
 from ommdb_collect.disk_space import SpaceWatch, check_before
 from ommdb_collect.errors import ClockError, SessionError
+from ommdb_collect.estimator_process import EstimatorProcess
+from ommdb_collect.live_estimate import LiveEstimate
 from ommdb_collect.log.layout import SessionId
 from ommdb_collect.log.metadata import TRUTH_RECORD, SessionMetadata
 from ommdb_collect.log.session import session_so_far
@@ -27,6 +29,7 @@ from ommdb_collect.recorder import Recorder
 from ommdb_collect.rig import Rig
 from ommdb_collect.verdict import Verdict, judge
 from protocols.chimes import default_chimes
+from protocols.companion import CompanionBody, CompanionSettings
 from protocols.runner import ProtocolRunner, ProtocolSettings
 
 
@@ -40,6 +43,7 @@ class RunResult:
     warnings: list[str] = field(default_factory=list)
     gets_verdict: bool = False  # a protocol session ends with a verdict
     verdict: Verdict | None = None
+    live: LiveEstimate | None = None  # with --estimator
 
 
 @dataclass(frozen=True)
@@ -106,13 +110,20 @@ def run_session(
     settings: ProtocolSettings,
     participant: str,
     on_start: Callable[[RunResult, ProtocolRunner], None] | None = None,
+    estimator: EstimatorProcess | None = None,
 ) -> RunResult:
-    """The protocol for one session, recorded to the next free take of its log."""
+    """The protocol for one session, recorded to the next free take of its log; with a
+    started `estimator`, the live estimate is logged too (and the companion body follows it)."""
     clock, rig, stop = inputs.clock, inputs.rig, inputs.stop
     if rig.speaker is None:
         raise SessionError(f"rig {rig.name!r} has no [speaker]; the protocol needs one for chimes")
     if settings.condition.robot_breathing and rig.body is None:
         raise SessionError(f"rig {rig.name!r} has no [motor]; {settings.condition.name} needs it")
+    if settings.condition.follows_person and estimator is None:
+        raise SessionError(
+            f"{settings.condition.name}: the body follows the live estimate; give --estimator "
+            "MODEL.onnx (python -m ommdb_model export)"
+        )
     chimes = default_chimes()  # synthesised now, not between recording start and countdown
     plan = SessionPlan(
         participant,
@@ -126,6 +137,11 @@ def run_session(
     )
 
     def protocol(recorder: Recorder, result: RunResult) -> bool:
+        starts, ends = [rig.start_cadence], []
+        if settings.condition.follows_person and result.live is not None:
+            companion = _companion(settings, rig, recorder, result.live)
+            starts.append(companion.start)
+            ends.append(companion.stop)
         runner = ProtocolRunner(
             clock,
             settings,
@@ -134,7 +150,8 @@ def run_session(
             recorder,
             stop,
             chimes,
-            on_cadence_start=rig.start_cadence,
+            on_cadence_start=lambda t0_ns, schedule: [f(t0_ns, schedule) for f in starts],
+            on_cadence_end=lambda: [f() for f in ends],
         )
         if on_start is not None:
             on_start(result, runner)
@@ -151,7 +168,24 @@ def run_session(
 
     seconds = settings.duration_s + settings.countdown_beats * settings.beat_s
     check_before(inputs.data_dir, rig.sensors, seconds + settings.rest_move_s + TAIL_S)
-    return _session(inputs, plan, open_log, protocol)
+    return _session(inputs, plan, open_log, protocol, estimator)
+
+
+def _companion(
+    settings: ProtocolSettings, rig: Rig, recorder: Recorder, live: LiveEstimate
+) -> CompanionBody:
+    def position_mm() -> float | None:
+        reading = recorder.latest("motor")
+        return reading.position_mm if reading is not None else None
+
+    companion = CompanionBody(
+        rig.body,
+        CompanionSettings(settings.cadence.inhale_s, settings.travel_mm),
+        position_mm,
+        recorder,
+    )
+    live.listen(lambda estimate: companion.follow(estimate.probabilities))
+    return companion
 
 
 def record_session(
@@ -182,6 +216,7 @@ def _session(
     plan: SessionPlan,
     open_log: Callable[[], tuple[SessionId, Path, BinaryIO]],
     activity: Activity,
+    estimator: EstimatorProcess | None = None,
 ) -> RunResult:
     clock, rig, stop = inputs.clock, inputs.rig, inputs.stop
     with rig:  # closed however this ends; _finish closes it before the verdict
@@ -191,6 +226,8 @@ def _session(
             )
         session, path, stream = _open_log(open_log)
         meta = _metadata(clock, rig, plan, session)
+        if estimator is not None:
+            meta.estimator = {"model": estimator.model.name, **estimator.metadata}
         try:
             log = SessionLogWriter(stream)
             log.write_metadata(meta)
@@ -211,10 +248,14 @@ def _session(
         result = RunResult(
             session, path, False, "recording", recorder, list(rig.warnings), bool(plan.protocol)
         )
+        if estimator is not None:
+            result.live = LiveEstimate(clock, recorder, estimator)
         try:
             for w in rig.warnings:
                 recorder.event("warning", w)
             recorder.start()
+            if result.live is not None:
+                result.live.start()
             ran_to_end = activity(recorder, result)
             result.completed = ran_to_end and not stop.is_set() and recorder.failure is None
             result.end_reason = (
@@ -311,6 +352,9 @@ def _finish(
     disk failed, and a log that cannot be finished is one line, not a traceback."""
     close_error = None
     try:
+        if result.live is not None:  # its last estimates go into the log
+            result.live.stop()
+            meta.estimator |= result.live.stats.as_dict()
         recorder.event("session-end", result.end_reason)
         recorder.stop()
     finally:

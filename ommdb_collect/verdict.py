@@ -14,6 +14,10 @@ The checks:
 - the camera sees breathing: the upper body's vertical motion (`log.signals`) correlates with
   the belt within 1 s of lag, once the robot's own body motion, which moves the camera, is
   taken out (paper 6.1: some participants' chests did not move visibly in the frame).
+With `--estimator`, the live estimate is measured against the belt: the share of its
+frames whose phase is the belt's (rising inhale, falling exhale, still hold), never a reason.
+An estimator that stopped is an outage; in a companion condition, whose body follows the
+estimate, it is a reason too.
 Where the evidence cannot settle a check (too few frames, no breathing on the belt to compare
 the camera with), the verdict says `not judged` instead of advising a retake.
 """
@@ -29,7 +33,7 @@ from ommdb_collect.log.alignment import camera_motion
 from ommdb_collect.log.records import time_ns
 from ommdb_collect.log.session import Session
 from ommdb_collect.log.signals import lagged_correlations, smooth
-from ommdb_collect.log.vocabulary import PHASES
+from ommdb_collect.log.vocabulary import EXTENSION_CONDITIONS, PHASES, PHASES3
 
 RATE_SHARE = 0.98
 MAX_TRIM_SHARE = 0.05  # of the window, at each end, where no stream delivered
@@ -58,6 +62,9 @@ class Verdict:
         notes = []
         if "on_cue_share" in self.measures:
             notes.append(f"on the cue for {self.measures['on_cue_share']:.0%} of the session")
+        if "estimate_belt_agreement" in self.measures:
+            share = self.measures["estimate_belt_agreement"]
+            notes.append(f"live estimate agrees with the belt on {share:.0%} of its frames")
         notes += [f"not judged: {n}" for n in self.not_judged] + outages
         return "usable" + (f" ({'; '.join(notes)})" if notes else "")
 
@@ -97,6 +104,7 @@ def judge(
         if duration_s > STALL_S:
             verdict.reasons.append(f"{device} stalled for {duration_s:.1f} s")
     _judge_outages(verdict, session)
+    _judge_estimate(verdict, session)
     if not synchronised:
         verdict.reasons.append("clock not synchronised")
     breathing = "belt" in session.streams and _judge_belt(verdict, session)
@@ -113,6 +121,35 @@ def _judge_outages(verdict: Verdict, session: Session) -> None:
     if missed:
         verdict.reasons.append(f"robot missed {len(missed)} body move(s) ({missed[0].message})")
     verdict.reasons += [e.message for e in events if e.kind == "fault"]
+
+
+def _judge_estimate(verdict: Verdict, session: Session) -> None:
+    """The live estimate against the belt, and its outage, if any."""
+    for e in session.events:
+        if e.event.kind == "dropout" and e.event.fields.get("device") == "estimator":
+            verdict.outages.append(e.event.message)
+            if session.id.condition in EXTENSION_CONDITIONS:
+                verdict.reasons.append(f"the body stopped following the person ({e.event.message})")
+    estimate = session.streams.get("estimate")
+    if estimate is None or not len(estimate) or "belt" not in session.streams:
+        return
+    shown = belt_phases(session, estimate.times_ns)
+    agree = shown == estimate.column("class").astype(int)
+    verdict.measures["estimate_belt_agreement"] = round(float(agree.mean()), 3)
+
+
+def belt_phases(session: Session, times_ns: np.ndarray) -> np.ndarray:
+    """The phase the belt shows at `times_ns`, as indices into PHASES3: an inhale where the
+    force rises, an exhale where it falls, a hold where it stays (the slope's threshold is
+    the cue-following check's)."""
+    belt = session.stream("belt")
+    t = belt.times_ns
+    slope = _slope(belt.column("force_n"), t, _period_s(t))
+    z = np.interp(times_ns, t, slope / max(float(np.percentile(np.abs(slope), 90)), 1e-12))
+    codes = np.full(len(z), PHASES3.index("hold"))
+    codes[z >= ON_CUE_SLOPE] = PHASES3.index("inhale")
+    codes[z <= -ON_CUE_SLOPE] = PHASES3.index("exhale")
+    return codes
 
 
 def _judge_rates(

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ommdb_collect.log.vocabulary import NO_CUE, PHASES
+from ommdb_collect.log.vocabulary import PHASES3 as PHASES3  # the 3-class names, here too
 
 DEVIANCE = "deviance"
 STUDIO_LABELS: dict[str, str] = {  # Label Studio value -> phase name
@@ -17,7 +18,6 @@ STUDIO_LABELS: dict[str, str] = {  # Label Studio value -> phase name
 STUDIO_NAMES = {phase: label for label, phase in STUDIO_LABELS.items()}
 PHASES4 = list(PHASES)  # codes 0..3 in this order
 PHASE3 = {"inhale": "inhale", "top-hold": "hold", "exhale": "exhale", "bottom-hold": "hold"}
-PHASES3 = ["inhale", "hold", "exhale"]
 UNLABELED = NO_CUE  # -1: no phase (no label, or no cue)
 DEVIANT = -2
 

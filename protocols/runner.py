@@ -112,6 +112,7 @@ class ProtocolRunner:
         stop: threading.Event,
         chimes: ChimeSet | None = None,
         on_cadence_start: Callable[[int, list[PlannedPhase]], None] | None = None,
+        on_cadence_end: Callable[[], None] | None = None,
     ) -> None:
         self.clock = clock
         self.settings = settings
@@ -121,6 +122,7 @@ class ProtocolRunner:
         self.stop = stop
         self.chimes = chimes or default_chimes()
         self.on_cadence_start = on_cadence_start
+        self.on_cadence_end = on_cadence_end  # before the body returns to rest
         self.schedule = build_schedule(settings.cadence, settings.duration_s)
         self.state = RunnerState()
 
@@ -154,6 +156,8 @@ class ProtocolRunner:
             outcome.completed = True
             return outcome
         finally:
+            if self.on_cadence_end is not None:
+                self.on_cadence_end()
             self._move(0.0, s.rest_move_s)
 
     def _move(self, position_mm: float, duration_s: float) -> None:
@@ -184,10 +188,8 @@ class ProtocolRunner:
         if not self.clock.sleep_until(at, self.stop):
             return None
         self.speaker.play(self.chimes.phases[planned.phase])
-        if planned.phase is Phase.INHALE:
-            self._move(self.settings.travel_mm, planned.duration_s)
-        elif planned.phase is Phase.EXHALE:
-            self._move(0.0, planned.duration_s)
+        if not self.settings.condition.follows_person:  # else protocols/companion.py moves it
+            self._breathe(planned)
         cue = Cue(
             index=planned.index,
             cycle=planned.cycle,
@@ -199,3 +201,9 @@ class ProtocolRunner:
         self.state = RunnerState(planned.phase.value, planned.cycle, t0_mono)
         self.sink.cue(cue)
         return cue
+
+    def _breathe(self, planned: PlannedPhase) -> None:
+        if planned.phase is Phase.INHALE:
+            self._move(self.settings.travel_mm, planned.duration_s)
+        elif planned.phase is Phase.EXHALE:
+            self._move(0.0, planned.duration_s)

@@ -16,8 +16,9 @@ def _inside(name: str, package: str) -> bool:
     return name == package or name.startswith(package + ".")
 
 
-def allowed(importer: str, imported: str) -> bool:
-    """May module `importer` import module `imported` (both ours)?"""
+def allowed(importer: str, imported: str, lazy: bool = False) -> bool:
+    """May module `importer` import module `imported` (both ours), at the top of the module
+    or (`lazy`) inside a function?"""
     if importer == "ommdb_label.baselines":  # the model imports it: it must bring nothing
         return False
     if _inside(importer, "ommdb_collect.log"):
@@ -32,7 +33,9 @@ def allowed(importer: str, imported: str) -> bool:
         )
     if _inside(importer, "protocols"):
         return _inside(imported, "protocols") or imported in ("devices.clock", "devices.base")
-    if _inside(importer, "ommdb_collect"):
+    if _inside(importer, "ommdb_collect"):  # the live estimate's process, lazily: an extra
+        if lazy and _inside(imported, "ommdb_estimate"):
+            return True
         return any(_inside(imported, p) for p in ("devices", "protocols", "ommdb_collect"))
     if _inside(importer, "ommdb_label"):
         return (
@@ -60,13 +63,21 @@ def _is_module(root: Path, name: str) -> bool:
     return base.with_suffix(".py").exists() or (base / "__init__.py").exists()
 
 
-def imports_of(root: Path, path: Path) -> list[tuple[int, str]]:
-    """(line, module) of every import of one of our packages in the file."""
+def imports_of(root: Path, path: Path) -> list[tuple[int, str, bool]]:
+    """(line, module, inside a function) of every import of one of our packages in the file."""
     me = module_name(root, path)
     found = []
-    for node in ast.walk(ast.parse(path.read_text(), str(path))):
+    tree = ast.parse(path.read_text(), str(path))
+    functions = (ast.FunctionDef, ast.AsyncFunctionDef)
+    lazy = {
+        id(inner)
+        for node in ast.walk(tree)
+        if isinstance(node, functions)
+        for inner in ast.walk(node)
+    }
+    for node in ast.walk(tree):
         if isinstance(node, ast.Import):
-            found += [(node.lineno, a.name) for a in node.names]
+            found += [(node.lineno, a.name, id(node) in lazy) for a in node.names]
         elif isinstance(node, ast.ImportFrom):
             base = node.module or ""
             if node.level:
@@ -75,8 +86,9 @@ def imports_of(root: Path, path: Path) -> list[tuple[int, str]]:
                 base = ".".join([*package, *([base] if base else [])])
             for alias in node.names:
                 full = f"{base}.{alias.name}"
-                found.append((node.lineno, full if _is_module(root, full) else base))
-    return [(line, name) for line, name in found if name.split(".")[0] in OURS]
+                name = full if _is_module(root, full) else base
+                found.append((node.lineno, name, id(node) in lazy))
+    return [(line, name, inner) for line, name, inner in found if name.split(".")[0] in OURS]
 
 
 def violations(root: Path) -> list[str]:
@@ -84,8 +96,8 @@ def violations(root: Path) -> list[str]:
     for package in OURS:
         for path in sorted((root / package).rglob("*.py")):
             importer = module_name(root, path)
-            for line, imported in imports_of(root, path):
-                if not allowed(importer, imported):
+            for line, imported, lazy in imports_of(root, path):
+                if not allowed(importer, imported, lazy):
                     out.append(f"{path.relative_to(root)}:{line}: {importer} -> {imported}")
     return out
 
@@ -119,6 +131,11 @@ def test_a_planted_back_edge_is_found(tmp_path):
         "protocols/schedule.py": "def f():\n    from devices.simulation.world import X\n",
         "ommdb_collect/__init__.py": "",
         "ommdb_collect/rig.py": "",
+        "ommdb_collect/live.py": (  # at the top: refused; inside a function: the extra's way
+            "import ommdb_estimate.step\ndef f():\n    import ommdb_estimate\n"
+        ),
+        "ommdb_estimate/__init__.py": "",
+        "ommdb_estimate/step.py": "",
         "ommdb_collect/log/__init__.py": "",
         "ommdb_collect/log/channels.py": "from devices.belt import BeltReading\n",
         "ommdb_collect/log/merge.py": "from ..rig import Rig\nfrom . import channels\n",
@@ -131,6 +148,7 @@ def test_a_planted_back_edge_is_found(tmp_path):
     assert violations(tmp_path) == [
         "devices/belt.py:2: devices.belt -> devices.simulation.world",
         "protocols/schedule.py:2: protocols.schedule -> devices.simulation.world",
+        "ommdb_collect/live.py:1: ommdb_collect.live -> ommdb_estimate.step",
         "ommdb_collect/log/channels.py:1: ommdb_collect.log.channels -> devices.belt",
         "ommdb_collect/log/merge.py:1: ommdb_collect.log.merge -> ommdb_collect.rig",
         "ommdb_label/cli.py:1: ommdb_label.cli -> ommdb_collect.rig",

@@ -9,8 +9,8 @@ from typing import Any
 from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
 from mcap_protobuf.schema import build_file_descriptor_set
 
-from ommdb_collect.log.topics import BELT, CAMERA, CUE, EVENT, IMU, MOTOR, TRACKING
-from ommdb_collect.log.vocabulary import PHASES
+from ommdb_collect.log.topics import BELT, CAMERA, CUE, ESTIMATE, EVENT, IMU, MOTOR, TRACKING
+from ommdb_collect.log.vocabulary import PHASES, PHASES3
 
 
 @dataclass(frozen=True)
@@ -20,6 +20,10 @@ class ChannelSpec:
     schema_encoding: str
     schema_data: bytes
     message_encoding: str
+    on_demand: bool = False  # registered with its first message: most logs have none
+
+
+ON_DEMAND = {ESTIMATE}  # only with `collect run --estimator`
 
 
 def _xyz(title: str, unit: str) -> dict[str, Any]:
@@ -107,6 +111,21 @@ JSON_SCHEMAS: dict[str, tuple[str, dict[str, Any]]] = {
             },
         ),
     ),
+    ESTIMATE: (
+        "ommdb.PhaseEstimate",
+        _object(
+            "live breathing phase estimate of one camera frame",
+            {
+                "timestamp": TIME,
+                "phase": {"type": "string", "enum": list(PHASES3)},
+                "probabilities": _object(
+                    "class probabilities", {name: {"type": "number"} for name in PHASES3}
+                ),
+                "compute_ms": {"title": "decode, flow and network (ms)", "type": "number"},
+                "latency_ms": {"title": "frame stamp to estimate (ms)", "type": "number"},
+            },
+        ),
+    ),
     # Foxglove's Log schema (its Log panel shows these), with the event's fields as key-value
     # pairs whose values are JSON text, so every property has a type.
     EVENT: (
@@ -146,5 +165,6 @@ def channel_specs() -> list[ChannelSpec]:
         )
     ]
     for topic, (name, schema) in JSON_SCHEMAS.items():
-        specs.append(ChannelSpec(topic, name, "jsonschema", json.dumps(schema).encode(), "json"))
+        data = json.dumps(schema).encode()
+        specs.append(ChannelSpec(topic, name, "jsonschema", data, "json", topic in ON_DEMAND))
     return specs

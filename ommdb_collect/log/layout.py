@@ -11,7 +11,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from ommdb_collect.log.errors import SessionIdError
-from ommdb_collect.log.vocabulary import CADENCES, CONDITIONS
+from ommdb_collect.log.vocabulary import CADENCES, CONDITIONS, EXTENSION_CONDITIONS
 
 PARTICIPANT_RE = re.compile(r"[A-Za-z0-9]{1,16}")
 SESSION_RE = re.compile(
@@ -36,7 +36,8 @@ class SessionId:
     @classmethod
     def parse(cls, text: str) -> SessionId:
         m = SESSION_RE.fullmatch(text)
-        if not m or m["condition"] not in CONDITIONS or m["cadence"] not in CADENCES:
+        known = m and m["condition"] in (*CONDITIONS, *EXTENSION_CONDITIONS)
+        if not known or m["cadence"] not in CADENCES:
             raise SessionIdError(
                 f"malformed session id {text!r}; use <participant>_<condition>_<cadence>[_rN], "
                 "e.g. 101_breathing-lap_4444"

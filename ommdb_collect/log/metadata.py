@@ -14,7 +14,15 @@ from typing import Any
 RECORD_NAME = "session"
 # fake rig only: the simulated participant's true phases, JSON under the key "phases"
 TRUTH_RECORD = "simulated-truth"
-_JSON_FIELDS = ("protocol", "rig_profile", "devices", "drops", "stalls", "verdict")
+_JSON_FIELDS = (
+    "protocol",
+    "rig_profile",
+    "devices",
+    "drops",
+    "stalls",
+    "verdict",
+    "estimator",
+)
 
 
 @dataclass
@@ -40,6 +48,8 @@ class SessionMetadata:
     drops: dict[str, int] = field(default_factory=dict)
     stalls: dict[str, dict[str, float]] = field(default_factory=dict)  # device: count, longest_s
     verdict: dict[str, Any] = field(default_factory=dict)  # usable, reasons, measures, not_judged
+    # with `collect run --estimator`: the model (its export metadata) and what the estimate did
+    estimator: dict[str, Any] = field(default_factory=dict)
 
     def to_record(self) -> dict[str, str]:
         out: dict[str, str] = {}

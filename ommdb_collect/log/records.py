@@ -14,7 +14,7 @@ from foxglove_schemas_protobuf.CompressedImage_pb2 import CompressedImage
 from google.protobuf.timestamp_pb2 import Timestamp
 
 from ommdb_collect.log import topics
-from ommdb_collect.log.vocabulary import NS_PER_S
+from ommdb_collect.log.vocabulary import NS_PER_S, PHASES3
 
 Vector = tuple[float, float, float]
 
@@ -121,6 +121,42 @@ class TrackingRecord(_Flat):
     frequency_ppm: float
 
 
+@dataclass(frozen=True)
+class EstimateRecord:
+    """The live phase estimate of one camera frame (`collect run --estimator`): its message's
+    publish time is the frame's stamp; `compute_ms` is the estimator's own work on it
+    (decode, flow, network) and `latency_ms` the frame's stamp to the estimate's arrival."""
+
+    topic: ClassVar[str] = topics.ESTIMATE
+    phase: str  # one of vocabulary.PHASES3
+    probabilities: dict[str, float]  # by the names of PHASES3
+    compute_ms: float
+    latency_ms: float
+    columns: ClassVar[tuple[str, ...]] = ("class", *PHASES3, "compute_ms", "latency_ms")
+
+    def encode(self, taken_ns: int) -> bytes:
+        return encode_json(
+            {
+                "timestamp": time_json(taken_ns),
+                "phase": self.phase,
+                "probabilities": self.probabilities,
+                "compute_ms": self.compute_ms,
+                "latency_ms": self.latency_ms,
+            }
+        )
+
+    @staticmethod
+    def decode_columns(payload: dict[str, Any]) -> list[float]:
+        """The phase as its index in PHASES3, then the probabilities and the two times."""
+        p = payload["probabilities"]
+        return [
+            PHASES3.index(payload["phase"]),
+            *(p[name] for name in PHASES3),
+            payload["compute_ms"],
+            payload["latency_ms"],
+        ]
+
+
 def time_ns(t: dict[str, int]) -> int:
     return t["sec"] * NS_PER_S + t["nsec"]
 
@@ -225,4 +261,5 @@ Record = (
     | TrackingRecord
     | CueRecord
     | EventRecord
+    | EstimateRecord
 )

@@ -35,6 +35,7 @@ from ommdb_collect.log.records import (
     BeltRecord,
     CameraFrameRecord,
     CueRecord,
+    EstimateRecord,
     EventRecord,
     ImuRecord,
     MotorRecord,
@@ -42,7 +43,12 @@ from ommdb_collect.log.records import (
 from ommdb_collect.log.vocabulary import NO_CUE, PHASES
 
 # stream name -> the record its messages hold, which names the columns a stream keeps
-SAMPLED = {"belt": BeltRecord, "imu": ImuRecord, "motor": MotorRecord}
+SAMPLED = {
+    "belt": BeltRecord,
+    "imu": ImuRecord,
+    "motor": MotorRecord,
+    "estimate": EstimateRecord,  # with `collect run --estimator`
+}
 STREAMS: dict[str, tuple[str, tuple[str, ...]]] = {
     **{name: (record.topic, record.columns) for name, record in SAMPLED.items()},
     "camera": (topics.CAMERA, ("frame",)),  # the frame's index in `Session.frames`

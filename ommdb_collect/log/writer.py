@@ -9,7 +9,7 @@ from typing import BinaryIO
 
 from mcap.writer import CompressionType, Writer
 
-from ommdb_collect.log.channels import channel_specs
+from ommdb_collect.log.channels import ChannelSpec, channel_specs
 from ommdb_collect.log.metadata import RECORD_NAME, SessionMetadata
 
 PROFILE = "ommdb"
@@ -30,18 +30,27 @@ class SessionLogWriter:
         self._mcap = Writer(stream, chunk_size=CHUNK_SIZE, compression=CompressionType.ZSTD)
         self._mcap.start(profile=PROFILE, library="ommdb-toolkit")
         self._channels: dict[str, int] = {}
-        for spec in channel_specs():
-            schema_id = self._mcap.register_schema(
-                spec.schema_name, spec.schema_encoding, spec.schema_data
-            )
-            self._channels[spec.topic] = self._mcap.register_channel(
-                spec.topic, spec.message_encoding, schema_id
-            )
+        self._specs = {spec.topic: spec for spec in channel_specs()}
+        for spec in self._specs.values():
+            if not spec.on_demand:
+                self._register(spec)
         self.message_count = 0
 
+    def _register(self, spec: ChannelSpec) -> int:
+        schema_id = self._mcap.register_schema(
+            spec.schema_name, spec.schema_encoding, spec.schema_data
+        )
+        self._channels[spec.topic] = self._mcap.register_channel(
+            spec.topic, spec.message_encoding, schema_id
+        )
+        return self._channels[spec.topic]
+
     def write(self, topic: str, sequence: int, log_ns: int, publish_ns: int, data: bytes) -> None:
+        channel = self._channels.get(topic)
+        if channel is None:
+            channel = self._register(self._specs[topic])
         self._mcap.add_message(
-            self._channels[topic],
+            channel,
             log_time=log_ns,
             data=data,
             publish_time=publish_ns,

@@ -10,8 +10,10 @@ from devices.clock import NS_PER_S, ManualClock
 from devices.fake.motor import FakeBodyMotor
 from devices.fake.speaker import FakeSpeaker
 from ommdb_collect.clock_sync import SimulatedTracking
+from ommdb_collect.live_estimate import EstimateStats
+from ommdb_collect.log.records import EstimateRecord
 from ommdb_collect.progress import LiveView, progress_view
-from ommdb_collect.recorder import DeviceStats
+from ommdb_collect.recorder import DeviceStats, Recorder
 from protocols.cadence import Phase, parse_cadence
 from protocols.conditions import parse_condition
 from protocols.runner import Cue, ProtocolRunner, ProtocolSettings, RunnerState
@@ -38,6 +40,7 @@ class Seen:
         tracking.history.append((now_ns, SimulatedTracking(ManualClock()).sample()))
         camera.stalls = 1
         self.stats = {"camera": camera, "belt": belt, "tracking": tracking}
+        self.latest = lambda device: Recorder.latest(self, device)
         self.cues = [
             Cue(k, k // 4, phase, 0, now_ns - (16 - 4 * k) * NS_PER_S, 4.0)
             for k, phase in enumerate(
@@ -138,3 +141,36 @@ def test_the_view_freezes_when_the_recording_stops_early():
     first = view()
     clock.advance(5.0)
     assert view() is first
+
+
+class Estimating:
+    """What the view reads of a live estimate: its stats, 20 s of estimates at 10 Hz."""
+
+    def __init__(self, now_ns: int, outage: str | None = None) -> None:
+        self.stats = EstimateStats(estimates=200, dropped=0, outage=outage)
+        for i in range(200):
+            phase = ("inhale", "hold", "exhale", "hold")[(i // 40) % 4]
+            self.stats.history.append((now_ns - 20 * NS_PER_S + (i + 1) * NS_PER_S // 10, phase))
+        probabilities = {"inhale": 0.1, "hold": 0.8, "exhale": 0.1}
+        self.stats.last = EstimateRecord("hold", probabilities, 4.2, 38.0)
+
+
+def test_the_live_estimate_shows_under_the_belt_with_its_latency():
+    clock = ManualClock()
+    settings = ProtocolSettings(parse_condition("breathing-lap"), parse_cadence("4444"), 90.0)
+    runner = ProtocolRunner(clock, settings, FakeSpeaker(clock), None, None, threading.Event())
+    now = clock.realtime_ns()
+    console = Console(record=True, width=80)
+    console.print(progress_view(clock, runner, Seen(now), Estimating(now)))
+    lines = console.export_text().splitlines()
+    assert max(len(line) for line in lines) <= 80
+    strip = next(line for line in lines if line.startswith("estimate "))
+    belt = next(line for line in lines if line.startswith("belt") and "N" in line)
+    assert len(strip) == len(belt)  # column for column under the belt's 20 s
+    marks = strip[13:]
+    assert marks.startswith("i") and "-" in marks and "e" in marks
+    info = next(line for line in lines if line.startswith("estimate:"))
+    assert "hold (0.80), 4.2 ms, 38 ms after the frame; 200 estimates, 0 dropped" in info
+    console = Console(record=True, width=80)
+    console.print(progress_view(clock, runner, Seen(now), Estimating(now, "killed by SIGKILL")))
+    assert "estimator: stopped (killed by SIGKILL)" in console.export_text()

@@ -1,0 +1,276 @@
+"""`collect run --estimator`: the live estimate runs in its own process, takes the camera's
+frames at 10 Hz, logs each estimate on `/estimate/phase` at the frame's stamp, and a kill -9
+of its process leaves the recording going and the outage named. Sessions are on simulated
+time, so every count is exact; the estimator is the exported model of tests/fixtures."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from devices.base import Sample
+from devices.camera import Frame
+from devices.clock import ManualClock
+from ommdb_collect.estimator_process import EstimatorProcess
+from ommdb_collect.live_estimate import PERIOD_NS, LiveEstimate
+from ommdb_collect.log.writer import SessionLogWriter
+from ommdb_collect.recorder import Recorder
+from ommdb_collect.rig_choice import choose_clock, choose_rig
+from ommdb_collect.run import SessionInputs, run_session
+from protocols.cadence import parse_cadence
+from protocols.conditions import parse_condition
+from protocols.runner import ProtocolSettings
+from tests.conftest import collect, record_fake
+from tests.ommdb_collect.mcap_read import json_payloads, ns, read_raw
+
+MS = 1_000_000
+
+
+def idle_estimate(tmp_path: Path, queue_size: int = 8) -> LiveEstimate:
+    """A live estimate whose feeder is never started: what `offer` keeps stays queued."""
+    clock = ManualClock()
+    recorder = Recorder(clock, SessionLogWriter((tmp_path / "log.mcap").open("wb")), [])
+    return LiveEstimate(clock, recorder, EstimatorProcess(tmp_path / "none.onnx"), queue_size)
+
+
+def frame(stamp_ns: int) -> Sample:
+    return Sample(stamp_ns, Frame(b"jpeg %d" % stamp_ns, 640, 360, stamp_ns))
+
+
+def test_frames_are_taken_at_10_hz_from_30_hz_and_again_after_a_gap(tmp_path):
+    live = idle_estimate(tmp_path, queue_size=1000)
+    rng = np.random.default_rng(1)
+    stamps = [round(i * 1e9 / 30 + rng.uniform(-3, 3) * MS) for i in range(90)]
+    stamps += [stamps[-1] + 550 * MS + round(i * 1e9 / 30) for i in range(30)]  # 0.55 s gap
+    for t in stamps:
+        live.offer(frame(t))
+    taken = [f.stamp_ns for f in live._queue]
+    gaps = np.diff(taken) / MS
+    assert len(taken) == live.stats.offered == 30 + 10
+    assert gaps.min() >= 93 and np.sort(gaps)[-2] <= 107  # every third frame, its jitter (3 ms)
+    assert stamps[90] in taken  # the first frame after the gap starts the steps again
+
+
+def test_a_full_queue_drops_the_oldest_frame_and_counts_it(tmp_path):
+    live = idle_estimate(tmp_path, queue_size=3)
+    for k in range(5):
+        live.offer(frame(k * PERIOD_NS))
+    assert (live.stats.offered, live.stats.dropped) == (5, 2)
+    assert [f.stamp_ns for f in live._queue] == [2 * PERIOD_NS, 3 * PERIOD_NS, 4 * PERIOD_NS]
+
+
+def test_a_frame_gets_the_imu_and_motor_readings_taken_last_before_its_stamp(tmp_path):
+    live = idle_estimate(tmp_path)
+    assert live._readings(0) == ((0.0,) * 6, 0.0)  # before the first readings: still, at rest
+
+
+@pytest.fixture(scope="module")
+def session_log(model_file, tmp_path_factory):
+    data = tmp_path_factory.mktemp("live")
+    record_fake(data, "301", "breathing-lap", "4444", "--duration", "30", "--estimator", model_file)
+    return data / "raw" / "301" / "301_breathing-lap_4444.mcap"
+
+
+def test_every_10_hz_frame_gets_an_estimate_at_its_stamp(session_log):
+    topics, metadata, summary = read_raw(session_log)
+    estimates, camera = topics["/estimate/phase"], topics["/camera/image"]
+    assert abs(len(estimates) - len(camera) / 3) <= 1
+    assert [r[0] for r in estimates] == list(range(len(estimates)))  # sequence from 0, no gap
+    stamps = np.array([r[2] for r in estimates])
+    assert set(stamps) <= {r[2] for r in camera}  # publish time: the frame's own stamp
+    assert np.median(np.diff(stamps)) == pytest.approx(100 * MS, abs=5 * MS)
+    for payload, row in zip(json_payloads(estimates), estimates, strict=True):
+        assert ns(payload["timestamp"]) == row[2]
+        p = payload["probabilities"]
+        assert set(p) == {"inhale", "hold", "exhale"} and sum(p.values()) == pytest.approx(1, 1e-5)
+        assert payload["phase"] == max(p, key=p.get)
+        assert payload["compute_ms"] > 0 and payload["latency_ms"] >= 0
+    estimator = json.loads(metadata[-1]["estimator"])
+    assert estimator["estimates"] == estimator["offered"] == len(estimates)
+    assert (estimator["dropped"], estimator["skipped"], estimator["outage"]) == (0, 0, None)
+    assert estimator["fold"] and estimator["flow_settings_tag"]
+    schema = next(s for s in summary.schemas.values() if s.name == "ommdb.PhaseEstimate")
+    assert json.loads(schema.data)["properties"]["probabilities"]["properties"]["hold"] == {
+        "type": "number"
+    }
+
+
+def test_the_logged_estimates_are_the_model_fed_those_frames_and_readings(session_log, model_file):
+    """The plumbing, checked against the estimator run here on what the log holds: each
+    estimate's frame, and the IMU and motor readings taken last at or before its stamp."""
+    step = pytest.importorskip("ommdb_estimate.step", reason="the estimate extra")
+    from ommdb_collect.log.records import CameraFrameRecord
+
+    topics, _, _ = read_raw(session_log)
+    frames = {r[2]: CameraFrameRecord.decode_jpeg(r[3]) for r in topics["/camera/image"]}
+    imu = [(r[2], p) for r, p in zip(topics["/imu"], json_payloads(topics["/imu"]), strict=True)]
+    motor = topics["/motor/body"]
+    motor = [(r[2], p) for r, p in zip(motor, json_payloads(motor), strict=True)]
+    estimator = step.PhaseEstimator(Path(model_file))
+    same = 0
+    logged = json_payloads(topics["/estimate/phase"])
+    for row, payload in zip(topics["/estimate/phase"], logged, strict=True):
+        stamp = row[2]
+        a = next((p for t, p in reversed(imu) if t <= stamp), None)
+        m = next((p for t, p in reversed(motor) if t <= stamp), None)
+        vector = [0.0] * 6
+        if a is not None:
+            vector = [
+                a[part][k] for part in ("linear_acceleration", "angular_velocity") for k in "xyz"
+            ]
+        got = estimator.estimate(frames[stamp], np.array(vector), m["position_mm"] if m else 0.0)
+        expected = np.array([payload["probabilities"][c] for c in got.classes])
+        assert np.abs(np.array(got.probabilities) - expected).max() < 1e-5
+        same += got.phase == payload["phase"]
+    assert same == len(logged)
+
+
+def sim_session(data: Path, model: Path, condition: str, on_estimate=None):
+    """One 30 s session recorded in this process on simulated time."""
+    participant, cadence = "302", "4444"
+    session_id = f"{participant}_{condition}_{cadence}"
+    clock = choose_clock("fake", "sim", session_id)
+    stop = threading.Event()
+    rig = choose_rig("fake", clock, parse_condition(condition), participant, session_id, stop)
+    inputs = SessionInputs(clock, rig, data, stop, lambda: "stopped", True, "sim")
+    settings = ProtocolSettings(parse_condition(condition), parse_cadence(cadence), 30.0)
+    process = EstimatorProcess(model)
+    process.start()
+
+    def on_start(result, _runner):
+        if on_estimate is not None:
+            result.live.listen(lambda e: on_estimate(result, process, e))
+
+    try:
+        return run_session(inputs, settings, participant, on_start, process)
+    finally:
+        process.close()
+
+
+def kill_after(count: int):
+    def listener(result, process, _estimate):
+        if result.live.stats.estimates == count:
+            os.kill(process.pid, signal.SIGKILL)
+
+    return listener
+
+
+def test_a_kill_9_of_the_estimator_leaves_the_recording_going_and_names_the_outage(
+    model_file, tmp_path
+):
+    run = sim_session(tmp_path, Path(model_file), "breathing-lap", kill_after(100))
+    assert run.completed and run.end_reason == "completed"
+    assert run.live.stats.estimates == 100 and "killed by SIGKILL" in run.live.stats.outage
+    assert any("estimator" in o and "SIGKILL" in o for o in run.verdict.outages)
+    assert run.verdict.usable  # the recording is whole: the estimate is an extra
+    topics, metadata, summary = read_raw(run.path)
+    assert summary is not None and metadata[-1]["completed"] == "true"  # the log is finished
+    assert len(topics["/estimate/phase"]) == 100
+    last_estimate = topics["/estimate/phase"][-1][2]
+    camera_after = [r for r in topics["/camera/image"] if r[2] > last_estimate + 10**9]
+    assert len(camera_after) > 30 * 15  # the camera went on for the rest of the session
+    assert "SIGKILL" in json.loads(metadata[-1]["estimator"])["outage"]
+
+
+def test_a_companion_whose_estimator_dies_is_a_retake(model_file, tmp_path):
+    run = sim_session(tmp_path, Path(model_file), "companion-lap", kill_after(100))
+    assert run.completed and not run.verdict.usable
+    assert any("stopped following the person" in r for r in run.verdict.reasons)
+
+
+def test_a_file_that_is_no_model_is_one_line_and_exit_2_before_anything_is_written(tmp_path):
+    not_a_model = tmp_path / "notes.onnx"
+    not_a_model.write_text("not a model")
+    for model, says in ((tmp_path / "missing.onnx", "no such file"), (not_a_model, "not an ONNX")):
+        done = collect(
+            *("run", "--rig", "fake", "--speed", "sim", "--yes", "--participant", "303"),
+            *("--condition", "breathing-lap", "--cadence", "4444", "--data", str(tmp_path / "d")),
+            *("--estimator", str(model)),
+        )
+        assert done.returncode == 2 and says in done.stderr
+        assert len(done.stderr.strip().splitlines()) == 1 and "Traceback" not in done.stderr
+        assert not (tmp_path / "d").exists()
+
+
+def test_a_companion_condition_without_an_estimator_is_refused(tmp_path):
+    done = collect(
+        *("run", "--rig", "fake", "--speed", "sim", "--yes", "--participant", "303"),
+        *("--condition", "companion-lap", "--cadence", "4444", "--data", str(tmp_path / "d")),
+    )
+    assert done.returncode == 2 and "needs --estimator" in done.stderr
+    assert not (tmp_path / "d").exists()
+
+
+def test_the_verdict_measures_the_estimate_against_what_the_belt_shows(session_log):
+    """The belt's phase, which the verdict holds the estimate to, is the person's: checked
+    against the simulated truth; and the stored measure is that agreement."""
+    from ommdb_collect.log.session import read_session
+    from ommdb_collect.verdict import belt_phases
+    from ommdb_label.truth import true_phases3
+
+    session = read_session([session_log])
+    estimate = session.stream("estimate")
+    shown = belt_phases(session, estimate.times_ns)
+    true = true_phases3(session, estimate.times_ns)
+    assert (shown == true)[true >= 0].mean() > 0.8
+    agreement = (shown == estimate.column("class")).mean()
+    measures = session.metadata.verdict["measures"]
+    assert measures["estimate_belt_agreement"] == pytest.approx(agreement, abs=5e-4)
+
+
+def test_a_log_with_the_estimate_opens_whole_in_foxglove(session_log):
+    from tests.test_foxglove_reader import foxglove_read
+
+    code, report = foxglove_read(session_log)
+    assert report["problems"] == [] and code == 0
+    estimate = report["channels"]["/estimate/phase"]
+    assert estimate["schema"] == "ommdb.PhaseEstimate" and estimate["messages"] > 290
+
+
+def estimator_child(parent: int) -> int | None:
+    """The estimator's process among `parent`'s children (spawn's, not its resource tracker)."""
+    children = Path(f"/proc/{parent}/task/{parent}/children").read_text().split()
+    for pid in children:
+        cmdline = Path(f"/proc/{pid}/cmdline").read_bytes()
+        if b"spawn_main" in cmdline:
+            return int(pid)
+    return None
+
+
+@pytest.mark.slow
+def test_kill_9_from_outside_at_real_speed(model_file, tmp_path):
+    """As an operator or the kernel's OOM killer would: the recording at 2x goes on, the
+    verdict names the outage, and the log is finished."""
+    import time
+
+    from tests.conftest import collect_popen
+
+    job = collect_popen(
+        *("run", "--rig", "fake", "--speed", "2", "--yes", "--participant", "304"),
+        *("--condition", "breathing-lap", "--cadence", "4444", "--duration", "30"),
+        *("--data", str(tmp_path), "--estimator", model_file),
+    )
+    child = None
+    deadline = time.monotonic() + 60
+    while child is None and time.monotonic() < deadline:
+        time.sleep(0.2)
+        child = estimator_child(job.pid)
+    assert child is not None, "the estimator's process never started"
+    time.sleep(8)  # the model loaded, the countdown over, a few seconds of estimates
+    os.kill(child, signal.SIGKILL)
+    out, err = job.communicate(timeout=120)
+    assert job.returncode == 0, err
+    verdict = out.strip().splitlines()[-1]
+    assert verdict.startswith("verdict: usable") and "killed by SIGKILL" in verdict
+    log = tmp_path / "raw" / "304" / "304_breathing-lap_4444.mcap"
+    topics, metadata, summary = read_raw(log)
+    assert summary is not None and metadata[-1]["completed"] == "true"
+    last_estimate = topics["/estimate/phase"][-1][2]
+    assert 10 < len(topics["/estimate/phase"]) < 300
+    assert sum(r[2] > last_estimate + 5 * 10**9 for r in topics["/camera/image"]) > 30 * 10
