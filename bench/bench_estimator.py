@@ -12,7 +12,7 @@ p99 (a sample's log time less its publish time: how long the reader took to stam
 which a starved reader shows first). With it, the estimates' own figures from the log:
 compute per frame, latency from the frame's stamp, and the estimator's queue drops.
 
-.venv/bin/python bench/bench_estimator.py [--seconds 90] [--beside 90]
+.venv/bin/python bench/bench_estimator.py [--seconds 90] [--beside 90] [--repeat 3]
 """
 
 from __future__ import annotations
@@ -82,32 +82,53 @@ def record(folder: Path, seconds: float, model: Path | None) -> tuple[dict, dict
     return topics, metadata
 
 
-def beside_recorder(seconds: float, model: Path, folder: Path) -> None:
-    (off, off_meta), (on, on_meta) = (
-        record(folder / name, seconds, m) for name, m in (("off", None), ("on", model))
+def stamp_delays_p99(topics: dict) -> dict[str, float]:
+    return {
+        name: float(np.percentile([(t - pub) / 1e6 for t, pub, _ in topics[topic]], 99))
+        for topic, name in STREAMS.items()
+    }
+
+
+def beside_recorder(seconds: float, model: Path, folder: Path, repeat: int) -> None:
+    """Off and on in turn, `repeat` times, so that the machine's drift between runs falls on
+    both; each stream's figure is the median over the runs of its stamp delay p99."""
+    delays: dict[bool, list[dict[str, float]]] = {False: [], True: []}
+    drops: dict[bool, list[dict[str, int]]] = {False: [], True: []}
+    estimates, metas = [], []
+    for k in range(repeat):
+        for on in (False, True):
+            topics, meta = record(folder / f"{k}-{on}", seconds, model if on else None)
+            delays[on].append(stamp_delays_p99(topics))
+            drops[on].append(json.loads(meta["drops"]))
+            if on:
+                estimates += [json.loads(d) for _, _, d in topics["/estimate/phase"]]
+                metas.append(json.loads(meta["estimator"]))
+    print(
+        f"beside the recorder: a {seconds:g} s breathing-lap session at real speed, without "
+        f"and with the estimator in turn, {repeat} times each"
     )
-    print(f"beside the recorder: a {seconds:g} s breathing-lap session at real speed, twice")
-    drops_off, drops_on = json.loads(off_meta["drops"]), json.loads(on_meta["drops"])
-    for topic, name in STREAMS.items():
-        delays = [np.percentile([(t - pub) / 1e6 for t, pub, _ in r[topic]], 99) for r in (off, on)]
-        print(
-            f"  {name:6s} stamp delay p99 {delays[0]:6.2f} ms without (baseline), "
-            f"{delays[1]:6.2f} ms with the estimator, ratio {delays[1] / delays[0]:4.2f}x; "
-            f"drops {drops_off[name]} / {drops_on[name]}; samples {len(off[topic])} / "
-            f"{len(on[topic])}"
+    for name in STREAMS.values():
+        off = np.median([d[name] for d in delays[False]])
+        on = np.median([d[name] for d in delays[True]])
+        runs = ", ".join(
+            f"{a[name]:.2f}/{b[name]:.2f}" for a, b in zip(delays[False], delays[True], strict=True)
         )
-    estimates = [json.loads(d) for _, _, d in on["/estimate/phase"]]
+        lost = [sum(d[name] for d in drops[x]) for x in (False, True)]
+        print(
+            f"  {name:6s} stamp delay p99 {off:6.2f} ms without (baseline), {on:6.2f} ms with, "
+            f"ratio {on / off:4.2f}x (runs {runs}); drops {lost[0]} / {lost[1]}"
+        )
     compute = np.array([e["compute_ms"] for e in estimates])
     latency = np.array([e["latency_ms"] for e in estimates])
-    meta = json.loads(on_meta["estimator"])
     print(
-        f"  estimator: {len(estimates)} estimates of {len(on['/camera/image'])} frames; compute "
-        f"p50 {np.median(compute):.2f} ms p99 {np.percentile(compute, 99):.2f} ms; from the "
-        f"frame's stamp p50 {np.median(latency):.1f} ms p99 {np.percentile(latency, 99):.1f} ms"
+        f"  estimator: {len(estimates)} estimates; compute p50 {np.median(compute):.2f} ms "
+        f"p99 {np.percentile(compute, 99):.2f} ms; from the frame's stamp p50 "
+        f"{np.median(latency):.1f} ms p99 {np.percentile(latency, 99):.1f} ms"
     )
     print(
-        f"  estimator: queue drops {meta['dropped']} of {meta['offered']} offered, outage "
-        f"{meta['outage']}"
+        f"  estimator: queue drops {sum(m['dropped'] for m in metas)} of "
+        f"{sum(m['offered'] for m in metas)} offered; outages "
+        f"{[m['outage'] for m in metas if m['outage']] or 'none'}"
     )
 
 
@@ -115,11 +136,12 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--seconds", type=float, default=90.0)
     parser.add_argument("--beside", type=float, default=90.0, help="session seconds; 0: skip")
+    parser.add_argument("--repeat", type=int, default=3, help="sessions without and with")
     args = parser.parse_args()
     if args.beside:
         with tempfile.TemporaryDirectory() as tmp:
             model = exported_model(Path(tmp), (9, 16))  # the fake rig's 640 x 360 frames
-            beside_recorder(args.beside, model, Path(tmp))
+            beside_recorder(args.beside, model, Path(tmp), args.repeat)
     os.sched_setaffinity(0, {min(os.sched_getaffinity(0))})  # one core
     cv2.setNumThreads(1)
     torch.set_num_threads(1)

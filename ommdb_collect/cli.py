@@ -266,6 +266,11 @@ def status(
     say(f"missing from the next release: {len(report.missing_from_release) or 'none'}")
     for line in report.missing_from_release:
         say(f"  {line}")
+    if report.extension_sessions:
+        say(
+            f"extension sessions, outside the study and its release: "
+            f"{', '.join(report.extension_sessions)}"
+        )
 
 
 def _inputs(

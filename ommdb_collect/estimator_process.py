@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import contextlib
 import multiprocessing
+import os
 import signal
 import time
 from dataclasses import dataclass
@@ -26,6 +27,7 @@ from ommdb_collect.log.vocabulary import PHASES3
 READY_TIMEOUT_S = 120.0  # importing onnxruntime and OpenCV on a Pi 4, and loading the model
 ANSWER_TIMEOUT_S = 2.0  # an estimator this late on one frame has hung: it is stopped
 CLOSE_TIMEOUT_S = 2.0
+NICE = 10  # the estimator's priority below the recorder's: the recording comes first
 KEPT_METADATA = ("release", "fold", "flow_settings_tag")  # of the model's, in the session log
 
 
@@ -54,6 +56,7 @@ def serve(conn: Connection, model: str, threads: int) -> None:
     """The child: load the model, then answer frames until told to stop (None) or the
     parent is gone."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent's Ctrl+C is the parent's to handle
+    os.nice(NICE)  # a reader that wakes finds a core before the estimate does
     try:
         import cv2
 

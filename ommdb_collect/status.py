@@ -13,6 +13,7 @@ from ommdb_collect.log.errors import LogError
 from ommdb_collect.log.layout import SessionId, list_sessions
 from ommdb_collect.log.participants import PARTICIPANTS_FILE, read_participants
 from ommdb_collect.log.reader import SessionLog, damage
+from ommdb_collect.log.vocabulary import EXTENSION_CONDITIONS
 from ommdb_collect.plan import Take, read_plan, takes_of
 
 
@@ -33,6 +34,7 @@ class StudyStatus:
     participants: list[ParticipantRow] = field(default_factory=list)
     per_condition_cadence: dict[str, dict[str, int]] = field(default_factory=dict)
     missing_from_release: list[str] = field(default_factory=list)
+    extension_sessions: list[str] = field(default_factory=list)  # companion: not the study's
 
     def as_dict(self) -> dict:
         return asdict(self)
@@ -54,6 +56,9 @@ def study_status(data_dir: Path) -> StudyStatus:
     shares: dict[str, list[float]] = {}
     recorded: Counter[str] = Counter()
     for base in base_sessions:
+        if base.condition in EXTENSION_CONDITIONS:
+            status.extension_sessions.append(str(base))
+            continue
         row = rows.setdefault(base.participant, ParticipantRow(base.participant))
         takes = takes_of(data_dir, base)
         complete = [t for t in takes if t.completed]

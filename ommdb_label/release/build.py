@@ -28,6 +28,7 @@ from ommdb_collect.log.layout import SessionId, list_sessions
 from ommdb_collect.log.participants import read_participants
 from ommdb_collect.log.private_files import READ_ONLY_MODE, create_private, private_tree
 from ommdb_collect.log.session import load_session
+from ommdb_collect.log.vocabulary import EXTENSION_CONDITIONS
 from ommdb_label.agreement import session_agreement
 from ommdb_label.errors import InputError, JpegError
 from ommdb_label.label_store import AnnotatorLabels, session_labels
@@ -157,6 +158,8 @@ def _build_session(
 ) -> _Built | str:
     """A session's release files, written under `staging` by the worker that built them (so
     no table or frame crosses processes or waits in memory), or the reason it is left out."""
+    if session.condition in EXTENSION_CONDITIONS:
+        return f"an extension condition ({session.condition}), not one of the study's"
     if not labels:
         return "no labels"
     if session.participant not in people:

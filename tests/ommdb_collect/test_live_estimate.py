@@ -274,3 +274,35 @@ def test_kill_9_from_outside_at_real_speed(model_file, tmp_path):
     last_estimate = topics["/estimate/phase"][-1][2]
     assert 10 < len(topics["/estimate/phase"]) < 300
     assert sum(r[2] > last_estimate + 5 * 10**9 for r in topics["/camera/image"]) > 30 * 10
+
+
+def test_the_companion_body_follows_the_estimate_within_the_robots_limits(model_file, tmp_path):
+    """companion-lap on simulated time: the body moves only during the cadence, only between
+    rest and full travel, never faster than the study's fastest move, and shows the phase
+    the estimate gave."""
+    from devices.motor import ACCELERATION_SHARE
+    from ommdb_collect.log.session import read_session
+    from ommdb_label.truth import body_phases3
+    from protocols.companion import FASTEST_MOVE_S
+    from protocols.runner import BODY_TRAVEL_MM
+
+    run = sim_session(tmp_path, Path(model_file), "companion-lap")
+    assert run.completed and run.session.condition == "companion-lap"
+    assert str(run.session) == "302_companion-lap_4444"
+    session = read_session([run.path])
+    motor = session.stream("motor")
+    goal, position = motor.column("goal_mm"), motor.column("position_mm")
+    assert goal.min() >= 0.0 and goal.max() <= BODY_TRAVEL_MM and position.max() > 10
+    last = session.cues[-1]
+    cadence = motor.times_ns[1:] < last.actual_start_ns + last.planned_duration_s * 1e9
+    speed = (np.abs(np.diff(position)) / (np.diff(motor.times_ns) / 1e9))[cadence]
+    # a cued move's peak: a quarter of it accelerating, a quarter braking (devices/motor.py)
+    peak = BODY_TRAVEL_MM / FASTEST_MOVE_S / (1 - ACCELERATION_SHARE)
+    assert speed.max() <= peak * 1.1  # 10%: speeds from positions read at 21 Hz
+    first_cue = session.cues[0].actual_start_ns
+    assert np.all(goal[motor.times_ns < first_cue] == 0.0)  # still until the cadence
+    estimate = session.stream("estimate")
+    during = estimate.times_ns > first_cue + 2 * 10**9
+    shown = body_phases3(session, estimate.times_ns[during] + 500 * MS)  # the body's lag
+    assert (shown == estimate.column("class")[during]).mean() > 0.5
+    assert session.metadata.estimator["estimates"] == len(estimate)

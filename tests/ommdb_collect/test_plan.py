@@ -117,6 +117,7 @@ def test_status_counts_sessions_labels_and_what_the_release_would_miss(tmp_path)
     from ommdb_label.cleaning import Cleaned
     from ommdb_label.label_store import write_labels
     from ommdb_label.phases import Region
+    from tests.log_surgery import copy_log, renamed
 
     data = tmp_path / "data"
     phase = ("--conditions", "not-breathing-table")
@@ -152,7 +153,14 @@ def test_status_counts_sessions_labels_and_what_the_release_would_miss(tmp_path)
     (data / "participants.tsv").write_text(
         "participant\tage\tgender\tvideo_consent\n1\t20\tf\tyes\n"
     )
+    companion = "1_companion-lap_4444"  # an extension session: counted apart from the study
+    copy_log(
+        data / "raw" / "1" / f"{labeled}.mcap",
+        data / "raw" / "1" / f"{companion}.mcap",
+        metadata=renamed(companion, "1", condition="companion-lap", cadence="4444"),
+    )
     report = json.loads(collect("status", "--data", str(data), "--json").stdout)
+    assert report["extension_sessions"] == [companion]
     rows = {r["participant"]: r for r in report["participants"]}
     assert 0.8 <= rows["1"].pop("on_cue_share") <= 1.0  # the fake participant follows the cue
     assert rows["1"] == {
@@ -173,3 +181,4 @@ def test_status_counts_sessions_labels_and_what_the_release_would_miss(tmp_path)
     assert sum("unsynchronised clock" in m for m in missing) == 1
     shown = collect("status", "--data", str(data))
     assert shown.returncode == 0 and "missing from the next release: 4" in shown.stdout
+    assert f"outside the study and its release: {companion}" in shown.stdout

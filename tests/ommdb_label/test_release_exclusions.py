@@ -70,6 +70,7 @@ PLANTS = {
     "209": ("clock unsynchronised", "unsynced laptop"),
 }
 NO_CONSENT_BROKEN = "210"  # no video released: a broken frame only makes alignment unmeasurable
+COMPANION = "211_companion-lap_4444"  # an extension condition: not the study's, not released
 
 
 @pytest.fixture(scope="module")
@@ -109,7 +110,10 @@ def built(tmp_path_factory):
         renamed(session, NO_CONSENT_BROKEN),
     )
     write_labels(data, session, "a@lab", 1, labels)
-    people = ["201", *(p for p in PLANTS if p != "202")]
+    target = data / "raw" / "211" / f"{COMPANION}.mcap"
+    copy_log(base, target, _unchanged, renamed(COMPANION, "211", condition="companion-lap"))
+    write_labels(data, COMPANION, "a@lab", 1, labels)
+    people = ["201", "211", *(p for p in PLANTS if p != "202")]
     (data / "participants.tsv").write_text(
         "participant\tage\tgender\tvideo_consent\n"
         + "".join(f"{p}\t30\tfemale\tyes\n" for p in people)
@@ -123,7 +127,8 @@ def built(tmp_path_factory):
 def test_each_reason_names_its_session(built):
     _data, report = built
     excluded = dict(report.excluded)
-    assert set(excluded) == {f"{p}_breathing-lap_4444" for p in PLANTS}
+    assert set(excluded) == {f"{p}_breathing-lap_4444" for p in PLANTS} | {COMPANION}
+    assert excluded[COMPANION] == "an extension condition (companion-lap), not one of the study's"
     for person, (reason, _how) in PLANTS.items():
         assert excluded[f"{person}_breathing-lap_4444"].startswith(reason), person
     assert "10 s at 10 Hz" not in excluded["207_breathing-lap_4444"]
