@@ -4,7 +4,9 @@ simulated time, both with the live estimate of an exported model. Measured: the 
 breathing (10 Hz, where the simulated truth has a phase) in which the body's phase (rising,
 falling, still) is the one the person really breathed (`ommdb_label.truth`). The baseline is
 the cue-driven robot, the same participants; the estimate's own agreement with the truth is
-printed too, in both conditions.
+printed too, in both conditions. So is what the same controller does fed the simulated
+truth instead of the estimate (offline, with a body that moves at constant speed): how much
+of the loss is the controller's own.
 
 .venv/bin/python bench/bench_companion.py [--participants 4] [--rig rigs/fake-own-pace.toml]
     [--model tests/fixtures/live-model.pt] [--duration 90]
@@ -22,7 +24,9 @@ import numpy as np
 from fake_sessions import record  # beside this script
 
 from ommdb_collect.log.session import read_session
-from ommdb_label.truth import body_follows_person, true_phases3
+from ommdb_collect.log.vocabulary import PHASES3
+from ommdb_label.truth import BODY_STILL_MM_S, GRID_NS, body_follows_person, true_phases3
+from protocols.companion import CompanionBody, CompanionSettings
 
 REPO = Path(__file__).resolve().parents[1]
 GOAL_POINTS = 10.0  # issue 24: the companion at least 10 points above the cue-driven robot
@@ -49,6 +53,48 @@ def estimate_agreement(session) -> float:
     return float((estimate.column("class")[kept] == true[kept]).mean())
 
 
+class KinematicBody:
+    """A body that goes to its goal at the speed the move asks for; enough to time phases."""
+
+    def __init__(self) -> None:
+        self.at_mm, self._goal, self._speed = 0.0, 0.0, 0.0
+
+    def move_to_mm(self, position_mm: float, duration_s: float) -> None:
+        self._goal, self._speed = position_mm, abs(position_mm - self.at_mm) / duration_s
+
+    def advance(self, seconds: float) -> None:
+        step = min(self._speed * seconds, abs(self._goal - self.at_mm))
+        self.at_mm += step if self._goal > self.at_mm else -step
+
+
+class Quiet:
+    def cue(self, _cue) -> None: ...
+
+    def event(self, *_args, **_fields) -> None: ...
+
+
+def oracle(session, settle: int) -> float:
+    """The controller fed the truth, one-hot, 10 Hz: the share of frames its body shows it."""
+    truth = session.truth
+    grid = np.arange(truth[0]["start_ns"], truth[-1]["end_ns"], GRID_NS)
+    true = true_phases3(session, grid)
+    body = KinematicBody()
+    settings = CompanionSettings(4.0, settle=settle)
+    companion = CompanionBody(body, settings, lambda: body.at_mm, Quiet())
+    companion.start()
+    shown = []
+    for code in true:
+        phase = PHASES3[code] if code >= 0 else "hold"
+        before = body.at_mm
+        companion.follow({name: 0.9 if name == phase else 0.05 for name in PHASES3})
+        body.advance(GRID_NS / 1e9)
+        speed = (body.at_mm - before) / (GRID_NS / 1e9)
+        moving = "inhale" if speed > BODY_STILL_MM_S else "exhale"
+        shown.append(PHASES3.index(moving if abs(speed) > BODY_STILL_MM_S else "hold"))
+    kept = true >= 0
+    return float((np.array(shown)[kept] == true[kept]).mean())
+
+
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--participants", type=int, default=4)
@@ -65,11 +111,15 @@ def main() -> None:
         record(data, [(p, c, "4444") for p in people for c in conditions], args.rig, 2, extra)
         body: dict[str, list[float]] = {c: [] for c in conditions}
         estimate: dict[str, list[float]] = {c: [] for c in conditions}
+        truth_fed: dict[int, list[float]] = {2: [], 1: []}
         for p in people:
             for c in conditions:
                 session = read_session([data / "raw" / p / f"{p}_{c}_4444.mcap"])
                 body[c].append(body_follows_person(session))
                 estimate[c].append(estimate_agreement(session))
+                if c == "companion-lap":
+                    for settle, shares in truth_fed.items():
+                        shares.append(oracle(session, settle))
     rig = Path(args.rig).name
     print(
         f"companion: {len(people)} participants on {rig}, {args.duration:g} s at 4444, model "
@@ -81,6 +131,10 @@ def main() -> None:
             f"(per participant {', '.join(f'{b:.2f}' for b in body[c])}); the estimate "
             f"{np.mean(estimate[c]):6.1%}"
         )
+    print(
+        f"companion: the controller fed the truth instead (offline) {np.mean(truth_fed[2]):6.1%}"
+        f" with a course held 2 estimates, {np.mean(truth_fed[1]):6.1%} with 1"
+    )
     points = (np.mean(body["companion-lap"]) - np.mean(body["breathing-lap"])) * 100
     print(
         f"companion: {points:+.1f} points over the cue-driven robot (baseline); goal "

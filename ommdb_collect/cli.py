@@ -160,9 +160,9 @@ def _estimator(model: Path | None) -> Iterator[EstimatorProcess | None]:
         yield None
         return
     process = EstimatorProcess(model)
-    process.start()
-    say(f"live estimator ready: {model} ({process.metadata['fold']})", err)
     try:
+        process.start()
+        say(f"live estimator ready: {model} ({process.metadata['fold']})", err)
         yield process
     finally:
         process.close()

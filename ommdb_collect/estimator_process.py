@@ -13,6 +13,7 @@ inherit held.
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import multiprocessing
 import os
 import signal
@@ -28,7 +29,7 @@ READY_TIMEOUT_S = 120.0  # importing onnxruntime and OpenCV on a Pi 4, and loadi
 ANSWER_TIMEOUT_S = 2.0  # an estimator this late on one frame has hung: it is stopped
 CLOSE_TIMEOUT_S = 2.0
 NICE = 10  # the estimator's priority below the recorder's: the recording comes first
-KEPT_METADATA = ("release", "fold", "flow_settings_tag")  # of the model's, in the session log
+KEPT_METADATA = ("release", "fold", "flow_settings_tag")  # of the model's; and its sha256
 
 
 class EstimatorGone(Exception):
@@ -41,6 +42,7 @@ class FrameInput:
     jpeg: bytes
     imu: tuple[float, ...]  # linear acceleration xyz (m/s^2), angular velocity xyz (rad/s)
     motor_mm: float
+    after_gap: bool = False  # frames were lost or dropped since the one before
 
 
 @dataclass(frozen=True)
@@ -54,29 +56,13 @@ class Answer:
 
 def serve(conn: Connection, model: str, threads: int) -> None:
     """The child: load the model, then answer frames until told to stop (None) or the
-    parent is gone."""
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent's Ctrl+C is the parent's to handle
+    parent is gone. Every way it can fail is one line to the parent, never a traceback over
+    the live view."""
+    os.setpgrp()  # the terminal's and systemd's signals to the group are the parent's to handle
     os.nice(NICE)  # a reader that wakes finds a core before the estimate does
-    try:
-        import cv2
-
-        from ommdb_estimate.features import FrameError
-        from ommdb_estimate.step import ModelFileError, PhaseEstimator
-
-        cv2.setNumThreads(threads)  # its flow on the estimator's cores, not the recorder's
-    except ImportError as e:
-        extra = "pip install 'ommdb-toolkit[estimate]'"
-        conn.send(("error", f"the live estimate needs {e.name}: {extra}"))
+    estimator = _load(conn, Path(model), threads)
+    if estimator is None:
         return
-    try:
-        estimator = PhaseEstimator(Path(model), threads)
-    except (ModelFileError, OSError) as e:
-        conn.send(("refused", str(e)))
-        return
-    if sorted(estimator.classes) != sorted(PHASES3):
-        conn.send(("refused", f"{model}: classes {list(estimator.classes)}, not {list(PHASES3)}"))
-        return
-    conn.send(("ready", {k: estimator.metadata.get(k, "") for k in KEPT_METADATA}))
     while True:
         try:
             frame = conn.recv()
@@ -84,15 +70,52 @@ def serve(conn: Connection, model: str, threads: int) -> None:
             return
         if frame is None:
             return
-        began = time.perf_counter()
         try:
-            e = estimator.estimate(frame.jpeg, frame.imu, frame.motor_mm)
-        except FrameError as err:
-            conn.send(Answer(frame.stamp_ns, None, {}, 0.0, str(err)))
-            continue
-        spent_ms = (time.perf_counter() - began) * 1e3
-        probabilities = dict(zip(e.classes, e.probabilities, strict=True))
-        conn.send(Answer(frame.stamp_ns, e.phase, probabilities, spent_ms))
+            conn.send(_answer(estimator, frame))
+        except Exception as e:  # a frame the model cannot take (another camera's size, say)
+            conn.send(("failed", f"{type(e).__name__}: {str(e).splitlines()[0][:200]}"))
+            return
+
+
+def _load(conn: Connection, model: Path, threads: int):
+    """The estimator, or None once the parent has been told why not."""
+    extra = "pip install 'ommdb-toolkit[estimate]'"
+    try:
+        import cv2
+
+        from ommdb_estimate.step import ModelFileError, PhaseEstimator
+
+        cv2.setNumThreads(threads)  # its flow on the estimator's cores, not the recorder's
+        estimator = PhaseEstimator(model, threads)
+    except ImportError as e:  # onnxruntime is imported by PhaseEstimator itself
+        conn.send(("error", f"the live estimate needs {e.name}: {extra}"))
+        return None
+    except (ModelFileError, OSError) as e:
+        conn.send(("refused", str(e)))
+        return None
+    except Exception as e:  # metadata the exporter did not write (no classes, no state)
+        conn.send(("refused", f"{model}: not a model export wrote ({type(e).__name__}: {e})"))
+        return None
+    if sorted(estimator.classes) != sorted(PHASES3):
+        conn.send(("refused", f"{model}: classes {list(estimator.classes)}, not {list(PHASES3)}"))
+        return None
+    conn.send(("ready", {k: estimator.metadata.get(k, "") for k in KEPT_METADATA}))
+    return estimator
+
+
+def _answer(estimator, frame: FrameInput) -> Answer:
+    from ommdb_estimate.features import FrameError
+
+    began = time.perf_counter()
+    if frame.after_gap:  # flow across a gap would be motion no frame pair of training had
+        estimator.restart_flow()
+    try:
+        e = estimator.estimate(frame.jpeg, frame.imu, frame.motor_mm)
+    except FrameError as err:
+        return Answer(frame.stamp_ns, None, {}, 0.0, str(err))
+    spent_ms = (time.perf_counter() - began) * 1e3
+    probabilities = dict(zip(e.classes, e.probabilities, strict=True))
+    return Answer(frame.stamp_ns, e.phase, probabilities, spent_ms)
 
 
 class EstimatorProcess:
@@ -118,6 +141,17 @@ class EstimatorProcess:
                 f"--estimator {self.model}: no such file; give the model `python -m ommdb_model "
                 "export` wrote"
             )
+        try:
+            kind, detail = self._spawn()
+        except BaseException:  # a Ctrl+C while the model loads: no child is left behind
+            self.close()
+            raise
+        if kind != "ready":
+            self.close()
+            raise (UsageError if kind == "refused" else SessionError)(f"--estimator: {detail}")
+        self.metadata = {**detail, "sha256": _sha256(self.model)}
+
+    def _spawn(self) -> tuple[str, object]:
         context = multiprocessing.get_context("spawn")
         self._conn, child = context.Pipe()
         self._process = context.Process(
@@ -129,16 +163,11 @@ class EstimatorProcess:
         self._process.start()
         child.close()
         if not self._conn.poll(READY_TIMEOUT_S):
-            self.close()
-            raise SessionError(f"--estimator {self.model}: not ready in {READY_TIMEOUT_S:g} s")
+            return "error", f"{self.model}: not ready in {READY_TIMEOUT_S:g} s"
         try:
-            kind, detail = self._conn.recv()
+            return self._conn.recv()
         except EOFError:
-            kind, detail = "error", f"the estimator's process ended ({self.exit_description()})"
-        if kind != "ready":
-            self.close()
-            raise (UsageError if kind == "refused" else SessionError)(f"--estimator: {detail}")
-        self.metadata = detail
+            return "error", f"the estimator's process ended ({self.exit_description()})"
 
     def ask(self, frame: FrameInput) -> Answer:
         """The frame's estimate; raises EstimatorGone when the process cannot give it."""
@@ -149,9 +178,12 @@ class EstimatorProcess:
             if not self._conn.poll(ANSWER_TIMEOUT_S):
                 self._kill()
                 raise EstimatorGone(f"no answer within {ANSWER_TIMEOUT_S:g} s; stopped it")
-            return self._conn.recv()
-        except (EOFError, BrokenPipeError, ConnectionResetError):
+            answer = self._conn.recv()
+        except (EOFError, OSError):
             raise EstimatorGone(f"its process ended ({self.exit_description()})") from None
+        if isinstance(answer, tuple):  # ("failed", why): it stopped on this frame
+            raise EstimatorGone(f"it failed on a frame ({answer[1]})")
+        return answer
 
     def exit_description(self) -> str:
         process = self._process
@@ -181,3 +213,8 @@ class EstimatorProcess:
         if self._conn is not None:
             self._conn.close()
         self._conn = None
+
+
+def _sha256(path: Path) -> str:
+    """Which export ran: two files named model.onnx are told apart in the log."""
+    return hashlib.sha256(path.read_bytes()).hexdigest()

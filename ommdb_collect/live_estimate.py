@@ -18,7 +18,7 @@ from __future__ import annotations
 import threading
 from collections import deque
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 from devices.base import Sample
 from devices.clock import Clock, seconds_to_ns
@@ -29,6 +29,7 @@ from ommdb_collect.recorder import HISTORY_S, Recorder
 ESTIMATE_HZ = 10.0
 PERIOD_NS = seconds_to_ns(1 / ESTIMATE_HZ)
 EARLY_NS = seconds_to_ns(1 / 60)  # half a 30 Hz frame: a frame this early still counts
+GAP_NS = PERIOD_NS * 3 // 2  # frames further apart than this: the flow starts again
 QUEUE_SIZE = 8  # frames waiting for the estimator: 0.8 s at 10 Hz
 IDLE_S = 1.0
 OnEstimate = Callable[[EstimateRecord], None]
@@ -42,6 +43,7 @@ class EstimateStats:
     dropped: int = 0  # the oldest waiting, dropped for a newer one
     estimates: int = 0
     skipped: int = 0  # frames it could not decode
+    gaps: int = 0  # frames estimated after a gap (camera, queue drop, skip): flow restarted
     outage: str | None = None
     last: EstimateRecord | None = None
     history: deque[tuple[int, str]] = field(
@@ -54,6 +56,7 @@ class EstimateStats:
             "dropped": self.dropped,
             "estimates": self.estimates,
             "skipped": self.skipped,
+            "gaps": self.gaps,
             "outage": self.outage,
         }
 
@@ -71,6 +74,7 @@ class LiveEstimate:
         self.stats = EstimateStats()
         self._queue: deque[FrameInput] = deque(maxlen=queue_size)
         self._next_ns: int | None = None
+        self._last_ns: int | None = None  # the stamp of the frame estimated last
         self._wake = threading.Event()
         self._stopping = False
         self._feeder: threading.Thread | None = None
@@ -126,24 +130,32 @@ class LiveEstimate:
         return next((value for taken, value in reversed(history) if taken <= stamp_ns), None)
 
     def _feed(self) -> None:
-        while True:
-            self._wake.clear()
-            if self._queue:
-                if not self._estimate(self._queue.popleft()):
+        try:
+            while True:
+                self._wake.clear()
+                if self._queue:
+                    if not self._estimate(self._queue.popleft()):
+                        return
+                    continue
+                if self._stopping:
                     return
-                continue
-            if self._stopping:
-                return
-            self.clock.sleep_until(self.clock.monotonic_ns() + seconds_to_ns(IDLE_S), self._wake)
+                wake_at = self.clock.monotonic_ns() + seconds_to_ns(IDLE_S)
+                self.clock.sleep_until(wake_at, self._wake)
+        except Exception as e:  # a listener's or the log's: the estimate stops, and says so
+            self._outage(f"the live estimate failed ({type(e).__name__}: {e})")
 
     def _estimate(self, frame: FrameInput) -> bool:
+        last, self._last_ns = self._last_ns, frame.stamp_ns
+        after_gap = last is not None and frame.stamp_ns - last > GAP_NS
+        self.stats.gaps += after_gap
         try:
-            answer = self.process.ask(frame)
+            answer = self.process.ask(replace(frame, after_gap=after_gap))
         except EstimatorGone as e:
             self._outage(str(e))
             return False
         if answer.phase is None:
             self.stats.skipped += 1
+            self._last_ns = 0  # its flow kept the frame before this one: the next is after a gap
             self.recorder.event("warning", f"estimator: frame skipped ({answer.skipped})")
             return True
         self._publish(answer)

@@ -221,7 +221,7 @@ class Recorder:
         """Stamp, queue, count: each line here runs cold after a wake-up, once a sample."""
         stats, q, stop = self.stats[device.name], self._queues[device.name], self._stop_readers
         stats.reading_since_ns = self.clock.realtime_ns()
-        taps = self._taps.get(device.name, ())
+        taps = self._taps.get(device.name, [])
         sequence = 0
         while not stop.is_set():
             try:
@@ -250,9 +250,18 @@ class Recorder:
                 stats.last_ns = sample.taken_ns
                 stats.recent.append(sample.taken_ns)
                 stats.history.append((sample.taken_ns, sample.value))
-                for offer in taps:
-                    offer(sample)
+                if taps:
+                    self._offer(device.name, taps, sample)
             sequence += 1
+
+    def _offer(self, device: str, taps: list[Callable[[Sample], None]], sample: Sample) -> None:
+        """A tap that fails is taken off, once, with an event: the device reads on."""
+        for offer in list(taps):
+            try:
+                offer(sample)
+            except Exception as e:
+                taps.remove(offer)
+                self.event("error", f"{device}: a tap failed and was taken off ({e!r})")
 
     def _check_gap(self, stats: DeviceStats, now_ns: int) -> None:
         """A stall if nothing came from `stats`'s device between the last sample the writer

@@ -352,11 +352,13 @@ def _finish(
     disk failed, and a log that cannot be finished is one line, not a traceback."""
     close_error = None
     try:
-        if result.live is not None:  # its last estimates go into the log
-            result.live.stop()
-            meta.estimator |= result.live.stats.as_dict()
-        recorder.event("session-end", result.end_reason)
-        recorder.stop()
+        try:
+            if result.live is not None:  # its last estimates go into the log
+                result.live.stop()
+                meta.estimator |= result.live.stats.as_dict()
+        finally:  # the writer must stop before the log is finished, whatever stop() met
+            recorder.event("session-end", result.end_reason)
+            recorder.stop()
     finally:
         try:
             rig.close()

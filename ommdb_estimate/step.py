@@ -73,8 +73,13 @@ class PhaseEstimator:
 
     def reset(self) -> None:
         """A new session: still first frame, zero state."""
-        self._flow = FlowStream()
+        self.restart_flow()
         self._h, self._c = self._zero, self._zero
+
+    def restart_flow(self) -> None:
+        """After a gap in the frames: the next frame's flow is still, as a first frame's, and
+        not motion over the gap; the state carries on."""
+        self._flow = FlowStream()
 
     def logits(self, jpeg: bytes, imu: np.ndarray, motor_mm: float) -> np.ndarray:
         scaled = self.scaling.scale(self._flow.next(jpeg), np.asarray(imu), np.asarray(motor_mm))

@@ -11,6 +11,7 @@ from ommdb_collect.log.errors import LogError
 from ommdb_collect.log.layout import list_sessions
 from ommdb_collect.log.private_files import create_private, private_folder
 from ommdb_collect.log.session import Session, load_session
+from ommdb_collect.log.vocabulary import EXTENSION_CONDITIONS
 from ommdb_label.errors import LabelError
 from ommdb_label.studio import Project, call, connect, ensure_project, project_tasks
 from ommdb_label.studio_config import annotation_rules, labeling_config
@@ -21,6 +22,9 @@ def completed_sessions(data_dir: Path) -> tuple[list[Session], list[str]]:
     """Every completed session, and a line for each one that is skipped and why."""
     sessions, skipped = [], []
     for sid in list_sessions(data_dir):
+        if sid.condition in EXTENSION_CONDITIONS:
+            skipped.append(f"{sid}: an extension condition, never in a release; not exported")
+            continue
         try:
             session = load_session(data_dir, sid)
             session.stream("belt")

@@ -5,6 +5,7 @@ time, so every count is exact; the estimator is the exported model of tests/fixt
 
 from __future__ import annotations
 
+import hashlib
 import json
 import os
 import signal
@@ -66,8 +67,21 @@ def test_a_full_queue_drops_the_oldest_frame_and_counts_it(tmp_path):
 
 
 def test_a_frame_gets_the_imu_and_motor_readings_taken_last_before_its_stamp(tmp_path):
+    from devices.imu import Calibration, ImuReading
+    from devices.motor import MotorReading
+    from ommdb_collect.recorder import DeviceStats
+
     live = idle_estimate(tmp_path)
     assert live._readings(0) == ((0.0,) * 6, 0.0)  # before the first readings: still, at rest
+    imu, motor = DeviceStats("imu", 24), DeviceStats("motor", 21)
+    for stats in (imu, motor):
+        stats.keep_history(20)
+    live.recorder.stats |= {"imu": imu, "motor": motor}
+    calibration = Calibration(3, 3, 3, 3)
+    for k, t in enumerate((40, 80, 120)):  # ms; the frame is stamped at 100
+        imu.history.append((t * MS, ImuReading((k, 0, 0), (0, 0, k), calibration)))
+        motor.history.append((t * MS, MotorReading(k, float(k), 0, 0.0)))
+    assert live._readings(100 * MS) == ((1, 0, 0, 0, 0, 1), 1.0)  # not the one taken at 120
 
 
 @pytest.fixture(scope="module")
@@ -77,7 +91,7 @@ def session_log(model_file, tmp_path_factory):
     return data / "raw" / "301" / "301_breathing-lap_4444.mcap"
 
 
-def test_every_10_hz_frame_gets_an_estimate_at_its_stamp(session_log):
+def test_every_10_hz_frame_gets_an_estimate_at_its_stamp(session_log, model_file):
     topics, metadata, summary = read_raw(session_log)
     estimates, camera = topics["/estimate/phase"], topics["/camera/image"]
     assert abs(len(estimates) - len(camera) / 3) <= 1
@@ -94,29 +108,36 @@ def test_every_10_hz_frame_gets_an_estimate_at_its_stamp(session_log):
     estimator = json.loads(metadata[-1]["estimator"])
     assert estimator["estimates"] == estimator["offered"] == len(estimates)
     assert (estimator["dropped"], estimator["skipped"], estimator["outage"]) == (0, 0, None)
+    assert estimator["gaps"] == 0  # so the replay below restarts no flow either
     assert estimator["fold"] and estimator["flow_settings_tag"]
+    assert estimator["sha256"] == hashlib.sha256(Path(model_file).read_bytes()).hexdigest()
     schema = next(s for s in summary.schemas.values() if s.name == "ommdb.PhaseEstimate")
     assert json.loads(schema.data)["properties"]["probabilities"]["properties"]["hold"] == {
         "type": "number"
     }
 
 
-def test_the_logged_estimates_are_the_model_fed_those_frames_and_readings(session_log, model_file):
-    """The plumbing, checked against the estimator run here on what the log holds: each
-    estimate's frame, and the IMU and motor readings taken last at or before its stamp."""
+def replay(log: Path, model: Path) -> tuple[float, int, int]:
+    """The estimator run here on what the log holds: each estimate's frame, the IMU and motor
+    readings taken last at or before its stamp, the flow restarted after a gap. (largest
+    probability difference, classes the same, estimates)."""
     step = pytest.importorskip("ommdb_estimate.step", reason="the estimate extra")
+    from ommdb_collect.live_estimate import GAP_NS
     from ommdb_collect.log.records import CameraFrameRecord
 
-    topics, _, _ = read_raw(session_log)
+    topics, _, _ = read_raw(log)
     frames = {r[2]: CameraFrameRecord.decode_jpeg(r[3]) for r in topics["/camera/image"]}
     imu = [(r[2], p) for r, p in zip(topics["/imu"], json_payloads(topics["/imu"]), strict=True)]
     motor = topics["/motor/body"]
     motor = [(r[2], p) for r, p in zip(motor, json_payloads(motor), strict=True)]
-    estimator = step.PhaseEstimator(Path(model_file))
-    same = 0
+    estimator = step.PhaseEstimator(model)
+    worst, same, last = 0.0, 0, None
     logged = json_payloads(topics["/estimate/phase"])
     for row, payload in zip(topics["/estimate/phase"], logged, strict=True):
         stamp = row[2]
+        if last is not None and stamp - last > GAP_NS:
+            estimator.restart_flow()
+        last = stamp
         a = next((p for t, p in reversed(imu) if t <= stamp), None)
         m = next((p for t, p in reversed(motor) if t <= stamp), None)
         vector = [0.0] * 6
@@ -126,9 +147,34 @@ def test_the_logged_estimates_are_the_model_fed_those_frames_and_readings(sessio
             ]
         got = estimator.estimate(frames[stamp], np.array(vector), m["position_mm"] if m else 0.0)
         expected = np.array([payload["probabilities"][c] for c in got.classes])
-        assert np.abs(np.array(got.probabilities) - expected).max() < 1e-5
+        worst = max(worst, float(np.abs(np.array(got.probabilities) - expected).max()))
         same += got.phase == payload["phase"]
-    assert same == len(logged)
+    return worst, same, len(logged)
+
+
+def test_the_logged_estimates_are_the_model_fed_those_frames_and_readings(session_log, model_file):
+    worst, same, estimates = replay(session_log, Path(model_file))
+    assert worst < 1e-5 and same == estimates
+
+
+def test_after_a_camera_stall_the_flow_starts_again(model_file, tmp_path):
+    """Frames lost for a second: the estimate goes on after them with the flow restarted, as
+    a replay that restarts it there gives (one that does not differs, planted)."""
+    rig = tmp_path / "stall.toml"
+    rig.write_text("[fake]\ncamera_stall_s = [8.0, 9.0]\n")
+    record_fake(
+        tmp_path / "d",
+        "306",
+        "breathing-lap",
+        "4444",
+        *("--duration", "15", "--rig", str(rig)),
+        *("--estimator", model_file),
+    )
+    log = tmp_path / "d" / "raw" / "306" / "306_breathing-lap_4444.mcap"
+    _, metadata, _ = read_raw(log)
+    assert json.loads(metadata[-1]["estimator"])["gaps"] == 1
+    worst, same, estimates = replay(log, Path(model_file))
+    assert worst < 1e-5 and same == estimates
 
 
 def sim_session(data: Path, model: Path, condition: str, on_estimate=None):
@@ -151,6 +197,7 @@ def sim_session(data: Path, model: Path, condition: str, on_estimate=None):
         return run_session(inputs, settings, participant, on_start, process)
     finally:
         process.close()
+        assert process._process.exitcode is not None  # no estimator left running
 
 
 def kill_after(count: int):
@@ -306,3 +353,60 @@ def test_the_companion_body_follows_the_estimate_within_the_robots_limits(model_
     shown = body_phases3(session, estimate.times_ns[during] + 500 * MS)  # the body's lag
     assert (shown == estimate.column("class")[during]).mean() > 0.5
     assert session.metadata.estimator["estimates"] == len(estimate)
+
+
+def run_with(model: Path, data: Path, env: dict | None = None):
+    return collect(
+        *("run", "--rig", "fake", "--speed", "sim", "--yes", "--participant", "305"),
+        *("--condition", "breathing-lap", "--cadence", "4444", "--duration", "10"),
+        *("--data", str(data), "--estimator", str(model)),
+        env=env,
+    )
+
+
+def test_no_onnxruntime_names_the_extra_in_one_line(model_file, tmp_path):
+    hidden = tmp_path / "hide"
+    (hidden / "onnxruntime").mkdir(parents=True)
+    (hidden / "onnxruntime" / "__init__.py").write_text(
+        "raise ImportError('No module named onnxruntime', name='onnxruntime')\n"
+    )
+    env = {**os.environ, "PYTHONPATH": f"{hidden}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
+    done = run_with(Path(model_file), tmp_path / "d", env)
+    assert done.returncode == 1 and "Traceback" not in done.stderr
+    assert done.stderr.strip().splitlines() == [
+        "error: --estimator: the live estimate needs onnxruntime: pip install "
+        "'ommdb-toolkit[estimate]'"
+    ]
+    assert not (tmp_path / "d").exists()
+
+
+def test_an_export_without_its_classes_is_refused_in_one_line(model_file, tmp_path):
+    onnx = pytest.importorskip("onnx")
+    model = onnx.load(model_file)
+    kept = [p for p in model.metadata_props if p.key != "ommdb.classes"]
+    del model.metadata_props[:]
+    model.metadata_props.extend(kept)
+    broken = tmp_path / "no-classes.onnx"
+    onnx.save(model, broken)
+    done = run_with(broken, tmp_path / "d")
+    assert done.returncode == 2 and "Traceback" not in done.stderr
+    assert len(done.stderr.strip().splitlines()) == 1 and "KeyError" in done.stderr
+    assert not (tmp_path / "d").exists()
+
+
+def test_a_model_for_another_frame_size_is_an_outage_that_says_why(tmp_path):
+    """A model whose flow is another camera's size fails on the first frame: the session
+    records on, and the outage names onnxruntime's complaint."""
+    pytest.importorskip("torch", reason="the model extra")
+    from ommdb_estimate.features import Scaling
+    from ommdb_model.export import export_onnx
+    from ommdb_model.model_file import SavedModel
+    from ommdb_model.network import BreathingPhaseNet
+
+    scaling = Scaling(0.0, 1.0, np.zeros(6), np.ones(6), 0.0, 17.0)
+    other = tmp_path / "other-camera.onnx"
+    export_onnx(SavedModel(BreathingPhaseNet((5, 8)), scaling, "r", "f", []), other)
+    run = sim_session(tmp_path / "d", other, "breathing-lap")
+    assert run.completed and run.live.stats.estimates == 0
+    assert "it failed on a frame (" in run.live.stats.outage
+    assert any("failed on a frame" in o for o in run.verdict.outages)

@@ -174,3 +174,13 @@ def test_the_live_estimate_shows_under_the_belt_with_its_latency():
     console = Console(record=True, width=80)
     console.print(progress_view(clock, runner, Seen(now), Estimating(now, "killed by SIGKILL")))
     assert "estimator: stopped (killed by SIGKILL)" in console.export_text()
+    waiting = Estimating(now)
+    waiting.stats.last = None
+    waiting.stats.history.clear()
+    console = Console(record=True, width=80)
+    console.print(progress_view(clock, runner, Seen(now), waiting))
+    text = console.export_text()
+    assert "estimator: no estimate yet" in text
+    assert next(line for line in text.splitlines() if line.startswith("estimate ")).strip() == (
+        "estimate"
+    )  # a blank strip, not a stale one

@@ -76,3 +76,23 @@ def test_a_password_in_the_url_is_never_shown(url, shown_as):
     from ommdb_label.studio import shown
 
     assert shown(url) == shown_as
+
+
+def test_a_companion_session_is_not_exported_for_labeling(tmp_path):
+    """An extension session never reaches a release, so annotators are not given it."""
+    from tests.conftest import record_fake
+    from tests.log_surgery import copy_log, renamed
+
+    data = tmp_path / "data"
+    record_fake(data, "101", "breathing-lap", "4444", "--duration", "10")
+    companion = "101_companion-lap_4444"
+    copy_log(
+        data / "raw" / "101" / "101_breathing-lap_4444.mcap",
+        data / "raw" / "101" / f"{companion}.mcap",
+        metadata=renamed(companion, "101", condition="companion-lap"),
+    )
+    done = label("export", "--data", str(data), "--to-dir", str(tmp_path / "ls"))
+    assert done.returncode == 0, done.stderr
+    assert f"skipped {companion}: an extension condition, never in a release" in done.stderr
+    tasks = json.loads((tmp_path / "ls" / "tasks.json").read_text())
+    assert [t["data"]["session"] for t in tasks] == ["101_breathing-lap_4444"]

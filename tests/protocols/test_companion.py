@@ -85,16 +85,17 @@ def test_an_unsure_estimate_holds_the_body_where_it_is():
 
 def test_no_move_is_faster_than_the_fastest_cued_one_or_outside_the_travel():
     c, body, _ = companion(inhale_s=1.0)  # a cadence faster than any of the study's
-    body.at_mm = 40.0  # a reading past the travel: the goal is still within it
-    c.follow(EXHALE)
-    c.follow(EXHALE)
-    c.follow(INHALE)
-    for _ in range(4):
-        c.follow(INHALE)
     speed = BODY_TRAVEL_MM / FASTEST_MOVE_S
-    for (goal, duration), start in zip(body.moves, [BODY_TRAVEL_MM, 40.0], strict=False):
-        assert 0.0 <= goal <= BODY_TRAVEL_MM
-        assert abs(goal - min(start, BODY_TRAVEL_MM)) / duration <= speed + 1e-9
+    for _ in range(2):
+        c.follow(INHALE)
+    assert body.moves[-1] == (BODY_TRAVEL_MM, pytest.approx(BODY_TRAVEL_MM / speed))
+    body.at_mm = 40.0  # a reading past the travel (a miscalibrated servo, say)
+    for _ in range(6):
+        c.follow(UNSURE)
+    assert body.moves[-1] == (BODY_TRAVEL_MM, STOP_S)  # held within the travel, not at 40
+    for _ in range(6):
+        c.follow(EXHALE)
+    assert body.moves[-1] == (0.0, pytest.approx(BODY_TRAVEL_MM / speed))  # from 17, not 40
 
 
 def test_nothing_moves_before_the_cadence_or_after_it():

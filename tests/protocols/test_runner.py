@@ -136,3 +136,15 @@ def test_a_move_the_servo_settings_refuse_still_ends_the_session_at_once():
     with pytest.raises(DeviceRefused, match="outside the limits"):
         runner.run()
     assert sink.cues == [] and motor.moves[-1].to_ticks == motor.calibration.ticks(0)  # rest
+
+
+def test_a_companion_condition_plays_the_cues_but_leaves_the_body_to_the_companion():
+    _clock, runner, speaker, motor, sink = make(condition="companion-lap", duration=20.0)
+    order = []
+    runner.on_cadence_start = lambda *_: order.append(("start", len(motor.moves)))
+    runner.on_cadence_end = lambda: order.append(("end", len(motor.moves)))
+    assert runner.run().completed
+    assert len(sink.cues) > 4 and sum(p.name.startswith("phase:") for p in speaker.played) > 4
+    rest = motor.calibration.ticks(0)
+    assert [m.to_ticks for m in motor.moves] == [rest, rest]  # the rest moves around it only
+    assert order == [("start", 1), ("end", 1)]  # the companion stops before the last rest move
