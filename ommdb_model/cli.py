@@ -16,7 +16,7 @@ import typer
 from ommdb_collect.console import err, new_app, run_app, say
 from ommdb_model import report
 from ommdb_model.errors import ModelInputError
-from ommdb_model.evaluation import person_blind, predict, scores
+from ommdb_model.evaluation import breakdown, fitted_lag, person_blind, predict, scores
 from ommdb_model.features import Inputs, raw_inputs
 from ommdb_model.flow import release_flows
 from ommdb_model.folds import Fold, folds_of
@@ -58,6 +58,7 @@ def _train_fold(
     trained = fit(pick(fold.train), pick(fold.validation), settings)
     test = pick(fold.test)
     guesses = {s.session: predict(trained.net, trained.scaling, s) for s in test}
+    lag = fitted_lag(pick(fold.train))
     result = report.FoldResult(
         fold.name,
         {"train": len(fold.train), "validation": len(fold.validation), "test": len(fold.test)},
@@ -69,6 +70,7 @@ def _train_fold(
         trained.best_epoch,
         len(trained.history),
         trained.seconds,
+        breakdown(test, guesses, lag),
     )
     return trained, guesses, result
 
@@ -160,6 +162,17 @@ def _fold_to_disk(
         f"{s.weighted_random:.3f}); best epoch {result.best_epoch} of "
         f"{result.epochs}, {result.seconds:.0f} s"
     )
+    off = result.breakdown["off_cue"]
+    say(
+        f"{fold.name}: off-cue frames {off['frames']} ({off['share']:.1%} of the cued): macro F1 "
+        f"{off['model']:.3f} (cue + lag 0 by definition, weighted random "
+        f"{off['weighted_random']:.3f})"
+    )
+    for condition, c in result.breakdown["by_condition"].items():
+        say(
+            f"{fold.name}: {condition}: macro F1 {c['model']:.3f} (cue + lag {c['cue_lag']:.3f}, "
+            f"motor slope {c['motor_slope']:.3f}, weighted random {c['weighted_random']:.3f})"
+        )
     return result
 
 

@@ -80,11 +80,18 @@ def scores(truth: np.ndarray, guess: np.ndarray, blind: dict[str, float] | None 
     )
 
 
+def fitted_lag(train: list[Inputs]) -> int:
+    """The cue's lag (rows) that agrees best with the labels of the training sessions."""
+    return fit_lag([(s.labels, s.cue) for s in train if s.cue is not None], RELEASE_LAGS)
+
+
 def person_blind(train: list[Inputs], test: list[Inputs]) -> dict[str, float]:
     """Macro F1 on `test` of cue + lag, its lag fitted on `train` alone, and of the motor's
     slope on the sessions where the body breathes (nan where none does)."""
-    with_cue = [s for s in train if s.cue is not None]
-    lag = fit_lag([(s.labels, s.cue) for s in with_cue], RELEASE_LAGS)
+    return _blind(test, fitted_lag(train))
+
+
+def _blind(test: list[Inputs], lag: int) -> dict[str, float]:
     out = {"cue_lag": float("nan"), "motor_slope": float("nan")}
     scored = [s for s in test if s.cue is not None]
     if scored:
@@ -99,6 +106,53 @@ def person_blind(train: list[Inputs], test: list[Inputs]) -> dict[str, float]:
         )
         out["motor_slope"] = _f1(truth, guess)
     return out
+
+
+def breakdown(test: list[Inputs], guesses: dict[str, np.ndarray], lag: int) -> dict:
+    """The model beside the guesses that read no person, per test condition, and on the
+    off-cue frames: those whose label is not the cue shifted by the fold's lag. There cue +
+    lag is wrong by definition, so only a model that reads the person scores."""
+    by_condition = {}
+    for condition in sorted({s.condition for s in test}):
+        part = [s for s in test if s.condition == condition]
+        got = scores(
+            np.concatenate([s.labels for s in part]),
+            np.concatenate([guesses[s.session] for s in part]),
+            _blind(part, lag),
+        )
+        by_condition[condition] = {
+            "frames": got.frames,
+            "model": got.macro_f1,
+            **{k: getattr(got, k) for k in BLIND_KEYS},
+        }
+    return {"by_condition": by_condition, "off_cue": _off_cue(test, guesses, lag)}
+
+
+BLIND_KEYS = ("cue_lag", "motor_slope", "weighted_random", "always_hold", "random")
+
+
+def _off_cue(test: list[Inputs], guesses: dict[str, np.ndarray], lag: int) -> dict:
+    truth, guess, cued = [], [], 0
+    for s in test:
+        if s.cue is None:
+            continue
+        cue = shifted(s.cue, lag)
+        scored = (s.labels != IGNORED) & (cue != IGNORED)
+        off = scored & (s.labels != cue)
+        truth.append(s.labels[off])
+        guess.append(guesses[s.session][off])
+        cued += int(scored.sum())
+    truth_all = np.concatenate(truth) if truth else np.zeros(0, int)
+    if not len(truth_all):
+        nan = float("nan")
+        return {"frames": 0, "share": 0.0, "model": nan, "cue_lag": nan, "weighted_random": nan}
+    return {
+        "frames": len(truth_all),
+        "share": len(truth_all) / cued,
+        "model": macro_f1(truth_all, np.concatenate(guess)),
+        "cue_lag": 0.0,  # by definition
+        "weighted_random": naive(truth_all)["weighted_random"],
+    }
 
 
 def _f1(truth: np.ndarray, guess: np.ndarray) -> float:

@@ -5,7 +5,7 @@ naive baselines, the confusion matrix, and one session's predictions against its
 from __future__ import annotations
 
 import json
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 
 import matplotlib
@@ -27,6 +27,7 @@ class FoldResult:
     best_epoch: int
     epochs: int
     seconds: float
+    breakdown: dict = field(default_factory=dict)  # by_condition, off_cue (evaluation.py)
 
     def to_dict(self) -> dict:
         s = self.scores
@@ -45,6 +46,7 @@ class FoldResult:
             "best_epoch": self.best_epoch,
             "epochs": self.epochs,
             "train_seconds": round(self.seconds, 1),
+            **self.breakdown,
         }
 
 
@@ -129,6 +131,7 @@ def markdown(run: dict, folds: list[FoldResult]) -> str:
             f"| {s.weighted_random:.3f} | {f.best_epoch} "
             f"| {f.seconds:.0f} |"
         )
+    lines += _condition_table(folds)
     total = run["summary"]
     lines += [
         "",
@@ -144,6 +147,37 @@ def markdown(run: dict, folds: list[FoldResult]) -> str:
         "",
     ]
     return "\n".join(lines)
+
+
+def _condition_table(folds: list[FoldResult]) -> list[str]:
+    """Per test condition, and on the off-cue frames: the model beside the guesses that read
+    no person, each a mean over the folds that test it."""
+    rows = [f.breakdown for f in folds if f.breakdown]
+    if not rows:
+        return []
+    lines = [
+        "",
+        "| test frames | folds | macro F1 | cue + lag | motor slope | weighted random |",
+        "|---|---|---|---|---|---|",
+    ]
+    conditions = sorted({c for r in rows for c in r["by_condition"]})
+    for condition in conditions:
+        cells = [r["by_condition"][condition] for r in rows if condition in r["by_condition"]]
+        means = [np.mean([c[k] for c in cells]) for k in ("model", "cue_lag", "motor_slope")]
+        lines.append(
+            f"| {condition} | {len(cells)} | "
+            + " | ".join(f"{m:.3f}" for m in means)
+            + f" | {np.mean([c['weighted_random'] for c in cells]):.3f} |"
+        )
+    off = [r["off_cue"] for r in rows if r["off_cue"]["frames"]]
+    if off:
+        share = np.mean([o["share"] for o in off])
+        lines.append(
+            f"| off the cue ({share:.0%} of cued frames) | {len(off)} | "
+            f"{np.mean([o['model'] for o in off]):.3f} | 0 (by definition) | | "
+            f"{np.mean([o['weighted_random'] for o in off]):.3f} |"
+        )
+    return lines
 
 
 def write(out: Path, run: dict, folds: list[FoldResult]) -> None:

@@ -57,7 +57,9 @@ def run(release, tmp_path_factory):
 def test_trains_saves_and_reports_every_fold(run):
     out, _, done = run
     lines = [line for line in done.stdout.splitlines() if "macro F1" in line]
-    folds = [line for line in lines if line.startswith("participant fold")]
+    folds = [
+        line for line in lines if line.startswith("participant fold") and "test sessions" in line
+    ]
     assert len(folds) == 3 and all("always hold" in line for line in folds)
     assert lines[-1].startswith("mean macro F1") and "best naive baseline" in lines[-1]
     results = json.loads((out / "results.json").read_text())
@@ -239,6 +241,57 @@ def test_cue_and_lag_is_fitted_on_the_training_sessions_alone():
     blind = person_blind([session(5)], [session(5, "breathing-lap")])
     assert 0 <= blind["motor_slope"] <= 1  # a random body: scored, where the body breathes
     assert np.isnan(person_blind([session(5)], [test])["motor_slope"])
+
+
+def test_the_breakdown_scores_each_condition_and_the_off_cue_frames_as_scikit_learn_does():
+    """Per test condition, and on the frames whose label is not the cue at the fold's lag:
+    the model's macro F1 against scikit-learn's on the same frames, picked independently."""
+    from ommdb_model.evaluation import breakdown
+
+    rng = np.random.default_rng(4)
+    cue = np.array([0, 1, 2, 1])[np.arange(300) // 25 % 4]
+    test, guesses = [], {}
+    for k, condition in enumerate(("breathing-lap", "not-breathing-table", "breathing-lap")):
+        labels = np.where(rng.random(300) < 0.3, rng.integers(0, 3, 300), np.roll(cue, 3))
+        labels[:10] = IGNORED
+        base = inputs(300, 10 + k)
+        test.append(Inputs(base.session, base.flow, base.imu, base.motor, labels, cue, condition))
+        guesses[base.session] = np.where(
+            rng.random(300) < 0.7, labels.clip(0), rng.integers(0, 3, 300)
+        )
+    got = breakdown(test, guesses, lag=3)
+
+    def sk(parts, mask=None):
+        truth = np.concatenate([s.labels for s in parts])
+        guess = np.concatenate([guesses[s.session] for s in parts])
+        keep = truth != IGNORED if mask is None else mask
+        return f1_score(truth[keep], guess[keep], average="macro", labels=[0, 1, 2])
+
+    lap = [s for s in test if s.condition == "breathing-lap"]
+    assert got["by_condition"]["breathing-lap"]["model"] == pytest.approx(sk(lap))
+    assert got["by_condition"]["breathing-lap"]["frames"] == 2 * 290
+    table = [s for s in test if s.condition == "not-breathing-table"]
+    assert got["by_condition"]["not-breathing-table"]["model"] == pytest.approx(sk(table))
+    assert np.isnan(got["by_condition"]["not-breathing-table"]["motor_slope"])
+    truth = np.concatenate([s.labels for s in test])
+    at_lag = np.concatenate([np.roll(cue, 3) for _ in test])  # the cue 3 rows later
+    at_lag[np.concatenate([np.arange(300) < 3] * 3)] = IGNORED  # nothing shifted in there
+    off = (truth != IGNORED) & (at_lag != IGNORED) & (truth != at_lag)
+    assert got["off_cue"]["frames"] == int(off.sum()) > 100
+    assert got["off_cue"]["model"] == pytest.approx(sk(test, off))
+    cued = (truth != IGNORED) & (at_lag != IGNORED)
+    assert got["off_cue"]["share"] == pytest.approx(off.sum() / cued.sum())
+
+
+def test_the_report_breaks_the_scores_down_by_condition_and_off_the_cue(run):
+    out, _, done = run
+    lines = done.stdout.splitlines()
+    assert sum("off-cue frames" in line for line in lines) == 3
+    results = json.loads((out / "results.json").read_text())
+    for fold in results["fold_results"]:
+        assert sum(c["frames"] for c in fold["by_condition"].values()) == fold["frames"]
+        assert fold["off_cue"]["frames"] < fold["frames"]
+    assert "| off the cue (" in (out / "report.md").read_text()
 
 
 def test_a_session_replayed_through_the_exported_model_matches_the_offline_evaluation(
