@@ -142,10 +142,8 @@ def belt_phases(session: Session, times_ns: np.ndarray) -> np.ndarray:
     """The phase the belt shows at `times_ns`, as indices into PHASES3: an inhale where the
     force rises, an exhale where it falls, a hold where it stays (the slope's threshold is
     the cue-following check's)."""
-    belt = session.stream("belt")
-    t = belt.times_ns
-    slope = _slope(belt.column("force_n"), t, _period_s(t))
-    z = np.interp(times_ns, t, slope / max(float(np.percentile(np.abs(slope), 90)), 1e-12))
+    t, z = belt_slope_z(session)
+    z = np.interp(times_ns, t, z)
     codes = np.full(len(z), PHASES3.index("hold"))
     codes[z >= ON_CUE_SLOPE] = PHASES3.index("inhale")
     codes[z <= -ON_CUE_SLOPE] = PHASES3.index("exhale")
@@ -238,13 +236,19 @@ def cue_following(session: Session, max_lag_s: float = 1.5) -> tuple[float, floa
     return float(r[best]), (best - early) * period_s
 
 
-def on_cue_share(session: Session, lag_s: float) -> float:
-    """The share of the cued time whose phase the belt shows, at the participant's lag: a
-    cued inhale (exhale) where the force rises (falls) on average, a hold where it stays."""
+def belt_slope_z(session: Session) -> tuple[np.ndarray, np.ndarray]:
+    """(belt times, the force's slope over its 90th percentile): the scale on which a rise,
+    a fall or a hold is told apart, the same for the cue check and the live estimate's."""
     belt = session.stream("belt")
     t = belt.times_ns
     slope = _slope(belt.column("force_n"), t, _period_s(t))
-    z = slope / max(float(np.percentile(np.abs(slope), 90)), 1e-12)
+    return t, slope / max(float(np.percentile(np.abs(slope), 90)), 1e-12)
+
+
+def on_cue_share(session: Session, lag_s: float) -> float:
+    """The share of the cued time whose phase the belt shows, at the participant's lag: a
+    cued inhale (exhale) where the force rises (falls) on average, a hold where it stays."""
+    t, z = belt_slope_z(session)
     timeline = session.cue_timeline()
     followed = total = 0.0
     lag_ns = round(lag_s * 1e9)
