@@ -19,6 +19,7 @@ from devices.fake.shifted import Shifted
 from devices.fake.speaker import FakeSpeaker
 from devices.hardware import require
 from devices.motor import MotorCalibration
+from devices.simulated_time import SimulatedClock
 from devices.simulation.belt_artefacts import BeltArtefacts
 from devices.simulation.departures import STYLES
 from devices.simulation.egomotion import LapMotion
@@ -141,6 +142,7 @@ def fake_rig(
         buffer_count=round(BUFFER_COUNT * max(1.0, getattr(clock, "speed", 1.0))),
         interrupt=interrupt,
         stall_s=settings.camera_stall_s,
+        prewarm=not isinstance(clock, SimulatedClock),
     )
     imu, motor, belt = body.devices(world.imu_motion, belt_force)
     sensors: list[SensorDevice] = [camera, imu, motor, belt]

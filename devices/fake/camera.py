@@ -23,7 +23,9 @@ class FakeCamera:
     in the sensor timestamps. A rig on a faster clock gives it proportionally more buffers,
     so host scheduling hiccups do not become drops that the real camera would not have.
     `stall_s = (from, to)`, in seconds from the first frame, is a stretch in which the camera
-    delivers nothing, as a starved or wedged camera pipeline does."""
+    delivers nothing, as a starved or wedged camera pipeline does. `prewarm` encodes every
+    picture the scene allows at open, so rendering keeps up with real (or scaled) time; on a
+    simulated clock, which waits for the camera, each picture is encoded when first shown."""
 
     name = "camera"
     nominal_rate_hz = FPS
@@ -37,8 +39,10 @@ class FakeCamera:
         buffer_count: int = BUFFER_COUNT,
         interrupt: threading.Event | None = None,
         stall_s: tuple[float, float] | None = None,
+        prewarm: bool = True,
     ) -> None:
         self.interrupt = interrupt
+        self.prewarm = prewarm
         self.stall_s = stall_s
         self.clock = clock
         self.notices = NoticeBoard()
@@ -50,7 +54,8 @@ class FakeCamera:
         self._rng = np.random.default_rng(seed)
 
     def open(self) -> DeviceInfo:
-        self.scene.prewarm(self.interrupt)
+        if self.prewarm:
+            self.scene.prewarm(self.interrupt)
         return DeviceInfo(
             "fake imx219", "FAKE-CAM-0", {"width": WIDTH, "height": HEIGHT, "fps": FPS}
         )

@@ -128,6 +128,7 @@ def test_a_chaos_session_in_simulated_time_finishes_with_every_outage_named(tmp_
 
 
 @pytest.mark.slow
+@pytest.mark.realtime
 @pytest.mark.parametrize("participant", ["201", "202", "203", "204", "205"])
 def test_chaos_sessions_at_10x_over_5_seeds(tmp_path, participant):
     done, path = chaos_session(tmp_path, participant, "10")

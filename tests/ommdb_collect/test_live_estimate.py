@@ -291,6 +291,7 @@ def estimator_child(parent: int) -> int | None:
 
 
 @pytest.mark.slow
+@pytest.mark.realtime
 def test_kill_9_from_outside_at_real_speed(model_file, tmp_path):
     """As an operator or the kernel's OOM killer would: the recording at 2x goes on, the
     verdict names the outage, and the log is finished."""

@@ -129,6 +129,7 @@ def kill_and_recover(tmp_path, participant: str, after_s: float) -> dict[str, fl
 
 
 @pytest.mark.slow
+@pytest.mark.realtime
 def test_ten_random_kills_lose_at_most_a_second_and_a_half(tmp_path):
     """kill -9 at 10 random times at real speed: what was flushed (and fsynced) survives."""
     times = np.random.default_rng(2026).uniform(2.0, 9.0, 10)
