@@ -14,9 +14,17 @@ import torch
 import typer
 
 from ommdb_collect.console import err, new_app, run_app, say
-from ommdb_model import report
+from ommdb_model import ablation, report
+from ommdb_model.ablation import PARTS, shifted_flow, swapped_flow
 from ommdb_model.errors import ModelInputError
-from ommdb_model.evaluation import breakdown, fitted_lag, person_blind, predict, scores
+from ommdb_model.evaluation import (
+    breakdown,
+    condition_f1,
+    fitted_lag,
+    person_blind,
+    predict,
+    scores,
+)
 from ommdb_model.features import Inputs, raw_inputs
 from ommdb_model.flow import release_flows
 from ommdb_model.folds import Fold, folds_of
@@ -50,14 +58,20 @@ def _inputs(release: Release, cache: Path, jobs: int) -> dict[str, Inputs]:
 
 
 def _train_fold(
-    fold: Fold, inputs: dict[str, Inputs], settings: TrainingSettings
+    fold: Fold, inputs: dict[str, Inputs], settings: TrainingSettings, without: str = ""
 ) -> tuple[Trained, dict[str, np.ndarray], report.FoldResult]:
+    """The model trains and is tested on the inputs `without` a part; the guesses that read
+    no person keep every column."""
+
     def pick(part: list[dict]) -> list[Inputs]:
         return [inputs[s["session"]] for s in part]
 
-    trained = fit(pick(fold.train), pick(fold.validation), settings)
+    def seen(part: list[dict]) -> list[Inputs]:
+        return [_ablated(s, without) for s in pick(part)]
+
+    trained = fit(seen(fold.train), seen(fold.validation), settings)
     test = pick(fold.test)
-    guesses = {s.session: predict(trained.net, trained.scaling, s) for s in test}
+    guesses = {s.session: predict(trained.net, trained.scaling, s) for s in seen(fold.test)}
     lag = fitted_lag(pick(fold.train))
     result = report.FoldResult(
         fold.name,
@@ -89,10 +103,15 @@ def train(
     only_folds: Annotated[int, typer.Option(min=0, help="the first N folds only (0: all)")] = 0,
     jobs: JobsOpt = CORES,
     seed: Annotated[int, typer.Option(help="seed of weights and window order")] = 0,
+    without: Annotated[
+        str, typer.Option(help="an ablation: train and test without camera, or imu-motor")
+    ] = "",
 ) -> None:
     """Train and test each fold; print per-fold macro F1 beside the naive baselines."""
     if out.exists():
         raise ModelInputError(f"--out {out}: exists; give a new folder (a run never overwrites)")
+    if without and without not in PARTS:
+        raise ModelInputError(f"--without {without}: use {' or '.join(PARTS)}")
     the_release = Release.open(release)
     plan = folds_of(the_release, folds)[: only_folds or None]
     torch.set_num_threads(jobs)
@@ -109,13 +128,14 @@ def train(
     out.mkdir(parents=True)
     start = time.perf_counter()
     results = [
-        _fold_to_disk(the_release, name, fold, i, inputs, settings, out)
+        _fold_to_disk(the_release, name, fold, i, inputs, settings, out, without)
         for i, fold in enumerate(plan)
     ]
     run = {
         "release": name,
         "folds": folds,
         "settings": settings.__dict__,
+        "without": without,
         "threads": torch.get_num_threads(),
         "versions": {"torch": torch.__version__, "opencv": _opencv_version()},
         "train_seconds": time.perf_counter() - start,
@@ -139,18 +159,19 @@ def _fold_to_disk(
     inputs: dict[str, Inputs],
     settings: TrainingSettings,
     out: Path,
+    without: str,
 ) -> report.FoldResult:
     """Train one fold, save it as fold-i/model.pt and print its line; the first fold also
     draws its first test session (the paper's Figure 5)."""
     say(
         f"{fold.name}: training on {len(fold.train)} sessions, validating on {len(fold.validation)}"
     )
-    trained, guesses, result = _train_fold(fold, inputs, settings)
+    trained, guesses, result = _train_fold(fold, inputs, settings, without)
     names = [s["session"] for s in fold.test]
     (out / f"fold-{i}").mkdir()
     save(
         out / f"fold-{i}" / "model.pt",
-        SavedModel(trained.net, trained.scaling, name, fold.name, names),
+        SavedModel(trained.net, trained.scaling, name, fold.name, names, without),
     )
     if i == 0:
         report.session_png(out / f"{names[0]}.png", release.rows(fold.test[0]), guesses[names[0]])
@@ -182,8 +203,16 @@ def evaluate(
     release: Annotated[Path, typer.Argument(help="the release it was trained on")],
     cache: CacheOpt = DEFAULT_CACHE,
     jobs: JobsOpt = CORES,
+    shift_flow: Annotated[
+        str, typer.Option(help="also score with the flow this many rows late, e.g. 1,3,10")
+    ] = "",
+    swap_camera: Annotated[
+        bool, typer.Option(help="also score with another session's flow of the same condition")
+    ] = False,
 ) -> None:
-    """Score a saved fold again on its test sessions."""
+    """Score a saved fold again on its test sessions, and the same sessions with the camera
+    late or swapped (ablation.py)."""
+    shifts = _rows_list(shift_flow)
     torch.set_num_threads(jobs)
     saved = load(model)
     the_release = Release.open(release)
@@ -194,16 +223,58 @@ def evaluate(
             f"{release}: has no video session {missing[0]} of {model}'s test sessions; "
             "give the release the model was trained on"
         )
-    wanted = Release(
-        the_release.folder, [s for s in the_release.sessions if s["session"] in saved.test_sessions]
-    )
-    inputs = _inputs(wanted, cache, jobs)
+    inputs = _test_inputs(the_release, saved, swap_camera, cache, jobs)
     test = [inputs[s] for s in saved.test_sessions]
+    variants = [("", test)]
+    variants += [
+        (f"flow {k} row{'s' * (k > 1)} late", [shifted_flow(i, k) for i in test]) for k in shifts
+    ]
+    if swap_camera:
+        variants.append(("camera swapped", swapped_flow(test, list(inputs.values()))))
+    for name, sessions in variants:
+        _say_scores(saved, name, sessions)
+
+
+def _test_inputs(
+    release: Release, saved: SavedModel, partners: bool, cache: Path, jobs: int
+) -> dict[str, Inputs]:
+    """The saved fold's test sessions, and with `partners` every session of their conditions
+    (to swap cameras with), taken out as the fold was trained."""
+    conditions = {s["condition"] for s in release.sessions if s["session"] in saved.test_sessions}
+    wanted = [
+        s
+        for s in release.sessions
+        if s["session"] in saved.test_sessions or (partners and s["condition"] in conditions)
+    ]
+    inputs = _inputs(Release(release.folder, wanted), cache, jobs)
+    return {k: _ablated(v, saved.without) for k, v in inputs.items()}
+
+
+def _say_scores(saved: SavedModel, name: str, sessions: list[Inputs]) -> None:
+    guesses = {i.session: predict(saved.net, saved.scaling, i) for i in sessions}
     s = scores(
-        np.concatenate([i.labels for i in test]),
-        np.concatenate([predict(saved.net, saved.scaling, i) for i in test]),
+        np.concatenate([i.labels for i in sessions]),
+        np.concatenate([guesses[i.session] for i in sessions]),
     )
-    say(f"{saved.fold}: {len(test)} test sessions, {s.frames} frames: macro F1 {s.macro_f1:.3f}")
+    per_condition = ", ".join(f"{c} {f1:.3f}" for c, f1 in condition_f1(sessions, guesses).items())
+    say(
+        f"{saved.fold}{': ' + name if name else ''}: {len(sessions)} test sessions, "
+        f"{s.frames} frames: macro F1 {s.macro_f1:.3f} ({per_condition})"
+    )
+
+
+def _rows_list(text: str) -> list[int]:
+    try:
+        rows = [int(k) for k in text.split(",") if k.strip()]
+    except ValueError:
+        rows = [0]
+    if any(k < 1 for k in rows):
+        raise ModelInputError(f"--shift-flow {text}: give whole rows of 1 or more, e.g. 1,3,10")
+    return rows
+
+
+def _ablated(session: Inputs, part: str) -> Inputs:
+    return ablation.without(session, part) if part else session
 
 
 @app.command()
@@ -215,6 +286,10 @@ def export(
     from ommdb_model.export import export_onnx  # onnx loads only for this command
 
     saved = load(model)
+    if saved.without:
+        raise ModelInputError(
+            f"{model}: an ablation, trained without the {saved.without}; export a full model"
+        )
     export_onnx(saved, out)
     say(f"{out}: {saved.fold} of {saved.release}, one frame a call; scaling and flow inside")
 

@@ -128,6 +128,17 @@ def breakdown(test: list[Inputs], guesses: dict[str, np.ndarray], lag: int) -> d
     return {"by_condition": by_condition, "off_cue": _off_cue(test, guesses, lag)}
 
 
+def condition_f1(test: list[Inputs], guesses: dict[str, np.ndarray]) -> dict[str, float]:
+    """The model's macro F1 on each test condition's frames together."""
+    return {
+        c: _f1(
+            np.concatenate([s.labels for s in test if s.condition == c]),
+            np.concatenate([guesses[s.session] for s in test if s.condition == c]),
+        )
+        for c in sorted({s.condition for s in test})
+    }
+
+
 BLIND_KEYS = ("cue_lag", "motor_slope", "weighted_random", "always_hold", "random")
 
 

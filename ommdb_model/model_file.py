@@ -21,6 +21,7 @@ class SavedModel:
     release: str
     fold: str
     test_sessions: list[str]
+    without: str = ""  # an ablation's: the input it was trained without (ablation.PARTS)
 
 
 def save(path: Path, model: SavedModel) -> None:
@@ -32,6 +33,7 @@ def save(path: Path, model: SavedModel) -> None:
             "release": model.release,
             "fold": model.fold,
             "test_sessions": model.test_sessions,
+            "without": model.without,
         },
         path,
     )
@@ -48,6 +50,7 @@ def load(path: Path) -> SavedModel:
             saved["release"],
             saved["fold"],
             list(saved["test_sessions"]),
+            str(saved.get("without", "")),
         )
     except (OSError, RuntimeError, KeyError, TypeError, pickle.UnpicklingError) as e:
         raise ModelInputError(

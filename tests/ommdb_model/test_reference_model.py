@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import subprocess
 import sys
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -17,15 +18,17 @@ cv2 = pytest.importorskip("cv2", reason="the model extra: pip install -e '.[mode
 
 from ommdb_estimate.features import Scaling, session_flow  # noqa: E402
 from ommdb_model.evaluation import scores, session_logits  # noqa: E402
-from ommdb_model.features import IGNORED, Inputs, fit_scaling, scaled  # noqa: E402
+from ommdb_model.features import IGNORED, Inputs, fit_scaling, raw_inputs, scaled  # noqa: E402
+from ommdb_model.model_file import load, save  # noqa: E402
 from ommdb_model.network import BreathingPhaseNet  # noqa: E402
+from ommdb_model.release_data import Release  # noqa: E402
 from ommdb_model.training import TrainingSettings, fit  # noqa: E402
 from ommdb_model.windows import Packed  # noqa: E402
 from tests.ommdb_label.test_verify_faults import truth_labeled_release  # noqa: E402
 
 PEOPLE = {
     "611": ("breathing-table", "yes"),
-    "612": ("not-breathing-lap", "yes"),
+    "612": ("not-breathing-table", "yes"),  # two of a condition: a camera to swap with
     "613": ("not-breathing-table", "yes"),
 }
 
@@ -81,6 +84,126 @@ def test_a_saved_fold_scores_again_to_the_same_figure(run, release):
     done = model("evaluate", str(out / "fold-1" / "model.pt"), str(release), "--cache", str(cache))
     assert done.returncode == 0, done.stderr
     assert f"macro F1 {results['fold_results'][1]['macro_f1']:.3f}" in done.stdout
+
+
+def fold_testing(out, condition: str) -> int:
+    """The fold whose test session is of `condition`."""
+    for k in range(3):
+        if condition in load(out / f"fold-{k}" / "model.pt").test_sessions[0]:
+            return k
+    raise AssertionError(condition)
+
+
+def test_evaluate_scores_the_same_sessions_with_the_camera_late_and_swapped(run, release, tmp_path):
+    """Each figure equals the saved model's score on inputs built here from the release's own
+    frames: the flow late by whole rows, or the other not-breathing-table session's flow. The
+    fold's weights are drawn afresh: two epochs learn to say hold whatever the picture, and an
+    untrained network's guesses move with every input."""
+    out, cache, _ = run
+    trained = load(out / f"fold-{fold_testing(out, 'not-breathing-table')}" / "model.pt")
+    torch.manual_seed(0)
+    path = tmp_path / "model.pt"
+    save(path, replace(trained, net=BreathingPhaseNet(trained.net.flow_shape).eval()))
+    args = ("--cache", str(cache), "--shift-flow", "1,3", "--swap-camera", "--jobs", "1")
+    done = model("evaluate", str(path), str(release), *args)
+    assert done.returncode == 0, done.stderr
+    saved, the_release = load(path), Release.open(release)
+    by_name = {s["session"]: s for s in the_release.sessions}
+
+    def own(name: str) -> Inputs:
+        s = by_name[name]
+        return raw_inputs(the_release.rows(s), session_flow(the_release.frames(s)))
+
+    (test_name,) = saved.test_sessions
+    test = own(test_name)
+    (partner,) = [n for n in by_name if "not-breathing-table" in n and n != test_name]
+    swapped_flow = np.zeros_like(test.flow)
+    n = min(len(test.flow), len(own(partner).flow))
+    swapped_flow[:n] = own(partner).flow[:n]
+    late = [np.concatenate([np.zeros_like(test.flow[:k]), test.flow[:-k]]) for k in (1, 3)]
+
+    def f1(flow) -> float:
+        guess = session_logits(saved.net, saved.scaling, replace(test, flow=flow)).argmax(1)
+        return scores(test.labels, guess).macro_f1
+
+    lines = done.stdout.strip().splitlines()
+    names = ["", ": flow 1 row late", ": flow 3 rows late", ": camera swapped"]
+    flows = [test.flow, *late, swapped_flow]
+    figures = [f"{f1(flow):.3f}" for flow in flows]
+    assert figures[0] not in figures[1:], figures  # else a line could not show its ablation
+    assert len(lines) == 4
+    for line, name, figure in zip(lines, names, figures, strict=True):
+        assert line == (
+            f"{saved.fold}{name}: 1 test sessions, {(test.labels != IGNORED).sum()} frames: "
+            f"macro F1 {figure} (not-breathing-table {figure})"
+        )
+
+
+def test_a_camera_with_none_to_swap_with_or_a_shift_of_none_is_one_line_and_exit_2(run, release):
+    out, cache, _ = run
+    lone = out / f"fold-{fold_testing(out, '_breathing-table')}" / "model.pt"
+    done = model("evaluate", str(lone), str(release), "--cache", str(cache), "--swap-camera")
+    assert done.returncode == 2 and len(done.stderr.strip().splitlines()) == 1
+    assert "no other breathing-table session to swap its camera with" in done.stderr
+    for bad in ("0", "2,x"):
+        shift = model("evaluate", str(lone), str(release), "--shift-flow", bad)
+        assert shift.returncode == 2
+        assert f"--shift-flow {bad}: give whole rows of 1 or more" in shift.stderr
+
+
+def baselines(stdout: str, k: int) -> str:
+    """Fold k's line from its first baseline on."""
+    line = next(x for x in stdout.splitlines() if x.startswith(f"participant fold {k}: 1 test"))
+    return line[line.index("(cue + lag") : line.index("; best epoch")]
+
+
+def test_a_model_trained_without_the_camera_never_saw_it_and_is_not_exported(
+    run, release, tmp_path
+):
+    trained, cache, full = run
+    out = tmp_path / "blind"
+    args = ("--folds", "participant", "--out", str(out), "--cache", str(cache), "--jobs", "1")
+    done = model(
+        "train",
+        str(release),
+        *args,
+        "--max-epochs",
+        "1",
+        "--only-folds",
+        "1",
+        "--without",
+        "camera",
+    )
+    assert done.returncode == 0, done.stderr
+    assert json.loads((out / "results.json").read_text())["without"] == "camera"
+    saved = load(out / "fold-0" / "model.pt")
+    assert saved.without == "camera"
+    assert (saved.scaling.flow_mean, saved.scaling.flow_std) == (0.0, 1.0)  # all zeros
+    assert saved.scaling.imu_std.min() > 0  # the IMU was there
+    export = model("export", str(out / "fold-0" / "model.pt"), "--out", str(tmp_path / "m.onnx"))
+    assert export.returncode == 2 and not (tmp_path / "m.onnx").exists()
+    assert "an ablation, trained without the camera; export a full model" in export.stderr
+    k = fold_testing(trained, "_breathing-table")  # where the motor slope is a guess
+    still = model(
+        *("train", str(release), "--folds", "participant", "--out", str(tmp_path / "still")),
+        *("--cache", str(cache), "--jobs", "1", "--max-epochs", "1", "--only-folds", str(k + 1)),
+        *("--without", "imu-motor"),
+    )
+    assert still.returncode == 0, still.stderr
+    # the guesses that read no person keep the motor the model was trained without
+    assert "motor slope nan" not in baselines(full.stdout, k)
+    assert baselines(still.stdout, k) == baselines(full.stdout, k)
+    bad = model(
+        "train",
+        str(release),
+        "--folds",
+        "participant",
+        "--out",
+        str(tmp_path / "o"),
+        "--without",
+        "belt",
+    )
+    assert bad.returncode == 2 and "--without belt: use camera or imu-motor" in bad.stderr
 
 
 def test_bad_input_is_one_line_and_exit_2(run, release, tmp_path):
