@@ -6,6 +6,7 @@ from __future__ import annotations
 import os
 import sys
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import Annotated
 
@@ -14,6 +15,7 @@ import torch
 import typer
 
 from ommdb_collect.console import err, new_app, run_app, say
+from ommdb_estimate.features import Scaling
 from ommdb_model import ablation, report
 from ommdb_model.ablation import PARTS, shifted_flow, swapped_flow
 from ommdb_model.errors import ModelInputError
@@ -23,15 +25,19 @@ from ommdb_model.evaluation import (
     fitted_lag,
     person_blind,
     predict,
+    predict_windows,
     scores,
 )
 from ommdb_model.features import Inputs, raw_inputs
 from ommdb_model.flow import release_flows
 from ommdb_model.folds import Fold, folds_of
 from ommdb_model.model_file import SavedModel, load, save
+from ommdb_model.network import BreathingPhaseNet
 from ommdb_model.release_data import Release
 from ommdb_model.training import Trained, TrainingSettings, fit
+from ommdb_model.windows import WINDOW
 
+Predictor = Callable[[BreathingPhaseNet, Scaling, Inputs], np.ndarray]
 app = new_app("The paper's breathing-phase model, trained on a release as a reference.")
 CORES = os.cpu_count() or 1
 DEFAULT_CACHE = Path(os.environ.get("XDG_CACHE_HOME", Path.home() / ".cache")) / "ommdb_model"
@@ -209,6 +215,9 @@ def evaluate(
     swap_camera: Annotated[
         bool, typer.Option(help="also score with another session's flow of the same condition")
     ] = False,
+    windows: Annotated[
+        bool, typer.Option(help="also score 1 s windows from a zero state, as it was trained")
+    ] = False,
 ) -> None:
     """Score a saved fold again on its test sessions, and the same sessions with the camera
     late or swapped (ablation.py)."""
@@ -225,14 +234,17 @@ def evaluate(
         )
     inputs = _test_inputs(the_release, saved, swap_camera, cache, jobs)
     test = [inputs[s] for s in saved.test_sessions]
-    variants = [("", test)]
+    variants = [("", test, predict)]
     variants += [
-        (f"flow {k} row{'s' * (k > 1)} late", [shifted_flow(i, k) for i in test]) for k in shifts
+        (f"flow {k} row{'s' * (k > 1)} late", [shifted_flow(i, k) for i in test], predict)
+        for k in shifts
     ]
     if swap_camera:
-        variants.append(("camera swapped", swapped_flow(test, list(inputs.values()))))
-    for name, sessions in variants:
-        _say_scores(saved, name, sessions)
+        variants.append(("camera swapped", swapped_flow(test, list(inputs.values())), predict))
+    if windows:
+        variants.append((f"{WINDOW}-row windows from a zero state", test, predict_windows))
+    for name, sessions, guess in variants:
+        _say_scores(saved, name, sessions, guess)
 
 
 def _test_inputs(
@@ -250,8 +262,10 @@ def _test_inputs(
     return {k: _ablated(v, saved.without) for k, v in inputs.items()}
 
 
-def _say_scores(saved: SavedModel, name: str, sessions: list[Inputs]) -> None:
-    guesses = {i.session: predict(saved.net, saved.scaling, i) for i in sessions}
+def _say_scores(
+    saved: SavedModel, name: str, sessions: list[Inputs], guess: Predictor = predict
+) -> None:
+    guesses = {i.session: guess(saved.net, saved.scaling, i) for i in sessions}
     s = scores(
         np.concatenate([i.labels for i in sessions]),
         np.concatenate([guesses[i.session] for i in sessions]),

@@ -21,6 +21,7 @@ from ommdb_label.baselines import (
 )
 from ommdb_model.features import CUE_TO_THREE, IGNORED, Inputs, scaled
 from ommdb_model.network import CLASSES, BreathingPhaseNet
+from ommdb_model.windows import WINDOW
 
 CHUNK = 100  # frames per step through the session; the state carries between steps
 
@@ -40,6 +41,26 @@ def session_logits(net: BreathingPhaseNet, scaling: Scaling, session: Inputs) ->
 
 def predict(net: BreathingPhaseNet, scaling: Scaling, session: Inputs) -> np.ndarray:
     return session_logits(net, scaling, session).argmax(axis=1)
+
+
+def window_logits(
+    net: BreathingPhaseNet, scaling: Scaling, session: Inputs, window: int = WINDOW
+) -> np.ndarray:
+    """(n, 3): each frame's output from its `window` of frames, every window from a zero
+    state, as the network is trained (windows.py); the paper's test carries the state."""
+    s = scaled(scaling, session)
+    flow, imu, motor = (torch.from_numpy(a)[None] for a in (s.flow, s.imu, s.motor))
+    out = []
+    with torch.no_grad():
+        for i in range(0, flow.shape[1], window):
+            end = i + window
+            logits, _ = net(flow[:, i:end], imu[:, i:end], motor[:, i:end])
+            out.append(logits[0].numpy())
+    return np.concatenate(out)
+
+
+def predict_windows(net: BreathingPhaseNet, scaling: Scaling, session: Inputs) -> np.ndarray:
+    return window_logits(net, scaling, session).argmax(axis=1)
 
 
 @dataclass(frozen=True)

@@ -17,7 +17,9 @@ torch = pytest.importorskip("torch", reason="the model extra: pip install -e '.[
 cv2 = pytest.importorskip("cv2", reason="the model extra: pip install -e '.[model]'")
 
 from ommdb_estimate.features import Scaling, session_flow  # noqa: E402
-from ommdb_model.evaluation import scores, session_logits  # noqa: E402
+from ommdb_model.evaluation import scores, session_logits, window_logits  # noqa: E402
+
+PARTS = ("flow", "imu", "motor", "labels")
 from ommdb_model.features import IGNORED, Inputs, fit_scaling, raw_inputs, scaled  # noqa: E402
 from ommdb_model.model_file import load, save  # noqa: E402
 from ommdb_model.network import BreathingPhaseNet  # noqa: E402
@@ -26,6 +28,7 @@ from ommdb_model.training import TrainingSettings, fit  # noqa: E402
 from ommdb_model.windows import Packed  # noqa: E402
 from tests.ommdb_label.test_verify_faults import truth_labeled_release  # noqa: E402
 
+WINDOWED = ("flow", "imu", "motor", "labels")
 PEOPLE = {
     "611": ("breathing-table", "yes"),
     "612": ("not-breathing-table", "yes"),  # two of a condition: a camera to swap with
@@ -104,7 +107,8 @@ def test_evaluate_scores_the_same_sessions_with_the_camera_late_and_swapped(run,
     torch.manual_seed(0)
     path = tmp_path / "model.pt"
     save(path, replace(trained, net=BreathingPhaseNet(trained.net.flow_shape).eval()))
-    args = ("--cache", str(cache), "--shift-flow", "1,3", "--swap-camera", "--jobs", "1")
+    args = ("--cache", str(cache), "--shift-flow", "1,3", "--swap-camera", "--windows")
+    args += ("--jobs", "1")
     done = model("evaluate", str(path), str(release), *args)
     assert done.returncode == 0, done.stderr
     saved, the_release = load(path), Release.open(release)
@@ -126,12 +130,23 @@ def test_evaluate_scores_the_same_sessions_with_the_camera_late_and_swapped(run,
         guess = session_logits(saved.net, saved.scaling, replace(test, flow=flow)).argmax(1)
         return scores(test.labels, guess).macro_f1
 
+    def windows_f1() -> float:
+        def rows(i: int) -> Inputs:
+            return replace(test, **{f: getattr(test, f)[i : i + 10] for f in WINDOWED})
+
+        chunks = [
+            session_logits(saved.net, saved.scaling, rows(i))
+            for i in range(0, len(test.labels), 10)
+        ]
+        return scores(test.labels, np.concatenate(chunks).argmax(1)).macro_f1
+
     lines = done.stdout.strip().splitlines()
     names = ["", ": flow 1 row late", ": flow 3 rows late", ": camera swapped"]
+    names.append(": 10-row windows from a zero state")
     flows = [test.flow, *late, swapped_flow]
-    figures = [f"{f1(flow):.3f}" for flow in flows]
+    figures = [f"{f1(flow):.3f}" for flow in flows] + [f"{windows_f1():.3f}"]
     assert figures[0] not in figures[1:], figures  # else a line could not show its ablation
-    assert len(lines) == 4
+    assert len(lines) == 5
     for line, name, figure in zip(lines, names, figures, strict=True):
         assert line == (
             f"{saved.fold}{name}: 1 test sessions, {(test.labels != IGNORED).sum()} frames: "
@@ -269,6 +284,22 @@ def inputs(n: int, seed: int, label: int | None = None) -> Inputs:
         rng.random(n).astype(np.float32),
         labels,
     )
+
+
+def test_window_outputs_are_each_window_run_alone_from_a_zero_state():
+    torch.manual_seed(1)
+    net = BreathingPhaseNet((8, 12)).eval()
+    session = inputs(47, 4)  # four windows of 10 and one of 7
+    scaling = fit_scaling([session])
+
+    def rows(i: int) -> Inputs:
+        return replace(session, **{f: getattr(session, f)[i : i + 10] for f in WINDOWED})
+
+    alone = np.concatenate([session_logits(net, scaling, rows(i)) for i in range(0, 47, 10)])
+    windowed = window_logits(net, scaling, session)
+    assert windowed.shape == (47, 3)
+    assert np.allclose(windowed, alone, atol=1e-6)
+    assert not np.allclose(windowed, session_logits(net, scaling, session), atol=1e-3)
 
 
 def test_windows_are_a_second_every_half_second_within_a_session():
