@@ -29,7 +29,8 @@ def shifted_flow(session: Inputs, rows: int) -> Inputs:
     """The session with its camera `rows` rows late: row i sees the flow of row i - rows, the
     first rows no motion."""
     flow = np.zeros_like(session.flow)
-    flow[rows:] = session.flow[: len(flow) - rows]
+    if rows < len(flow):  # a shift past the session's end leaves no motion at all
+        flow[rows:] = session.flow[: len(flow) - rows]
     return replace(session, flow=flow)
 
 

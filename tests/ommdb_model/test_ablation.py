@@ -38,6 +38,11 @@ def test_the_flow_comes_rows_late_and_nothing_else_moves(rows):
     assert late.session == s.session and late.condition == s.condition
 
 
+def test_a_shift_past_the_end_leaves_no_motion():
+    s = session("Pa_breathing-lap_4444", "breathing-lap", n=5)
+    assert (shifted_flow(s, 7).flow == 0).all() and (shifted_flow(s, 5).flow == 0).all()
+
+
 def test_each_session_gets_the_next_other_participants_flow_of_its_condition():
     a1 = session("Pa_breathing-lap_323", "breathing-lap", 12)
     a2 = session("Pa_breathing-lap_4444", "breathing-lap", 12)
