@@ -9,8 +9,11 @@ from pathlib import Path
 
 from mcap.reader import make_reader
 
-from devices.simulated_time import realtime_origin_ns
+from devices.clock import ScaledClock
+from devices.simulated_time import SimulatedClock, realtime_origin_ns
+from ommdb_collect.fake_rig import fake_rig
 from ommdb_collect.rig_choice import session_seed
+from protocols.conditions import parse_condition
 from tests.conftest import collect
 
 SESSION = ("--condition", "breathing-lap", "--cadence", "4444", "--duration", "30")
@@ -60,3 +63,19 @@ def test_the_session_starts_at_the_simulated_instant_its_id_gives(tmp_path):
     origin = realtime_origin_ns(session_seed("101_breathing-lap_4444"))
     assert first_log_ns == origin
     assert datetime.fromtimestamp(origin / 1e9, UTC).year == 2030
+
+
+def test_the_camera_encodes_up_front_only_on_a_host_clock():
+    """At real or scaled speed every picture is encoded at open, to keep 30 fps; a simulated
+    clock waits for the camera, so it encodes each picture when first shown, the same bytes."""
+    condition = parse_condition("breathing-lap")
+    cameras = {
+        name: fake_rig(clock, condition, "101", 7).sensors[0]
+        for name, clock in (("sim", SimulatedClock(7)), ("10x", ScaledClock(10.0)))
+    }
+    for camera in cameras.values():
+        camera.open()
+    assert cameras["sim"].scene.distinct_frames == 0
+    assert cameras["10x"].scene.distinct_frames == 15 * 7 * 7  # person -8..6, shake +-3
+    offsets = (-3.0, 2.0, -1.0)
+    assert cameras["sim"].scene.render(*offsets) == cameras["10x"].scene.render(*offsets)
