@@ -112,6 +112,9 @@ def train(
     without: Annotated[
         str, typer.Option(help="an ablation: train and test without camera, or imu-motor")
     ] = "",
+    window: Annotated[
+        int, typer.Option(min=2, help="rows (10 Hz) a training window holds; the paper's 10")
+    ] = WINDOW,
 ) -> None:
     """Train and test each fold; print per-fold macro F1 beside the naive baselines."""
     if out.exists():
@@ -128,7 +131,11 @@ def train(
         jobs,
     )
     settings = TrainingSettings(
-        learning_rate=learning_rate, max_epochs=max_epochs, patience=patience, seed=seed
+        learning_rate=learning_rate,
+        max_epochs=max_epochs,
+        patience=patience,
+        seed=seed,
+        window=window,
     )
     name = the_release.folder.resolve().name
     out.mkdir(parents=True)

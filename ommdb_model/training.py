@@ -19,7 +19,7 @@ from torch import nn
 from ommdb_estimate.features import Scaling
 from ommdb_model.features import IGNORED, Inputs, fit_scaling, scaled
 from ommdb_model.network import BreathingPhaseNet
-from ommdb_model.windows import Packed
+from ommdb_model.windows import WINDOW, Packed
 
 
 @dataclass(frozen=True)
@@ -30,6 +30,7 @@ class TrainingSettings:
     max_epochs: int = 60
     patience: int = 8  # epochs without a better validation loss before stopping
     seed: int = 0
+    window: int = WINDOW  # rows a training window holds, a new one every half window
 
 
 @dataclass
@@ -63,8 +64,9 @@ def fit(
     torch.manual_seed(settings.seed)
     rng = np.random.default_rng(settings.seed)
     scaling = fit_scaling(train)
-    train_data = Packed.of([scaled(scaling, s) for s in train])
-    validation_data = Packed.of([scaled(scaling, s) for s in validation])
+    stride = max(1, settings.window // 2)
+    train_data = Packed.of([scaled(scaling, s) for s in train], settings.window, stride)
+    validation_data = Packed.of([scaled(scaling, s) for s in validation], settings.window, stride)
     net = BreathingPhaseNet(tuple(train[0].flow.shape[2:]))
     optimiser = torch.optim.AdamW(
         net.parameters(), lr=settings.learning_rate, weight_decay=settings.weight_decay

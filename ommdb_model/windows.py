@@ -21,6 +21,7 @@ class Packed:
     motor: torch.Tensor
     labels: torch.Tensor
     starts: np.ndarray  # the first row of every window
+    window: int = WINDOW
 
     @classmethod
     def of(cls, sessions: list[Inputs], window: int = WINDOW, stride: int = STRIDE) -> Packed:
@@ -37,8 +38,9 @@ class Packed:
             torch.from_numpy(np.concatenate([s.motor for s in sessions])),
             torch.from_numpy(np.concatenate([s.labels for s in sessions])),
             starts.astype(np.int64),
+            window,
         )
 
-    def batch(self, starts: np.ndarray, window: int = WINDOW) -> tuple[torch.Tensor, ...]:
-        rows = torch.from_numpy(starts[:, None] + np.arange(window)[None, :])
+    def batch(self, starts: np.ndarray) -> tuple[torch.Tensor, ...]:
+        rows = torch.from_numpy(starts[:, None] + np.arange(self.window)[None, :])
         return self.flow[rows], self.imu[rows], self.motor[rows], self.labels[rows]

@@ -74,6 +74,7 @@ def test_trains_saves_and_reports_every_fold(run):
         assert fold["epochs"] == 2 and fold["sessions"] == {"train": 1, "validation": 1, "test": 1}
         confusion = np.array(fold["confusion"])
         assert confusion.sum() == fold["frames"] > 150
+    assert results["settings"]["window"] == 10  # the paper's 1 s
     for name in ("confusion.png", f"{results['figure_session']}.png"):
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     table = (out / "report.md").read_text()
@@ -309,6 +310,16 @@ def test_windows_are_a_second_every_half_second_within_a_session():
     labels = packed.batch(packed.starts)[3]
     assert labels.shape == (5, 10)
     assert (labels[:3] == 0).all() and (labels[3:] == 2).all()  # no window crosses sessions
+
+
+def test_longer_windows_hold_their_rows_and_start_every_half_window():
+    sessions = [inputs(23, 1, label=0), inputs(15, 2, label=2)]
+    packed = Packed.of(sessions, window=8, stride=4)
+    assert packed.starts.tolist() == [0, 4, 8, 12, 23, 27]
+    flow, _, _, labels = packed.batch(packed.starts)
+    assert labels.shape == (6, 8) and flow.shape == (6, 8, 2, 8, 12)
+    assert (flow[1] == torch.from_numpy(sessions[0].flow[4:12])).all()
+    assert (labels[:4] == 0).all() and (labels[4:] == 2).all()
 
 
 def test_scaling_comes_from_the_training_sessions_alone():
