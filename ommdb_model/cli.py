@@ -225,22 +225,26 @@ def evaluate(
     windows: Annotated[
         bool, typer.Option(help="also score 1 s windows from a zero state, as it was trained")
     ] = False,
+    split: Annotated[
+        str, typer.Option(help="test, or validation: the sessions to choose settings on")
+    ] = "test",
 ) -> None:
-    """Score a saved fold again on its test sessions, and the same sessions with the camera
-    late or swapped (ablation.py)."""
+    """Score a saved fold again on its test (or validation) sessions, and the same sessions
+    with the camera late or swapped (ablation.py)."""
     shifts = _rows_list(shift_flow)
     torch.set_num_threads(jobs)
     saved = load(model)
     the_release = Release.open(release)
+    names = _split_sessions(the_release, saved, split)
     known = {s["session"] for s in the_release.sessions}
-    missing = [s for s in saved.test_sessions if s not in known]
+    missing = [s for s in names if s not in known]
     if missing:
         raise ModelInputError(
-            f"{release}: has no video session {missing[0]} of {model}'s test sessions; "
+            f"{release}: has no video session {missing[0]} of {model}'s {split} sessions; "
             "give the release the model was trained on"
         )
-    inputs = _test_inputs(the_release, saved, swap_camera, cache, jobs)
-    test = [inputs[s] for s in saved.test_sessions]
+    inputs = _test_inputs(the_release, saved, names, swap_camera, cache, jobs)
+    test = [inputs[s] for s in names]
     variants = [("", test, predict)]
     variants += [
         (f"flow {k} row{'s' * (k > 1)} late", [shifted_flow(i, k) for i in test], predict)
@@ -251,26 +255,42 @@ def evaluate(
     if windows:
         variants.append((f"{WINDOW}-row windows from a zero state", test, predict_windows))
     for name, sessions, guess in variants:
-        _say_scores(saved, name, sessions, guess)
+        _say_scores(saved, name, sessions, guess, split)
+
+
+def _split_sessions(release: Release, saved: SavedModel, split: str) -> list[str]:
+    """The fold's test sessions (saved with it), or its validation sessions (the fold named
+    again from the release's splits)."""
+    if split == "test":
+        return saved.test_sessions
+    if split != "validation":
+        raise ModelInputError(f"--split {split}: use test or validation")
+    scheme = "condition" if saved.fold == "condition split" else "participant"
+    fold = next((f for f in folds_of(release, scheme) if f.name == saved.fold), None)
+    if fold is None:
+        raise ModelInputError(
+            f"{release.folder}: has no {saved.fold}; give the release the model was trained on"
+        )
+    return [s["session"] for s in fold.validation]
 
 
 def _test_inputs(
-    release: Release, saved: SavedModel, partners: bool, cache: Path, jobs: int
+    release: Release, saved: SavedModel, names: list[str], partners: bool, cache: Path, jobs: int
 ) -> dict[str, Inputs]:
-    """The saved fold's test sessions, and with `partners` every session of their conditions
-    (to swap cameras with), taken out as the fold was trained."""
-    conditions = {s["condition"] for s in release.sessions if s["session"] in saved.test_sessions}
+    """The sessions `names`, and with `partners` every session of their conditions (to swap
+    cameras with), taken out as the fold was trained."""
+    conditions = {s["condition"] for s in release.sessions if s["session"] in names}
     wanted = [
         s
         for s in release.sessions
-        if s["session"] in saved.test_sessions or (partners and s["condition"] in conditions)
+        if s["session"] in names or (partners and s["condition"] in conditions)
     ]
     inputs = _inputs(Release(release.folder, wanted), cache, jobs)
     return {k: _ablated(v, saved.without) for k, v in inputs.items()}
 
 
 def _say_scores(
-    saved: SavedModel, name: str, sessions: list[Inputs], guess: Predictor = predict
+    saved: SavedModel, name: str, sessions: list[Inputs], guess: Predictor, split: str
 ) -> None:
     guesses = {i.session: guess(saved.net, saved.scaling, i) for i in sessions}
     s = scores(
@@ -279,7 +299,7 @@ def _say_scores(
     )
     per_condition = ", ".join(f"{c} {f1:.3f}" for c, f1 in condition_f1(sessions, guesses).items())
     say(
-        f"{saved.fold}{': ' + name if name else ''}: {len(sessions)} test sessions, "
+        f"{saved.fold}{': ' + name if name else ''}: {len(sessions)} {split} sessions, "
         f"{s.frames} frames: macro F1 {s.macro_f1:.3f} ({per_condition})"
     )
 

@@ -155,6 +155,32 @@ def test_evaluate_scores_the_same_sessions_with_the_camera_late_and_swapped(run,
         )
 
 
+def test_evaluate_on_the_validation_sessions_scores_the_next_folds_participant(run, release):
+    """Settings are chosen on validation sessions (issue 22, item 4): each participant fold
+    validates on the next fold's participant, whose session is that fold's test."""
+    out, cache, _ = run
+    done = model(
+        "evaluate",
+        str(out / "fold-0" / "model.pt"),
+        str(release),
+        "--cache",
+        str(cache),
+        "--split",
+        "validation",
+    )
+    assert done.returncode == 0, done.stderr
+    saved, the_release = load(out / "fold-0" / "model.pt"), Release.open(release)
+    (name,) = load(out / "fold-1" / "model.pt").test_sessions
+    (session,) = [s for s in the_release.sessions if s["session"] == name]
+    validation = raw_inputs(the_release.rows(session), session_flow(the_release.frames(session)))
+    guess = session_logits(saved.net, saved.scaling, validation).argmax(1)
+    figure = scores(validation.labels, guess).macro_f1
+    assert "participant fold 0: 1 validation sessions" in done.stdout
+    assert f"macro F1 {figure:.3f} ({validation.condition} {figure:.3f})" in done.stdout
+    bad = model("evaluate", str(out / "fold-0" / "model.pt"), str(release), "--split", "train")
+    assert bad.returncode == 2 and "--split train: use test or validation" in bad.stderr
+
+
 def test_a_camera_with_none_to_swap_with_or_a_shift_of_none_is_one_line_and_exit_2(run, release):
     out, cache, _ = run
     lone = out / f"fold-{fold_testing(out, '_breathing-table')}" / "model.pt"
