@@ -18,8 +18,6 @@ cv2 = pytest.importorskip("cv2", reason="the model extra: pip install -e '.[mode
 
 from ommdb_estimate.features import Scaling, session_flow  # noqa: E402
 from ommdb_model.evaluation import scores, session_logits, window_logits  # noqa: E402
-
-PARTS = ("flow", "imu", "motor", "labels")
 from ommdb_model.features import IGNORED, Inputs, fit_scaling, raw_inputs, scaled  # noqa: E402
 from ommdb_model.model_file import load, save  # noqa: E402
 from ommdb_model.network import BreathingPhaseNet  # noqa: E402
