@@ -25,7 +25,7 @@ from fake_sessions import record  # beside this script
 
 from ommdb_collect.log.session import read_session
 from ommdb_collect.log.vocabulary import PHASES3
-from ommdb_label.truth import BODY_STILL_MM_S, GRID_NS, body_follows_person, true_phases3
+from ommdb_label.truth import GRID_NS, body_follows_person, true_phases3, velocity_phases3
 from protocols.companion import CompanionBody, CompanionSettings
 
 REPO = Path(__file__).resolve().parents[1]
@@ -82,17 +82,15 @@ def oracle(session, settle: int) -> float:
     settings = CompanionSettings(4.0, settle=settle)
     companion = CompanionBody(body, settings, lambda: body.at_mm, Quiet())
     companion.start()
-    shown = []
+    velocity = []
     for code in true:
         phase = PHASES3[code] if code >= 0 else "hold"
         before = body.at_mm
         companion.follow({name: 0.9 if name == phase else 0.05 for name in PHASES3})
         body.advance(GRID_NS / 1e9)
-        speed = (body.at_mm - before) / (GRID_NS / 1e9)
-        moving = "inhale" if speed > BODY_STILL_MM_S else "exhale"
-        shown.append(PHASES3.index(moving if abs(speed) > BODY_STILL_MM_S else "hold"))
+        velocity.append((body.at_mm - before) / (GRID_NS / 1e9))
     kept = true >= 0
-    return float((np.array(shown)[kept] == true[kept]).mean())
+    return float((velocity_phases3(np.array(velocity))[kept] == true[kept]).mean())
 
 
 def main() -> None:

@@ -41,10 +41,14 @@ def body_phases3(session: Session, times_ns: np.ndarray) -> np.ndarray:
     t, mm = motor.times_ns, motor.column("position_mm")
     window = max(1, round(0.3 / (float(np.median(np.diff(t))) / 1e9)))
     smoothed = np.convolve(mm, np.ones(window) / window, mode="same")
-    velocity = np.interp(times_ns, t, np.gradient(smoothed, t / 1e9))
-    codes = np.full(len(times_ns), PHASES3.index("hold"))
-    codes[velocity > BODY_STILL_MM_S] = PHASES3.index("inhale")
-    codes[velocity < -BODY_STILL_MM_S] = PHASES3.index("exhale")
+    return velocity_phases3(np.interp(times_ns, t, np.gradient(smoothed, t / 1e9)))
+
+
+def velocity_phases3(velocity_mm_s: np.ndarray) -> np.ndarray:
+    """The phase a body moving at `velocity_mm_s` shows, as indices into PHASES3."""
+    codes = np.full(len(velocity_mm_s), PHASES3.index("hold"))
+    codes[velocity_mm_s > BODY_STILL_MM_S] = PHASES3.index("inhale")
+    codes[velocity_mm_s < -BODY_STILL_MM_S] = PHASES3.index("exhale")
     return codes
 
 

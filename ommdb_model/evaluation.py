@@ -26,16 +26,24 @@ from ommdb_model.windows import WINDOW
 CHUNK = 100  # frames per step through the session; the state carries between steps
 
 
-def session_logits(net: BreathingPhaseNet, scaling: Scaling, session: Inputs) -> np.ndarray:
-    """(n, 3): the network's output at every frame, run from the session's start."""
+def session_logits(
+    net: BreathingPhaseNet,
+    scaling: Scaling,
+    session: Inputs,
+    chunk: int = CHUNK,
+    carry_state: bool = True,
+) -> np.ndarray:
+    """(n, 3): the network's output at every frame, run from the session's start `chunk`
+    frames a step; without `carry_state`, every chunk starts from a zero state."""
     s = scaled(scaling, session)
     flow, imu, motor = (torch.from_numpy(a)[None] for a in (s.flow, s.imu, s.motor))
     state, out = None, []
     with torch.no_grad():
-        for i in range(0, flow.shape[1], CHUNK):
-            end = i + CHUNK
+        for i in range(0, flow.shape[1], chunk):
+            end = i + chunk
             logits, state = net(flow[:, i:end], imu[:, i:end], motor[:, i:end], state)
             out.append(logits[0].numpy())
+            state = state if carry_state else None
     return np.concatenate(out)
 
 
@@ -46,17 +54,9 @@ def predict(net: BreathingPhaseNet, scaling: Scaling, session: Inputs) -> np.nda
 def window_logits(
     net: BreathingPhaseNet, scaling: Scaling, session: Inputs, window: int = WINDOW
 ) -> np.ndarray:
-    """(n, 3): each frame's output from its `window` of frames, every window from a zero
-    state, as the network is trained (windows.py); the paper's test carries the state."""
-    s = scaled(scaling, session)
-    flow, imu, motor = (torch.from_numpy(a)[None] for a in (s.flow, s.imu, s.motor))
-    out = []
-    with torch.no_grad():
-        for i in range(0, flow.shape[1], window):
-            end = i + window
-            logits, _ = net(flow[:, i:end], imu[:, i:end], motor[:, i:end])
-            out.append(logits[0].numpy())
-    return np.concatenate(out)
+    """Each frame's output from its `window` of frames, every window from a zero state, as
+    the network is trained (windows.py); the paper's test carries the state."""
+    return session_logits(net, scaling, session, window, carry_state=False)
 
 
 def predict_windows(net: BreathingPhaseNet, scaling: Scaling, session: Inputs) -> np.ndarray:
