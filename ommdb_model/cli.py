@@ -7,6 +7,8 @@ import os
 import sys
 import time
 from collections.abc import Callable
+from concurrent.futures import ProcessPoolExecutor
+from multiprocessing import get_context
 from pathlib import Path
 from typing import Annotated
 
@@ -35,7 +37,7 @@ from ommdb_model.model_file import SavedModel, load, save
 from ommdb_model.network import BreathingPhaseNet
 from ommdb_model.release_data import Release
 from ommdb_model.training import Trained, TrainingSettings, fit
-from ommdb_model.windows import WINDOW
+from ommdb_model.windows import TRAINING_WINDOW, WINDOW
 
 Predictor = Callable[[BreathingPhaseNet, Scaling, Inputs], np.ndarray]
 app = new_app("The paper's breathing-phase model, trained on a release as a reference.")
@@ -45,7 +47,7 @@ CacheOpt = Annotated[
     Path, typer.Option("--cache", help="where computed optical flow is kept, by video file hash")
 ]
 JobsOpt = Annotated[
-    int, typer.Option("--jobs", min=1, help="processes computing flow; torch threads")
+    int, typer.Option("--jobs", min=1, help="processes computing flow; folds trained side by side")
 ]
 
 
@@ -91,6 +93,7 @@ def _train_fold(
         len(trained.history),
         trained.seconds,
         breakdown(test, guesses, lag),
+        fold.only,
     )
     return trained, guesses, result
 
@@ -114,7 +117,10 @@ def train(
     ] = "",
     window: Annotated[
         int, typer.Option(min=2, help="rows (10 Hz) a training window holds; the paper's 10")
-    ] = WINDOW,
+    ] = TRAINING_WINDOW,
+    batch_rows: Annotated[
+        int, typer.Option(min=1, help="rows a training step learns from, in whole windows")
+    ] = TrainingSettings.batch_rows,
 ) -> None:
     """Train and test each fold; print per-fold macro F1 beside the naive baselines."""
     if out.exists():
@@ -136,32 +142,63 @@ def train(
         patience=patience,
         seed=seed,
         window=window,
+        batch_rows=batch_rows,
     )
     name = the_release.folder.resolve().name
     out.mkdir(parents=True)
     start = time.perf_counter()
-    results = [
-        _fold_to_disk(the_release, name, fold, i, inputs, settings, out, without)
-        for i, fold in enumerate(plan)
-    ]
+    results = _train_folds(the_release, name, plan, inputs, settings, out, without, jobs)
+    every_condition = [r for r in results if not r.only]  # the mean's folds
     run = {
         "release": name,
         "folds": folds,
         "settings": settings.__dict__,
         "without": without,
-        "threads": torch.get_num_threads(),
+        "threads": torch.get_num_threads() if min(jobs, len(plan)) == 1 else 1,  # a fold's
+        "folds_side_by_side": min(jobs, len(plan)),
         "versions": {"torch": torch.__version__, "opencv": _opencv_version()},
         "train_seconds": time.perf_counter() - start,
         "figure_session": plan[0].test[0]["session"],
-        "summary": report.summary(results),
+        "summary": report.summary(every_condition),
+        "table2": report.table2(results),
     }
     report.write(out, run, results)
     total = run["summary"]
+    for row in run["table2"]:
+        say(
+            f"table 2: {row['condition']}: same {row['same']:.3f}, all {row['all']:.3f}, "
+            f"delta {row['delta']:+.3f} (cue + lag {row['cue_lag']:.3f})"
+        )
     say(
-        f"mean macro F1 {total['mean_macro_f1']:.3f} over {len(results)} fold(s); best naive "
-        f"baseline {total['best_naive_baseline']:.3f} ({total['ratio_to_best_naive']:.2f}x); "
-        f"{run['train_seconds']:.0f} s of training; report in {out / 'report.md'}"
+        f"mean macro F1 {total['mean_macro_f1']:.3f} over {len(every_condition)} fold(s); "
+        f"best naive baseline {total['best_naive_baseline']:.3f} "
+        f"({total['ratio_to_best_naive']:.2f}x); {run['train_seconds']:.0f} s of training; "
+        f"report in {out / 'report.md'}"
     )
+
+
+def _train_folds(
+    release: Release,
+    name: str,
+    plan: list[Fold],
+    inputs: dict[str, Inputs],
+    settings: TrainingSettings,
+    out: Path,
+    without: str,
+    jobs: int,
+) -> list[report.FoldResult]:
+    """With `jobs` cores, that many folds train side by side on one torch thread each: this
+    small network makes poor use of a second thread. Three epochs of a fold took 19 s on 2
+    threads, and two folds side by side 27 s (docs/reference-model.md, "A fresh study")."""
+    side_by_side = min(jobs, len(plan))
+    args = [(release, name, fold, i, inputs, settings, out, without) for i, fold in enumerate(plan)]
+    if side_by_side == 1:
+        return [_fold_to_disk(*a) for a in args]
+    # fork: the parent has run no torch operation, so no thread pool is copied mid-use
+    with ProcessPoolExecutor(
+        side_by_side, get_context("fork"), initializer=torch.set_num_threads, initargs=(1,)
+    ) as pool:
+        return [f.result() for f in [pool.submit(_fold_to_disk, *a) for a in args]]
 
 
 def _fold_to_disk(
@@ -223,7 +260,7 @@ def evaluate(
         bool, typer.Option(help="also score with another session's flow of the same condition")
     ] = False,
     windows: Annotated[
-        bool, typer.Option(help="also score 1 s windows from a zero state, as it was trained")
+        bool, typer.Option(help="also score the paper's 1 s windows, each from a zero state")
     ] = False,
     split: Annotated[
         str, typer.Option(help="test, or validation: the sessions to choose settings on")
@@ -265,7 +302,7 @@ def _split_sessions(release: Release, saved: SavedModel, split: str) -> list[str
         return saved.test_sessions
     if split != "validation":
         raise ModelInputError(f"--split {split}: use test or validation")
-    scheme = "condition" if saved.fold == "condition split" else "participant"
+    scheme = "condition" if saved.fold.startswith("condition split") else "participant"
     fold = next((f for f in folds_of(release, scheme) if f.name == saved.fold), None)
     if fold is None:
         raise ModelInputError(

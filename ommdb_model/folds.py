@@ -1,5 +1,7 @@
 """Which sessions train, validate and test each fold, from the release's own splits: for
-participant folds, each fold in turn tests, the next one validates, the rest train."""
+participant folds, each fold in turn tests, the next one validates, the rest train; for the
+condition split, one model learns every condition and one each condition alone (the paper's
+Table 2)."""
 
 from __future__ import annotations
 
@@ -15,6 +17,7 @@ class Fold:
     train: list[dict]
     validation: list[dict]
     test: list[dict]
+    only: str = ""  # the one condition it trains and tests on; "" for every condition
 
 
 def participant_folds(release: Release) -> list[Fold]:
@@ -42,18 +45,34 @@ def participant_folds(release: Release) -> list[Fold]:
 
 
 def condition_split(release: Release) -> list[Fold]:
+    """The model of every condition first, then, where there is more than one condition, a
+    model of each alone; each tests on the split's test sessions of what it learned."""
     split_of = release.folds("condition")
+    conditions = sorted({s["condition"] for s in release.sessions})
+    folds = [_split_fold(release, split_of, "condition split", "")]
+    if len(conditions) > 1:
+        folds += [
+            _split_fold(release, split_of, f"condition split, {c} only", c) for c in conditions
+        ]
+    return folds
+
+
+def _split_fold(release: Release, split_of: dict[str, str], name: str, only: str) -> Fold:
     parts = {
-        name: [s for s in release.sessions if split_of.get(s["session"]) == name]
-        for name in ("train", "validation", "test")
+        part: [
+            s
+            for s in release.sessions
+            if split_of.get(s["session"]) == part and only in ("", s["condition"])
+        ]
+        for part in ("train", "validation", "test")
     }
-    empty = [name for name, sessions in parts.items() if not sessions]
+    empty = [part for part, sessions in parts.items() if not sessions]
     if empty:
         raise ModelInputError(
-            f"{release.folder}: no video session in the condition split's {', '.join(empty)}; "
-            "use --folds participant or a release with more sessions"
+            f"{release.folder}: no video session of {only or 'any condition'} in the condition "
+            f"split's {', '.join(empty)}; use --folds participant or a release with more sessions"
         )
-    return [Fold("condition split", parts["train"], parts["validation"], parts["test"])]
+    return Fold(name, parts["train"], parts["validation"], parts["test"], only)
 
 
 def folds_of(release: Release, scheme: str) -> list[Fold]:

@@ -1,7 +1,8 @@
-"""The network of paper 4.3, with the layer widths of the study's sample code: a CNN on the
-flow (16 then 32 channels, fully connected to 150 then 50 features), an IMU part whose first
-layer is shared by acceleration and angular velocity (then one layer to 10 features), and
-the motor value, into a one-layer LSTM with 50 hidden units that labels every frame."""
+"""The network of paper 4.3, with departures (docs/reference-model.md, "What it is"): a CNN on
+the flow (16 then 32 channels of 3 x 3, a pool after each, fully connected to 150 then 50
+features), an IMU part whose first layer is shared by acceleration and angular velocity
+(then one layer to 10 features), and the motor value, into a one-layer LSTM with 50 hidden
+units that labels every frame."""
 
 from __future__ import annotations
 
@@ -42,7 +43,7 @@ class FlowCNN(nn.Module):
 
 
 class ImuNet(nn.Module):
-    """The same layer expands acceleration and angular velocity, as in the sample code."""
+    """One layer expands both acceleration and angular velocity; the paper has one each."""
 
     def __init__(self) -> None:
         super().__init__()

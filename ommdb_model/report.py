@@ -28,6 +28,7 @@ class FoldResult:
     epochs: int
     seconds: float
     breakdown: dict = field(default_factory=dict)  # by_condition, off_cue (evaluation.py)
+    only: str = ""  # the one condition it trained and tested on (folds.py)
 
     def to_dict(self) -> dict:
         s = self.scores
@@ -46,6 +47,7 @@ class FoldResult:
             "best_epoch": self.best_epoch,
             "epochs": self.epochs,
             "train_seconds": round(self.seconds, 1),
+            "only": self.only,
             **self.breakdown,
         }
 
@@ -67,6 +69,30 @@ def summary(folds: list[FoldResult]) -> dict:
         "mean_cue_lag": cue_lag,
         "ahead_of_cue_lag": mean - cue_lag,
     }
+
+
+def table2(folds: list[FoldResult]) -> list[dict]:
+    """The paper's Table 2 (5.3): per test condition, the model that learned only it ("same")
+    beside the one that learned every condition ("all"), on the same test sessions, with cue +
+    lag there as the all-conditions fold fitted it."""
+    every = next((f for f in folds if not f.only), None)
+    if every is None:
+        return []
+    rows = []
+    for f in folds:
+        cell = every.breakdown.get("by_condition", {}).get(f.only) if f.only else None
+        if cell is not None:
+            same = f.scores.macro_f1
+            rows.append(
+                {
+                    "condition": f.only,
+                    "same": same,
+                    "all": cell["model"],
+                    "delta": cell["model"] - same,
+                    "cue_lag": cell["cue_lag"],
+                }
+            )
+    return rows
 
 
 def confusion_png(path: Path, confusion: np.ndarray) -> None:
@@ -131,7 +157,21 @@ def markdown(run: dict, folds: list[FoldResult]) -> str:
             f"| {s.weighted_random:.3f} | {f.best_epoch} "
             f"| {f.seconds:.0f} |"
         )
-    lines += _condition_table(folds)
+    lines += _condition_table([f for f in folds if not f.only])
+    if run["table2"]:
+        lines += [
+            "",
+            "The paper's Table 2: each test condition's model trained on it alone (same) and on "
+            "every condition (all), on the same test sessions.",
+            "",
+            "| test condition | same F1 | all F1 | delta F1 | cue + lag |",
+            "|---|---|---|---|---|",
+        ]
+        lines += [
+            f"| {r['condition']} | {r['same']:.3f} | {r['all']:.3f} | {r['delta']:+.3f} "
+            f"| {r['cue_lag']:.3f} |"
+            for r in run["table2"]
+        ]
     total = run["summary"]
     lines += [
         "",
@@ -139,7 +179,8 @@ def markdown(run: dict, folds: list[FoldResult]) -> str:
         f"{total['best_naive_baseline']:.3f} ({total['ratio_to_best_naive']:.2f}x); "
         f"cue + lag (the cue shifted by the lag fitted on each fold's training sessions, "
         f"reading no person) {total['mean_cue_lag']:.3f}. "
-        f"Training took {run['train_seconds']:.0f} s on {run['threads']} CPU threads.",
+        f"Training took {run['train_seconds']:.0f} s, {run['folds_side_by_side']} fold(s) at a "
+        f"time on {run['threads']} CPU thread(s) each.",
         "",
         "![confusion](confusion.png)",
         "",

@@ -19,18 +19,20 @@ from torch import nn
 from ommdb_estimate.features import Scaling
 from ommdb_model.features import IGNORED, Inputs, fit_scaling, scaled
 from ommdb_model.network import BreathingPhaseNet
-from ommdb_model.windows import WINDOW, Packed
+from ommdb_model.windows import TRAINING_WINDOW, Packed
 
 
 @dataclass(frozen=True)
 class TrainingSettings:
     learning_rate: float = 1e-3  # the paper: 1e-4
     weight_decay: float = 0.1
-    batch_size: int = 64
+    # rows a step learns from, whatever the window: the paper's 1 s windows 64 at a time;
+    # 10 s windows in batches of 64 took a tenth of the steps per epoch
+    batch_rows: int = 640
     max_epochs: int = 60
     patience: int = 8  # epochs without a better validation loss before stopping
     seed: int = 0
-    window: int = WINDOW  # rows a training window holds, a new one every half window
+    window: int = TRAINING_WINDOW  # rows a training window holds, a new one every half window
 
 
 @dataclass
@@ -83,7 +85,8 @@ def fit(
     for epoch in range(1, settings.max_epochs + 1):
         net.train()
         order = rng.permutation(train_data.starts)
-        train_loss = _epoch_loss(net, train_data, order, settings.batch_size, step)
+        batch = max(1, settings.batch_rows // settings.window)
+        train_loss = _epoch_loss(net, train_data, order, batch, step)
         net.eval()
         with torch.no_grad():
             val_loss = _epoch_loss(net, validation_data, validation_data.starts, 256, None)

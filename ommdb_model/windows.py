@@ -1,5 +1,7 @@
-"""Training windows (paper 4.4): 1 s of 10 frames every 5 frames, never across sessions, cut
-from the training sessions packed end to end."""
+"""Training windows, never across sessions, cut from the training sessions packed end to end:
+the paper's are 1 s of 10 frames every 5 frames (4.4); the default trains on 10 s, which
+scored better on the validation sessions (docs/reference-model.md, "Longer training
+windows")."""
 
 from __future__ import annotations
 
@@ -10,8 +12,9 @@ import torch
 
 from ommdb_model.features import Inputs
 
-WINDOW = 10
+WINDOW = 10  # the paper's: 1 s
 STRIDE = 5
+TRAINING_WINDOW = 100  # the default: 10 s, a new one every 5 s
 
 
 @dataclass(frozen=True)

@@ -53,7 +53,7 @@ def run(release, tmp_path_factory):
     out = tmp_path_factory.mktemp("run") / "out"
     cache = out.parent / "cache"
     args = ("--folds", "participant", "--out", str(out), "--cache", str(cache))
-    done = model("train", str(release), *args, "--max-epochs", "2", "--jobs", "1")
+    done = model("train", str(release), *args, "--max-epochs", "2", "--jobs", "2")
     assert done.returncode == 0, done.stderr
     return out, cache, done
 
@@ -72,12 +72,16 @@ def test_trains_saves_and_reports_every_fold(run):
         assert fold["epochs"] == 2 and fold["sessions"] == {"train": 1, "validation": 1, "test": 1}
         confusion = np.array(fold["confusion"])
         assert confusion.sum() == fold["frames"] > 150
-    assert results["settings"]["window"] == 10  # the paper's 1 s
+    assert results["settings"]["window"] == 100  # 10 s, chosen on validation (the paper's 1 s)
     for name in ("confusion.png", f"{results['figure_session']}.png"):
         assert (out / name).read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     table = (out / "report.md").read_text()
     assert table.count("| participant fold ") == 3 and "best naive baseline" in table
     assert sorted(p.name for p in out.glob("fold-*/model.pt")) == ["model.pt"] * 3
+    # two folds at a time, each on one thread, each saved where its results say
+    assert results["folds_side_by_side"] == 2 and results["threads"] == 1
+    names = [load(out / f"fold-{k}" / "model.pt").fold for k in range(3)]
+    assert names == [f["name"] for f in results["fold_results"]] == sorted(names)
 
 
 def test_a_saved_fold_scores_again_to_the_same_figure(run, release):
@@ -260,6 +264,11 @@ def test_bad_input_is_one_line_and_exit_2(run, release, tmp_path):
     assert bad.returncode == 2 and "not a model saved by" in bad.stderr
     folds = model("train", str(release), "--folds", "random", "--out", str(tmp_path / "o"))
     assert folds.returncode == 2 and "use participant or condition" in folds.stderr
+    few = model("train", str(release), "--folds", "condition", "--out", str(tmp_path / "o"))
+    assert few.returncode == 2 and len(few.stderr.strip().splitlines()) == 1
+    assert "no video session of any condition in the condition split's validation, test" in (
+        few.stderr
+    )
     assert not (tmp_path / "o").exists()
 
 
