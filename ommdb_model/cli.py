@@ -47,7 +47,13 @@ CacheOpt = Annotated[
     Path, typer.Option("--cache", help="where computed optical flow is kept, by video file hash")
 ]
 JobsOpt = Annotated[
-    int, typer.Option("--jobs", min=1, help="processes computing flow; folds trained side by side")
+    int, typer.Option("--jobs", min=1, help="processes computing flow; torch threads")
+]
+TrainJobsOpt = Annotated[
+    int,
+    typer.Option(
+        "--jobs", min=1, help="processes computing flow; folds trained side by side, a thread each"
+    ),
 ]
 
 
@@ -94,6 +100,7 @@ def _train_fold(
         trained.seconds,
         breakdown(test, guesses, lag),
         fold.only,
+        torch.get_num_threads(),
     )
     return trained, guesses, result
 
@@ -101,7 +108,9 @@ def _train_fold(
 @app.command()
 def train(
     release: Annotated[Path, typer.Argument(help="a release folder (ommdb-X.Y.Z)")],
-    folds: Annotated[str, typer.Option(help="participant (5 folds) or condition (one split)")],
+    folds: Annotated[
+        str, typer.Option(help="participant (5 folds), or condition (the paper's Table 2)")
+    ],
     out: Annotated[Path, typer.Option(help="a new folder for the models and the report")] = Path(
         "model-run"
     ),
@@ -110,7 +119,7 @@ def train(
     learning_rate: Annotated[float, typer.Option(help="AdamW's; the paper used 1e-4")] = 1e-3,
     patience: Annotated[int, typer.Option(min=1, help="epochs without a better val. loss")] = 8,
     only_folds: Annotated[int, typer.Option(min=0, help="the first N folds only (0: all)")] = 0,
-    jobs: JobsOpt = CORES,
+    jobs: TrainJobsOpt = CORES,
     seed: Annotated[int, typer.Option(help="seed of weights and window order")] = 0,
     without: Annotated[
         str, typer.Option(help="an ablation: train and test without camera, or imu-motor")
@@ -119,7 +128,7 @@ def train(
         int, typer.Option(min=2, help="rows (10 Hz) a training window holds; the paper's 10")
     ] = TRAINING_WINDOW,
     batch_rows: Annotated[
-        int, typer.Option(min=1, help="rows a training step learns from, in whole windows")
+        int, typer.Option(min=1, help="rows a training step learns from, rounded to whole windows")
     ] = TrainingSettings.batch_rows,
 ) -> None:
     """Train and test each fold; print per-fold macro F1 beside the naive baselines."""
@@ -154,7 +163,7 @@ def train(
         "folds": folds,
         "settings": settings.__dict__,
         "without": without,
-        "threads": torch.get_num_threads() if min(jobs, len(plan)) == 1 else 1,  # a fold's
+        "threads": max(r.threads for r in results),  # a fold's
         "folds_side_by_side": min(jobs, len(plan)),
         "versions": {"torch": torch.__version__, "opencv": _opencv_version()},
         "train_seconds": time.perf_counter() - start,
@@ -165,10 +174,13 @@ def train(
     report.write(out, run, results)
     total = run["summary"]
     for row in run["table2"]:
-        say(
-            f"table 2: {row['condition']}: same {row['same']:.3f}, all {row['all']:.3f}, "
-            f"delta {row['delta']:+.3f} (cue + lag {row['cue_lag']:.3f})"
+        same = (
+            f"same {row['same']:.3f}, all {row['all']:.3f}, delta {row['delta']:+.3f}"
+            if not np.isnan(row["same"])
+            else f"no model of its own (the split has no session of it to train, validate "
+            f"or test on), all {row['all']:.3f}"
         )
+        say(f"table 2: {row['condition']}: {same} (cue + lag {row['cue_lag']:.3f})")
     say(
         f"mean macro F1 {total['mean_macro_f1']:.3f} over {len(every_condition)} fold(s); "
         f"best naive baseline {total['best_naive_baseline']:.3f} "
@@ -195,10 +207,16 @@ def _train_folds(
     if side_by_side == 1:
         return [_fold_to_disk(*a) for a in args]
     # fork: the parent has run no torch operation, so no thread pool is copied mid-use
+    threads = max(1, jobs // side_by_side)
     with ProcessPoolExecutor(
-        side_by_side, get_context("fork"), initializer=torch.set_num_threads, initargs=(1,)
+        side_by_side, get_context("fork"), initializer=torch.set_num_threads, initargs=(threads,)
     ) as pool:
-        return [f.result() for f in [pool.submit(_fold_to_disk, *a) for a in args]]
+        futures = [pool.submit(_fold_to_disk, *a) for a in args]
+        try:
+            return [f.result() for f in futures]
+        except BaseException:
+            pool.shutdown(wait=False, cancel_futures=True)  # the folds not yet begun
+            raise
 
 
 def _fold_to_disk(

@@ -46,33 +46,31 @@ def participant_folds(release: Release) -> list[Fold]:
 
 def condition_split(release: Release) -> list[Fold]:
     """The model of every condition first, then, where there is more than one condition, a
-    model of each alone; each tests on the split's test sessions of what it learned."""
+    model of each alone that has sessions to train, validate and test on; each tests on the
+    split's test sessions of what it learned."""
     split_of = release.folds("condition")
-    conditions = sorted({s["condition"] for s in release.sessions})
-    folds = [_split_fold(release, split_of, "condition split", "")]
-    if len(conditions) > 1:
-        folds += [
-            _split_fold(release, split_of, f"condition split, {c} only", c) for c in conditions
-        ]
-    return folds
-
-
-def _split_fold(release: Release, split_of: dict[str, str], name: str, only: str) -> Fold:
-    parts = {
-        part: [
-            s
-            for s in release.sessions
-            if split_of.get(s["session"]) == part and only in ("", s["condition"])
-        ]
-        for part in ("train", "validation", "test")
-    }
-    empty = [part for part, sessions in parts.items() if not sessions]
+    every = _split_fold(release, split_of, "")
+    empty = [part for part in ("train", "validation", "test") if not getattr(every, part)]
     if empty:
         raise ModelInputError(
-            f"{release.folder}: no video session of {only or 'any condition'} in the condition "
-            f"split's {', '.join(empty)}; use --folds participant or a release with more sessions"
+            f"{release.folder}: no video session in the condition split's {', '.join(empty)}; "
+            "use --folds participant or a release with more sessions"
         )
-    return Fold(name, parts["train"], parts["validation"], parts["test"], only)
+    conditions = sorted({s["condition"] for s in release.sessions})
+    alone = [_split_fold(release, split_of, c) for c in conditions] if len(conditions) > 1 else []
+    return [every, *(f for f in alone if f.train and f.validation and f.test)]
+
+
+def _split_fold(release: Release, split_of: dict[str, str], only: str) -> Fold:
+    def part(name: str) -> list[dict]:
+        return [
+            s
+            for s in release.sessions
+            if split_of.get(s["session"]) == name and only in ("", s["condition"])
+        ]
+
+    name = f"condition split, {only} only" if only else "condition split"
+    return Fold(name, part("train"), part("validation"), part("test"), only)
 
 
 def folds_of(release: Release, scheme: str) -> list[Fold]:

@@ -29,6 +29,7 @@ class FoldResult:
     seconds: float
     breakdown: dict = field(default_factory=dict)  # by_condition, off_cue (evaluation.py)
     only: str = ""  # the one condition it trained and tested on (folds.py)
+    threads: int = 0  # torch's, where it trained
 
     def to_dict(self) -> dict:
         s = self.scores
@@ -48,6 +49,7 @@ class FoldResult:
             "epochs": self.epochs,
             "train_seconds": round(self.seconds, 1),
             "only": self.only,
+            "threads": self.threads,
             **self.breakdown,
         }
 
@@ -78,20 +80,21 @@ def table2(folds: list[FoldResult]) -> list[dict]:
     every = next((f for f in folds if not f.only), None)
     if every is None:
         return []
+    same = {f.only: f.scores.macro_f1 for f in folds if f.only}
+    if not same:
+        return []
     rows = []
-    for f in folds:
-        cell = every.breakdown.get("by_condition", {}).get(f.only) if f.only else None
-        if cell is not None:
-            same = f.scores.macro_f1
-            rows.append(
-                {
-                    "condition": f.only,
-                    "same": same,
-                    "all": cell["model"],
-                    "delta": cell["model"] - same,
-                    "cue_lag": cell["cue_lag"],
-                }
-            )
+    for condition, cell in every.breakdown["by_condition"].items():
+        alone = same.get(condition, float("nan"))  # no session of it to train, validate, test
+        rows.append(
+            {
+                "condition": condition,
+                "same": alone,
+                "all": cell["model"],
+                "delta": cell["model"] - alone,
+                "cue_lag": cell["cue_lag"],
+            }
+        )
     return rows
 
 
@@ -168,8 +171,9 @@ def markdown(run: dict, folds: list[FoldResult]) -> str:
             "|---|---|---|---|---|",
         ]
         lines += [
-            f"| {r['condition']} | {r['same']:.3f} | {r['all']:.3f} | {r['delta']:+.3f} "
-            f"| {r['cue_lag']:.3f} |"
+            f"| {r['condition']} | "
+            + (f"{r['same']:.3f}" if not np.isnan(r["same"]) else "no model of its own")
+            + f" | {r['all']:.3f} | {r['delta']:+.3f} | {r['cue_lag']:.3f} |"
             for r in run["table2"]
         ]
     total = run["summary"]
@@ -222,7 +226,8 @@ def _condition_table(folds: list[FoldResult]) -> list[str]:
 
 
 def write(out: Path, run: dict, folds: list[FoldResult]) -> None:
-    total = np.sum([f.scores.confusion for f in folds], axis=0)
+    # each test frame once: a one-condition fold tests a part of the all-conditions fold's
+    total = np.sum([f.scores.confusion for f in folds if not f.only], axis=0)
     confusion_png(out / "confusion.png", total)
     document = {**run, "fold_results": [f.to_dict() for f in folds], "confusion": total.tolist()}
     (out / "results.json").write_text(json.dumps(document, indent=2) + "\n")

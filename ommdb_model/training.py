@@ -17,6 +17,7 @@ import torch
 from torch import nn
 
 from ommdb_estimate.features import Scaling
+from ommdb_model.errors import ModelInputError
 from ommdb_model.features import IGNORED, Inputs, fit_scaling, scaled
 from ommdb_model.network import BreathingPhaseNet
 from ommdb_model.windows import TRAINING_WINDOW, Packed
@@ -26,8 +27,8 @@ from ommdb_model.windows import TRAINING_WINDOW, Packed
 class TrainingSettings:
     learning_rate: float = 1e-3  # the paper: 1e-4
     weight_decay: float = 0.1
-    # rows a step learns from, whatever the window: the paper's 1 s windows 64 at a time;
-    # 10 s windows in batches of 64 took a tenth of the steps per epoch
+    # rows a step learns from, in whole windows (6 of 100 rows): the paper's 1 s windows 64
+    # at a time; 10 s windows in batches of 64 took a tenth of the steps per epoch
     batch_rows: int = 640
     max_epochs: int = 60
     patience: int = 8  # epochs without a better validation loss before stopping
@@ -69,6 +70,12 @@ def fit(
     stride = max(1, settings.window // 2)
     train_data = Packed.of([scaled(scaling, s) for s in train], settings.window, stride)
     validation_data = Packed.of([scaled(scaling, s) for s in validation], settings.window, stride)
+    for name, data in (("training", train_data), ("validation", validation_data)):
+        if not len(data.starts):
+            raise ModelInputError(
+                f"the {name} sessions hold no window of {settings.window} rows: each is "
+                "shorter; give --window fewer rows"
+            )
     net = BreathingPhaseNet(tuple(train[0].flow.shape[2:]))
     optimiser = torch.optim.AdamW(
         net.parameters(), lr=settings.learning_rate, weight_decay=settings.weight_decay

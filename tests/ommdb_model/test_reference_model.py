@@ -17,6 +17,7 @@ torch = pytest.importorskip("torch", reason="the model extra: pip install -e '.[
 cv2 = pytest.importorskip("cv2", reason="the model extra: pip install -e '.[model]'")
 
 from ommdb_estimate.features import Scaling, session_flow  # noqa: E402
+from ommdb_model.errors import ModelInputError  # noqa: E402
 from ommdb_model.evaluation import scores, session_logits, window_logits  # noqa: E402
 from ommdb_model.features import IGNORED, Inputs, fit_scaling, raw_inputs, scaled  # noqa: E402
 from ommdb_model.model_file import load, save  # noqa: E402
@@ -78,8 +79,10 @@ def test_trains_saves_and_reports_every_fold(run):
     table = (out / "report.md").read_text()
     assert table.count("| participant fold ") == 3 and "best naive baseline" in table
     assert sorted(p.name for p in out.glob("fold-*/model.pt")) == ["model.pt"] * 3
-    # two folds at a time, each on one thread, each saved where its results say
-    assert results["folds_side_by_side"] == 2 and results["threads"] == 1
+    # two folds at a time, each on one thread (as each fold found it), saved where its
+    # results say
+    assert results["folds_side_by_side"] == 2
+    assert [f["threads"] for f in results["fold_results"]] == [1, 1, 1]
     names = [load(out / f"fold-{k}" / "model.pt").fold for k in range(3)]
     assert names == [f["name"] for f in results["fold_results"]] == sorted(names)
 
@@ -266,9 +269,7 @@ def test_bad_input_is_one_line_and_exit_2(run, release, tmp_path):
     assert folds.returncode == 2 and "use participant or condition" in folds.stderr
     few = model("train", str(release), "--folds", "condition", "--out", str(tmp_path / "o"))
     assert few.returncode == 2 and len(few.stderr.strip().splitlines()) == 1
-    assert "no video session of any condition in the condition split's validation, test" in (
-        few.stderr
-    )
+    assert "no video session in the condition split's validation, test" in few.stderr
     assert not (tmp_path / "o").exists()
 
 
@@ -364,9 +365,17 @@ def test_scaling_comes_from_the_training_sessions_alone():
     assert scaled(scaling, train).imu.std(axis=0) == pytest.approx(np.ones(6), abs=1e-5)
     again = Scaling.from_dict(json.loads(json.dumps(scaling.to_dict())))
     assert (scaled(again, test).motor == test_scaled.motor).all()
-    trained = fit([train], [test], TrainingSettings(max_epochs=1))
+    trained = fit([train], [test], TrainingSettings(max_epochs=1, window=10))
     assert trained.scaling.flow_mean == scaling.flow_mean  # not the validation session's
     assert (trained.scaling.imu_std == scaling.imu_std).all()
+
+
+def test_sessions_too_short_for_a_window_are_refused_not_trained_on():
+    """A validation loss over no window would be 0 at every epoch, and the first kept."""
+    with pytest.raises(ModelInputError, match="the validation sessions hold no window of 60"):
+        fit([inputs(80, 1)], [inputs(50, 2)], TrainingSettings(max_epochs=1, window=60))
+    with pytest.raises(ModelInputError, match="the training sessions hold no window of 100"):
+        fit([inputs(80, 1)], [inputs(150, 2)], TrainingSettings(max_epochs=1))
 
 
 def test_the_state_carries_across_a_whole_session():
