@@ -36,7 +36,7 @@ from ommdb_model.folds import Fold, folds_of
 from ommdb_model.model_file import SavedModel, load, save
 from ommdb_model.network import BreathingPhaseNet
 from ommdb_model.release_data import Release
-from ommdb_model.training import Trained, TrainingSettings, fit
+from ommdb_model.training import Trained, TrainingSettings, check_windows, fit
 from ommdb_model.windows import TRAINING_WINDOW, WINDOW
 
 Predictor = Callable[[BreathingPhaseNet, Scaling, Inputs], np.ndarray]
@@ -153,6 +153,12 @@ def train(
         window=window,
         batch_rows=batch_rows,
     )
+    for fold in plan:  # before --out is made
+        check_windows(
+            [inputs[s["session"]] for s in fold.train],
+            [inputs[s["session"]] for s in fold.validation],
+            window,
+        )
     name = the_release.folder.resolve().name
     out.mkdir(parents=True)
     start = time.perf_counter()

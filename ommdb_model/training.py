@@ -59,23 +59,28 @@ def _epoch_loss(net, data: Packed, order: np.ndarray, size: int, step) -> float:
     return total / max(counted, 1)
 
 
+def check_windows(train: list[Inputs], validation: list[Inputs], window: int) -> None:
+    """A validation loss over no window would be 0 at every epoch, and the first one kept."""
+    for name, sessions in (("training", train), ("validation", validation)):
+        if all(len(s.labels) < window for s in sessions):
+            raise ModelInputError(
+                f"the {name} sessions hold no window of {window} rows: each is shorter; give "
+                "--window fewer rows"
+            )
+
+
 def fit(
     train: list[Inputs],
     validation: list[Inputs],
     settings: TrainingSettings = TrainingSettings(),
 ) -> Trained:
+    check_windows(train, validation, settings.window)
     torch.manual_seed(settings.seed)
     rng = np.random.default_rng(settings.seed)
     scaling = fit_scaling(train)
     stride = max(1, settings.window // 2)
     train_data = Packed.of([scaled(scaling, s) for s in train], settings.window, stride)
     validation_data = Packed.of([scaled(scaling, s) for s in validation], settings.window, stride)
-    for name, data in (("training", train_data), ("validation", validation_data)):
-        if not len(data.starts):
-            raise ModelInputError(
-                f"the {name} sessions hold no window of {settings.window} rows: each is "
-                "shorter; give --window fewer rows"
-            )
     net = BreathingPhaseNet(tuple(train[0].flow.shape[2:]))
     optimiser = torch.optim.AdamW(
         net.parameters(), lr=settings.learning_rate, weight_decay=settings.weight_decay

@@ -254,7 +254,7 @@ def test_a_model_trained_without_the_camera_never_saw_it_and_is_not_exported(
 
 
 def test_bad_input_is_one_line_and_exit_2(run, release, tmp_path):
-    out, _, _ = run
+    out, cache, _ = run
     again = model("train", str(release), "--folds", "participant", "--out", str(out))
     assert again.returncode == 2 and "exists; give a new folder" in again.stderr
     assert len(again.stderr.strip().splitlines()) == 1
@@ -270,6 +270,12 @@ def test_bad_input_is_one_line_and_exit_2(run, release, tmp_path):
     few = model("train", str(release), "--folds", "condition", "--out", str(tmp_path / "o"))
     assert few.returncode == 2 and len(few.stderr.strip().splitlines()) == 1
     assert "no video session in the condition split's validation, test" in few.stderr
+    long = model(
+        "train", str(release), "--folds", "participant", "--out", str(tmp_path / "o"),
+        "--cache", str(cache), "--window", "1000",
+    )  # fmt: skip
+    assert long.returncode == 2 and len(long.stderr.strip().splitlines()) == 1
+    assert "the training sessions hold no window of 1000 rows" in long.stderr
     assert not (tmp_path / "o").exists()
 
 
