@@ -179,7 +179,17 @@ def train(
     }
     report.write(out, run, results)
     total = run["summary"]
-    for row in run["table2"]:
+    _say_table2(run["table2"])
+    say(
+        f"mean macro F1 {total['mean_macro_f1']:.3f} over {len(every_condition)} fold(s); "
+        f"best naive baseline {total['best_naive_baseline']:.3f} "
+        f"({total['ratio_to_best_naive']:.2f}x); {run['train_seconds']:.0f} s of training; "
+        f"report in {out / 'report.md'}"
+    )
+
+
+def _say_table2(rows: list[dict]) -> None:
+    for row in rows:
         same = (
             f"same {row['same']:.3f}, all {row['all']:.3f}, delta {row['delta']:+.3f}"
             if not np.isnan(row["same"])
@@ -187,12 +197,6 @@ def train(
             f"or test on), all {row['all']:.3f}"
         )
         say(f"table 2: {row['condition']}: {same} (cue + lag {row['cue_lag']:.3f})")
-    say(
-        f"mean macro F1 {total['mean_macro_f1']:.3f} over {len(every_condition)} fold(s); "
-        f"best naive baseline {total['best_naive_baseline']:.3f} "
-        f"({total['ratio_to_best_naive']:.2f}x); {run['train_seconds']:.0f} s of training; "
-        f"report in {out / 'report.md'}"
-    )
 
 
 def _train_folds(

@@ -54,8 +54,8 @@ def predict(net: BreathingPhaseNet, scaling: Scaling, session: Inputs) -> np.nda
 def window_logits(
     net: BreathingPhaseNet, scaling: Scaling, session: Inputs, window: int = WINDOW
 ) -> np.ndarray:
-    """Each frame's output from its `window` of frames, every window from a zero state, as
-    the network is trained (windows.py); the paper's test carries the state."""
+    """Each frame's output from its `window` of frames (the paper's 1 s training windows),
+    every window from a zero state; the paper's test carries the state."""
     return session_logits(net, scaling, session, window, carry_state=False)
 
 
