@@ -37,7 +37,7 @@ def lap_offsets(n: int) -> list[tuple[float, float, float]]:
 
 def bench_scene(n: int = 900) -> None:
     offsets = lap_offsets(n)
-    scene = SyntheticScene(seed=2, max_shake_px=3)
+    scene = SyntheticScene(seed=2, max_view_px=3)
     start = time.perf_counter()
     for o in offsets:
         scene._encode(*scene._key(*o))  # baseline: encode every frame

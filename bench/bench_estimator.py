@@ -146,7 +146,7 @@ def main() -> None:
     cv2.setNumThreads(1)
     torch.set_num_threads(1)
     n = round(args.seconds * 10)
-    scene = SyntheticScene(seed=2, max_shake_px=3)
+    scene = SyntheticScene(seed=2, max_view_px=3)
     frames = [scene.render(*o) for o in lap_offsets(3 * n)[::3]]  # 30 fps motion, every third
     flow_shape = features.session_flow(frames[:1]).shape[2:]
     with tempfile.TemporaryDirectory() as tmp:

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 import threading
 import zlib
 from dataclasses import asdict, dataclass, field
@@ -25,7 +26,7 @@ from devices.simulation.departures import STYLES
 from devices.simulation.egomotion import LapMotion
 from devices.simulation.participant import Instruction, ParticipantTraits, SimulatedParticipant
 from devices.simulation.real_weight import FRAME_BYTES, scene_named
-from devices.simulation.world import BeltFit, SimulatedWorld
+from devices.simulation.world import VIEW_PX_PER_MM, BeltFit, SimulatedWorld
 from ommdb_collect.clock_sync import ChronyTracking, SimulatedTracking
 from ommdb_collect.failures import Failure, chaos_plan
 from ommdb_collect.fake_faults import ProcessFaults, arm
@@ -35,6 +36,8 @@ from protocols.conditions import Condition, Placement
 from protocols.schedule import PlannedPhase
 
 LAP_SHAKE_PX = 3
+# the most the body's rise moves the whole view: the motor's full travel, 4.2 px
+BODY_VIEW_PX = math.ceil(MotorCalibration().max_travel_mm * VIEW_PX_PER_MM)
 UNWORN_BELT_N = 0.3  # a belt off the chest reads its own slack
 HARD_BELT_NOISE_N = 0.08  # strap creak and sensor noise; the default belt reads 0.02 N
 
@@ -125,12 +128,14 @@ def fake_rig(
         origin_ns=clock.realtime_ns(),
         belt_artefacts=artefacts,
     )
-    shake = LAP_SHAKE_PX if lap is not None else 0
+    view_px = (LAP_SHAKE_PX if lap is not None else 0) + (
+        BODY_VIEW_PX if condition.robot_breathing else 0
+    )
     scene = scene_named(
         settings.scene,
         settings.frame_bytes,
         seed=person_seed,
-        max_shake_px=shake,
+        max_view_px=view_px,
         person_visible=settings.participant_in_frame,
     )
     belt_force = world.belt_force_n if settings.belt_worn else (lambda _t: UNWORN_BELT_N)

@@ -11,6 +11,8 @@ from devices.clock import Clock, realtime_offset_ns, seconds_to_ns
 from devices.motor import RATE_HZ, MotorCalibration, MotorReading, TimedMove, profile_times_ms
 from devices.pacing import Ticker
 
+SERVO_LAG_NS = seconds_to_ns(0.015)  # the servo trails its profile by a control period or so
+
 
 class FakeBodyMotor:
     """A servo that follows its time-based profile with a little tracking error, polled for
@@ -43,13 +45,15 @@ class FakeBodyMotor:
             self.moves.append(self._move)
 
     def position_mm_at_realtime(self, realtime_ns: int) -> float:
-        return self.calibration.mm(self._move.position(self._to_mono(realtime_ns)))
+        return self.calibration.mm(self._move.position(self._horn_ns(realtime_ns)))
 
     def acceleration_mm_s2_at_realtime(self, realtime_ns: int) -> float:
-        return self._move.acceleration(self._to_mono(realtime_ns)) * self.calibration.mm_per_tick
+        return self._move.acceleration(self._horn_ns(realtime_ns)) * self.calibration.mm_per_tick
 
-    def _to_mono(self, realtime_ns: int) -> int:
-        return realtime_ns - realtime_offset_ns(self.clock)
+    def _horn_ns(self, realtime_ns: int) -> int:
+        """The instant of the profile the horn is at: the body the camera and the IMU feel is
+        where the servo is, a control period behind its profile, as it reports."""
+        return realtime_ns - realtime_offset_ns(self.clock) - SERVO_LAG_NS
 
     def read(self, stop: threading.Event) -> Sample[MotorReading] | None:
         tick = self._ticker.wait(stop)
@@ -57,8 +61,7 @@ class FakeBodyMotor:
             return None
         with self._lock:
             move = self._move
-        lag_ns = seconds_to_ns(0.015)  # the servo trails its profile by a control period or so
-        present = round(move.position(tick.monotonic_ns - lag_ns) + self._rng.normal(0, 0.6))
+        present = round(move.position(tick.monotonic_ns - SERVO_LAG_NS) + self._rng.normal(0, 0.6))
         goal = round(move.to_ticks)
         taken = tick.monotonic_ns + realtime_offset_ns(self.clock)
         cal = self.calibration

@@ -11,13 +11,11 @@ strength is set when the scene is made so the frames come out near `frame_bytes`
 
 from __future__ import annotations
 
-import io
 import math
 
 import numpy as np
-from PIL import Image
 
-from devices.simulation.scene import MARGIN, SyntheticScene
+from devices.simulation.scene import Key, SyntheticScene
 
 FRAME_BYTES = 40_000  # the default target: the middle of a real room's 30-60 KB
 BANK_MARGIN = 64  # pixels of noise bank around the frame: 4,096 crops
@@ -47,21 +45,15 @@ class RealWeightScene(SyntheticScene):
     def distinct_frames(self) -> int:
         return self._frames
 
-    def _encode_noisy(self, key: tuple[int, int, int], noise_sd: float) -> bytes:
-        person_dy, shake_dx, shake_dy = key
-        view = self._view(person_dy)[
-            MARGIN + shake_dy : MARGIN + shake_dy + self.height,
-            MARGIN + shake_dx : MARGIN + shake_dx + self.width,
-        ]
+    def _encode_noisy(self, key: Key, noise_sd: float) -> bytes:
+        view = self._frame(key)
         dy, dx = self._rng.integers(0, BANK_MARGIN, 2)
         grain = self._bank[dy : dy + self.height, dx : dx + self.width]
         light = 1.0 + 0.04 * math.sin(2 * math.pi * self._frames / FLICKER_FRAMES)
         light += float(self._rng.normal(0, 0.004))
         frame = np.clip(view * np.float32(light) + grain * np.float32(noise_sd), 0, 255)
         self._frames += 1
-        out = io.BytesIO()
-        Image.fromarray(frame.astype(np.uint8)).save(out, "JPEG", quality=self.quality)
-        return out.getvalue()
+        return self._encode(frame.astype(np.uint8))
 
     def _calibrate(self) -> float:
         """The noise strength whose frames come out nearest `frame_bytes`: a bisection on a

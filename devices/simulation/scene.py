@@ -1,25 +1,38 @@
 """A synthetic head-and-shoulders picture, as the robot's camera sees a participant.
 
-The person is drawn once on a layer that is shifted up and down with the chest, and the whole
-view is shifted by the camera's own shake; a frame is the composed view encoded as JPEG.
-Offsets are whole pixels within declared ranges, so encoded frames are memoised per offset
-and `prewarm` can encode them all up front: a lap session needs a few hundred distinct
-pictures, which lets the fake camera keep 30 fps even at 50x speed.
+The person is drawn once on a layer that moves up and down with the chest (and, nearer the
+camera than the wall, further than the wall as the camera rides on the robot's body), and the
+whole view moves with the camera: the body's rise and the lap's shake. A frame is the
+composed view encoded as JPEG.
+
+Offsets are rendered to a quarter of a pixel, area-weighted: a whole-pixel picture moves in
+steps, so a breath or the body's slow rise shows as a staircase whose timing lives only in
+when each step falls, where a real sensor's picture moves smoothly. Each distinct offset is
+encoded once and memoised, which keeps a table session to a few hundred pictures.
 """
 
 from __future__ import annotations
 
-import io
 import threading
 
 import numpy as np
-from PIL import Image
+import simplejpeg
 
 MARGIN = 24  # pixels of world around the view, the most any offset may move it
+STEPS_PER_PX = 4  # offsets are rendered to a quarter of a pixel
+Key = tuple[int, int, int]  # (person dy, view dx, view dy) in quarter pixels
 
 
 def _ellipse(yy: np.ndarray, xx: np.ndarray, cy: float, cx: float, ry: float, rx: float):
     return ((yy - cy) / ry) ** 2 + ((xx - cx) / rx) ** 2 <= 1.0
+
+
+def _between(low: np.ndarray, high: np.ndarray, step: int) -> np.ndarray:
+    """`step` quarters of the way from `low` to `high`, times `STEPS_PER_PX` (uint16, so the
+    caller rounds once)."""
+    if step == 0:
+        return low.astype(np.uint16) * STEPS_PER_PX
+    return low.astype(np.uint16) * (STEPS_PER_PX - step) + high.astype(np.uint16) * step
 
 
 class SyntheticScene:
@@ -30,24 +43,31 @@ class SyntheticScene:
         seed: int = 0,
         quality: int = 85,
         person_range_px: tuple[int, int] = (-8, 6),
-        max_shake_px: int = 0,
+        max_view_px: int = 0,
         person_visible: bool = True,
     ):
         low, high = person_range_px
-        if not (-MARGIN < low <= high < MARGIN and 0 <= max_shake_px < MARGIN):
+        if not (-MARGIN < low <= high < MARGIN - 1 and 0 <= max_view_px < MARGIN - 1):
             raise ValueError(f"offsets must stay below the {MARGIN} px margin")
         self.width, self.height, self.quality = width, height, quality
-        self.person_range_px, self.max_shake_px = (low, high), max_shake_px
+        self.person_range_px, self.max_view_px = (low, high), max_view_px
         rng = np.random.default_rng(seed)
         h, w = height + 2 * MARGIN, width + 2 * MARGIN
         yy, xx = np.mgrid[0:h, 0:w].astype(np.float32)
-        # A wall with a soft gradient, a door frame and a poster: still features for the shake.
+        # A wall with a soft gradient, a shelf, a poster and a window with bars: still
+        # features, level and upright, for the camera's own motion (the room, beside the head).
         wall = np.array([186, 178, 165], np.float32) + rng.uniform(-6, 6, 3)
         bg = wall * (0.85 + 0.15 * (1 - yy / h))[..., None]
-        door = (xx > 0.78 * w) & (xx < 0.92 * w) & (yy > 0.05 * h)
-        bg[door] = (120, 92, 70)
-        poster = (xx > 0.08 * w) & (xx < 0.2 * w) & (yy > 0.12 * h) & (yy < 0.4 * h)
+        shelf = (xx > 0.03 * w) & (xx < 0.24 * w) & (yy > 0.07 * h) & (yy < 0.09 * h)
+        bg[shelf] = (110, 80, 55)
+        poster = (xx > 0.08 * w) & (xx < 0.2 * w) & (yy > 0.14 * h) & (yy < 0.4 * h)
         bg[poster] = (60, 110, 150)
+        window = (xx > 0.76 * w) & (xx < 0.96 * w) & (yy > 0.08 * h) & (yy < 0.44 * h)
+        bg[window] = (205, 220, 235)
+        bars = (
+            (np.abs(yy - 0.2 * h) < 3) | (np.abs(yy - 0.32 * h) < 3) | (np.abs(xx - 0.86 * w) < 3)
+        )
+        bg[window & bars] = (235, 235, 230)
         bg += rng.normal(0, 3, bg.shape)
         self._background = np.clip(bg, 0, 255).astype(np.uint8)
 
@@ -71,62 +91,92 @@ class SyntheticScene:
         person[hair] = (50, 35, 25)
         self._person = np.clip(person, 0, 255).astype(np.uint8)
         self._mask = (torso | neck | head)[..., None] & person_visible
-        self._cache: dict[tuple[int, int, int], bytes] = {}
-        self._views: dict[int, np.ndarray] = {}
+        self._cache: dict[Key, bytes] = {}
+        self._whole: dict[int, np.ndarray] = {}  # the view with the person at whole pixels
+        self._views: dict[int, np.ndarray] = {}  # ... and at quarter pixels
         self._lock = threading.Lock()
 
-    def _key(self, person_dy: float, shake_dx: float, shake_dy: float) -> tuple[int, int, int]:
-        def clamp(v: float, lo: int, hi: int) -> int:
-            return round(min(max(v, lo), hi))
+    def _key(self, person_dy: float, view_dx: float, view_dy: float) -> Key:
+        def quarters(v: float, lo: int, hi: int) -> int:
+            return round(min(max(v, lo), hi) * STEPS_PER_PX)
 
-        (low, high), shake = self.person_range_px, self.max_shake_px
+        (low, high), most = self.person_range_px, self.max_view_px
         return (
-            clamp(person_dy, low, high),
-            clamp(shake_dx, -shake, shake),
-            clamp(shake_dy, -shake, shake),
+            quarters(person_dy, low, high),
+            quarters(view_dx, -most, most),
+            quarters(view_dy, -most, most),
         )
 
-    def render(self, person_dy: float, shake_dx: float, shake_dy: float) -> bytes:
-        """JPEG of the view with the person raised by -`person_dy` px and the view shaken;
-        offsets beyond the declared ranges are clamped to them."""
-        key = self._key(person_dy, shake_dx, shake_dy)
+    def render(self, person_dy: float, view_dx: float, view_dy: float) -> bytes:
+        """JPEG of the view with the person `person_dy` px lower than at rest (negative: up)
+        and the whole picture moved `view_dx` px right and `view_dy` px down; offsets beyond
+        the declared ranges are clamped to them."""
+        key = self._key(person_dy, view_dx, view_dy)
         with self._lock:
             cached = self._cache.get(key)
         if cached is not None:
             return cached
-        jpeg = self._encode(*key)
+        jpeg = self._encode(self._frame(key))
         with self._lock:
             self._cache[key] = jpeg
         return jpeg
 
     def prewarm(self, stop: threading.Event | None = None) -> None:
-        """Encode every picture the declared ranges allow (about 1 ms each), unless stopped."""
-        (low, high), shake = self.person_range_px, self.max_shake_px
-        for dy in range(low, high + 1):
-            for sx in range(-shake, shake + 1):
-                for sy in range(-shake, shake + 1):
-                    if stop is not None and stop.is_set():
-                        return
-                    self.render(dy, sx, sy)
+        """With the view still (the robot at rest on the table), encode each of the person's
+        poses up front (57, about 0.3 s), unless stopped. When the view moves, the poses are
+        too many: each is encoded when first shown, in about 2.5 ms, which keeps up to 10x."""
+        if self.max_view_px:
+            return
+        low, high = self.person_range_px
+        for person_q in range(low * STEPS_PER_PX, high * STEPS_PER_PX + 1):
+            if stop is not None and stop.is_set():
+                return
+            self.render(person_q / STEPS_PER_PX, 0, 0)
 
     @property
     def distinct_frames(self) -> int:
         return len(self._cache)
 
-    def _view(self, person_dy: int) -> np.ndarray:
-        view = self._views.get(person_dy)
+    def _whole_view(self, person_dy: int) -> np.ndarray:
+        view = self._whole.get(person_dy)
         if view is None:
             h = self.height + 2 * MARGIN
             rows = slice(MARGIN - person_dy, MARGIN - person_dy + h)
             view = np.where(self._mask[rows], self._person[rows], self._background)
-            self._views[person_dy] = view
+            self._whole[person_dy] = view
         return view
 
-    def _encode(self, person_dy: int, shake_dx: int, shake_dy: int) -> bytes:
-        frame = self._view(person_dy)[
-            MARGIN + shake_dy : MARGIN + shake_dy + self.height,
-            MARGIN + shake_dx : MARGIN + shake_dx + self.width,
-        ]
-        out = io.BytesIO()
-        Image.fromarray(np.ascontiguousarray(frame)).save(out, "JPEG", quality=self.quality)
-        return out.getvalue()
+    def _view(self, person_q: int) -> np.ndarray:
+        """The composed view, the person `person_q` quarter pixels down: the two whole-pixel
+        compositions either side, weighted by how near each is."""
+        view = self._views.get(person_q)
+        if view is None:
+            whole, step = divmod(person_q, STEPS_PER_PX)
+            mixed = _between(self._whole_view(whole), self._whole_view(whole + 1), step)
+            view = ((mixed + STEPS_PER_PX // 2) // STEPS_PER_PX).astype(np.uint8)
+            self._views[person_q] = view
+        return view
+
+    def _frame(self, key: Key) -> np.ndarray:
+        """The picture for a pose: the view cut out where the camera looks, bilinear between
+        the whole-pixel cuts around it."""
+        person_q, dx_q, dy_q = key
+        view = self._view(person_q)
+        (x, fx), (y, fy) = divmod(dx_q, STEPS_PER_PX), divmod(dy_q, STEPS_PER_PX)
+        h, w = self.height, self.width
+
+        def cut(down: int, right: int) -> np.ndarray:
+            top, left = MARGIN - y - down, MARGIN - x - right
+            return view[top : top + h, left : left + w]
+
+        upper = _between(cut(0, 0), cut(0, 1), fx)  # the content moves right as x grows
+        lower = _between(cut(1, 0), cut(1, 1), fx)  # ... and down as y grows
+        mixed = upper * (STEPS_PER_PX - fy) + lower * fy  # 16 times the picture
+        half = STEPS_PER_PX * STEPS_PER_PX // 2
+        return ((mixed + half) // (STEPS_PER_PX * STEPS_PER_PX)).astype(np.uint8)
+
+    def _encode(self, frame: np.ndarray) -> bytes:
+        """JPEG by simplejpeg with 4:2:0 chroma, as picamera2's software JPEG encoder."""
+        return simplejpeg.encode_jpeg(
+            np.ascontiguousarray(frame), self.quality, "RGB", colorsubsampling="420"
+        )

@@ -17,9 +17,13 @@ from devices.simulation.participant import SimulatedParticipant
 
 FOCAL_PX = 530.0  # Pi Camera v2 at 640 px wide: 62.2 degree horizontal field of view
 CHEST_RISE_PX = 7.0  # shoulders at full inhale, seen from the robot's head
-# The camera rides on the body: as it rises the near participant drops in the picture by
-# f x travel / distance minus what the far wall drops, about 0.3 px per mm at 0.6 m and 2.5 m.
-BODY_RISE_PX_PER_MM = 0.3
+# The camera rides on the body: as it rises by d, a thing at distance Z drops in the picture by
+# f x d / Z. The wall behind the participant (2.5 m) drops 0.21 px per mm, and the whole view
+# with it; the participant (1 m) drops 0.53 px per mm, 0.32 more than the wall.
+WALL_DISTANCE_MM = 2500.0
+PERSON_DISTANCE_MM = 1000.0
+VIEW_PX_PER_MM = FOCAL_PX / WALL_DISTANCE_MM
+BODY_RISE_PX_PER_MM = FOCAL_PX / PERSON_DISTANCE_MM - VIEW_PX_PER_MM  # the person on the wall
 LAP_CHEST_COUPLING_M = 0.012  # the abdomen lifts a robot held in the lap
 
 
@@ -65,13 +69,17 @@ class SimulatedWorld:
         return force
 
     def camera_offsets_px(self, realtime_ns: int) -> tuple[float, float, float]:
-        """(person dy, view dx, view dy) in pixels; negative dy is up in the picture."""
+        """(person dy on the wall, view dx, view dy) in pixels, down and right positive. The
+        lap's shake is whole pixels: a shake below a pixel would make nearly every lap frame
+        a new picture to encode (docs/fake-rig.md)."""
+        body_mm = self._body_mm(realtime_ns)
         person_dy = -CHEST_RISE_PX * self.participant.chest(realtime_ns)
-        person_dy += BODY_RISE_PX_PER_MM * self._body_mm(realtime_ns)
-        view_dx = view_dy = 0.0
+        person_dy += BODY_RISE_PX_PER_MM * body_mm
+        view_dx, view_dy = 0.0, VIEW_PX_PER_MM * body_mm
         if self.lap is not None:
             tilt = self.lap.tilt(self._t(realtime_ns))
-            view_dx, view_dy = FOCAL_PX * tilt[1], FOCAL_PX * tilt[0]
+            view_dx += round(FOCAL_PX * tilt[1])
+            view_dy += round(FOCAL_PX * tilt[0])
         return person_dy, view_dx, view_dy
 
     def imu_motion(self, realtime_ns: int) -> tuple[tuple[float, ...], tuple[float, ...]]:

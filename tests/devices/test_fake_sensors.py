@@ -82,7 +82,7 @@ def decode(jpeg: bytes) -> np.ndarray:
 
 
 def test_scene_person_rises_and_view_shakes():
-    scene = SyntheticScene(seed=5, max_shake_px=3)
+    scene = SyntheticScene(seed=5, max_view_px=3)
     rest, raised = decode(scene.render(0, 0, 0)), decode(scene.render(-6, 0, 0))
     shaken = decode(scene.render(0, 2, 0))
 
@@ -94,8 +94,28 @@ def test_scene_person_rises_and_view_shakes():
 
     centre = slice(200, 440)
     assert best_shift(rest[:, centre], raised[:, centre], axis=0) == -6
-    assert best_shift(rest, shaken, axis=1) == -2
+    assert best_shift(rest, shaken, axis=1) == 2  # the content moves right
     assert scene.render(0, 9, 0) == scene.render(0, 3, 0)  # clamped to the declared range
+
+
+def test_offsets_below_a_pixel_are_drawn_area_weighted():
+    """A quarter-pixel pose lies between the whole-pixel ones either side, weighted by how
+    near each is: the picture moves smoothly, not in steps."""
+    scene = SyntheticScene(seed=5, max_view_px=3)
+    for offsets, moved in (
+        ((0.25, 0, 0), (1, 0, 0)),
+        ((0, 0, 0.5), (0, 0, 1)),
+        ((0, 0.75, 0), (0, 1, 0)),
+    ):
+        weight = max(offsets)
+        at_rest, whole = decode(scene.render(0, 0, 0)), decode(scene.render(*moved))
+        between = decode(scene.render(*offsets))
+        expected = (1 - weight) * at_rest + weight * whole
+        inner = (slice(30, -30), slice(30, -30))
+        assert np.abs(between - expected)[inner].mean() < 1.0, offsets  # JPEG's error
+        assert np.abs(between - at_rest)[inner].mean() > 0.1  # it did move
+    assert scene.render(0.1, 0, 0) == scene.render(0, 0, 0)  # quarters: 0.1 rounds to 0
+    assert scene.render(0.2, 0, 0) == scene.render(0.25, 0, 0)
 
 
 def test_camera_stamps_sensor_time_and_drops_only_past_its_buffer():
@@ -131,13 +151,13 @@ def test_ticker_waits_on_the_clock_and_stops_on_request():
 def test_real_weight_frames_never_repeat_and_weigh_near_their_target(target):
     from devices.simulation.real_weight import RealWeightScene
 
-    scene = RealWeightScene(seed=7, max_shake_px=3, frame_bytes=target)
+    scene = RealWeightScene(seed=7, max_view_px=3, frame_bytes=target)
     frames = [scene.render(k % 5 - 2, 0, 0) for k in range(120)]  # the light scene: 5 pictures
     assert len(set(frames)) == 120
     sizes = np.array([len(f) for f in frames])
     assert np.all(np.abs(sizes / target - 1) < 0.2), (sizes.min(), sizes.max())
     assert decode(frames[0]).shape == (360, 640)
-    again = RealWeightScene(seed=7, max_shake_px=3, frame_bytes=target)
+    again = RealWeightScene(seed=7, max_view_px=3, frame_bytes=target)
     assert [again.render(k % 5 - 2, 0, 0) for k in range(3)] == frames[:3]  # seeded
 
 

@@ -66,16 +66,23 @@ def test_the_session_starts_at_the_simulated_instant_its_id_gives(tmp_path):
 
 
 def test_the_camera_encodes_up_front_only_on_a_host_clock():
-    """At real or scaled speed every picture is encoded at open, to keep 30 fps; a simulated
-    clock waits for the camera, so it encodes each picture when first shown, the same bytes."""
-    condition = parse_condition("breathing-lap")
+    """At real or scaled speed every picture of a still view is encoded at open, to keep
+    30 fps; a simulated clock waits for the camera, so it encodes each picture when first
+    shown, the same bytes. A moving view has too many poses to encode ahead."""
     cameras = {
-        name: fake_rig(clock, condition, "101", 7).sensors[0]
+        (name, condition): fake_rig(clock, parse_condition(condition), "101", 7).sensors[0]
         for name, clock in (("sim", SimulatedClock(7)), ("10x", ScaledClock(10.0)))
+        for condition in ("not-breathing-table", "breathing-lap")
     }
     for camera in cameras.values():
         camera.open()
-    assert cameras["sim"].scene.distinct_frames == 0
-    assert cameras["10x"].scene.distinct_frames == 15 * 7 * 7  # person -8..6, shake +-3
-    offsets = (-3.0, 2.0, -1.0)
-    assert cameras["sim"].scene.render(*offsets) == cameras["10x"].scene.render(*offsets)
+    counts = {key: camera.scene.distinct_frames for key, camera in cameras.items()}
+    assert counts == {
+        ("sim", "not-breathing-table"): 0,
+        ("10x", "not-breathing-table"): 14 * 4 + 1,  # the person -8..6 px, in quarters
+        ("sim", "breathing-lap"): 0,
+        ("10x", "breathing-lap"): 0,
+    }
+    offsets = (-3.25, 0.0, 0.0)
+    sim, scaled = cameras["sim", "not-breathing-table"], cameras["10x", "not-breathing-table"]
+    assert sim.scene.render(*offsets) == scaled.scene.render(*offsets)
