@@ -266,8 +266,10 @@ def on_cue_share(session: Session, lag_s: float) -> float:
 
 def camera_sees_breathing(session: Session, max_lag_s: float = 1.0) -> float:
     """The best r of the upper body's motion against the belt force within `max_lag_s`,
-    once what else moves the picture is taken out: the robot's body, on which the camera
-    rides, and in the lap the tilt the IMU measures (`alignment.camera_motion`).
+    once what else moves the picture is taken out: the camera's own motion, read from the
+    room behind the participant, then the robot's body (on which the camera rides, and which
+    moves the nearer participant further than the room) and in the lap the tilt the IMU
+    measures (`alignment.camera_motion`). An empty room's plain middle reads no motion.
 
     In a breathing condition the participant breathes with the robot, so the body's motion
     and the force move together. Regressing the body out of both sides (as this once did)
@@ -279,7 +281,7 @@ def camera_sees_breathing(session: Session, max_lag_s: float = 1.0) -> float:
     camera = camera_motion(session, every=3)
     if camera is None:
         return 0.0
-    at, motion, confounds = camera
+    at, motion, confounds = camera.t, camera.person, camera.confounds
     belt = session.stream("belt")
     force = np.interp(at, belt.times_ns, belt.column("force_n"))
     motion = motion - _own_part(motion, force, confounds)

@@ -22,7 +22,14 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 from threadpoolctl import threadpool_limits
 
-from ommdb_collect.log.alignment import BOUND_MS, PAIRS, Lag, session_lags
+from ommdb_collect.log.alignment import (
+    BOUND_MS,
+    MIN_PEAK_R,
+    PAIRS,
+    Lag,
+    places_camera,
+    session_lags,
+)
 from ommdb_collect.log.errors import LogError, MissingStreamError, UnsynchronisedClockError
 from ommdb_collect.log.layout import SessionId, list_sessions
 from ommdb_collect.log.participants import read_participants
@@ -44,7 +51,8 @@ from ommdb_label.release.verify import Vouched, verify_release
 
 MIN_ROWS = 100  # 10 s at 10 Hz
 STALL_REPORT_S = 1.0  # a stream silent this long is named in the build report
-SETTINGS = {"min_rows": MIN_ROWS, "stall_report_s": STALL_REPORT_S}  # in each cache key
+# in each cache key: a session built with other settings or alignment pairs is built again
+SETTINGS = {"min_rows": MIN_ROWS, "stall_report_s": STALL_REPORT_S, "alignment": MIN_PEAK_R}
 
 
 @dataclass
@@ -56,6 +64,7 @@ class BuildReport:
     without_video: list[str] = field(default_factory=list)
     stalls: list[str] = field(default_factory=list)  # "session: device 2.3 s", kept in
     misaligned: list[str] = field(default_factory=list)  # "session: camera-belt +102 ms", kept in
+    camera_placed: int = 0  # of the included, sessions whose camera a measured pair places
     problems: list[str] = field(default_factory=list)  # what verifying the output found
 
 
@@ -289,7 +298,7 @@ def build_release(
             f"Included, with a stream silent for over {STALL_REPORT_S:g} s "
             f"(check them):\n{stalls}\n"
             f"Included, with streams misaligned by over {BOUND_MS:g} ms as their content shows "
-            f"(check them):\n{misaligned}"
+            f"(check them):\n{misaligned}\n{camera_placed(report)}\n"
         )
     hosts = {host for b in built for host in b.hosts}
     linked = [rel for b in built if b.verified for rel in b.hashes if rel.startswith(LINKED)]
@@ -347,12 +356,22 @@ def _sessions(work: Work, sessions: list[SessionId], report: BuildReport) -> lis
             if not result.video:
                 report.without_video.append(str(session))
             report.stalls += [f"{session}: {s}" for s in result.stalls]
+            report.camera_placed += places_camera(result.lags)
             report.misaligned += [
                 f"{session}: {g.pair} {g.lag_ms:+.0f} ms (r {g.peak_r:.2f})"
                 for g in result.lags
                 if g.state() == "flagged"
             ]
     return built
+
+
+def camera_placed(report: BuildReport) -> str:
+    included = len(report.included)
+    share = report.camera_placed / included if included else 0.0
+    return (
+        f"The camera's stamps placed by a measured pair: {report.camera_placed} of {included} "
+        f"sessions ({share:.0%})."
+    )
 
 
 def _run(work: Work, args: list[tuple]) -> list[_Built | str]:
@@ -449,6 +468,7 @@ def _shared_files(
         [str(folds[b.participant]) for b in built],
     )
     stats["video_sessions"] = sum(1 for b in built if b.video)
+    stats["camera_placed"] = sum(places_camera(b.lags) for b in built)
     files["README.md"] = card(info, version, stats).encode()
     files["DATASHEET.md"] = datasheet(info, version, stats).encode()
     files["LICENSE"] = (info.license_text or f"{info.license}\n").encode()

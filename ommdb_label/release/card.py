@@ -176,7 +176,11 @@ Sessions per condition and cadence:
   `frame`, the robot camera's picture at each row (a JPEG with its metadata removed), row for
   row with the session's data file.
 - `sessions.parquet`: one row per session, with its participant's pseudonym, condition,
-  cadence, rows, annotators, Cohen's kappa where two annotators labeled it, and `video`.
+  cadence, rows, annotators, Cohen's kappa where two annotators labeled it, `video`, and the
+  streams' alignment measured from their content (`lag_<pair>_ms`, each with its peak's
+  correlation, and `alignment`).
+  A measured pair places the camera's stamps in {stats.get("camera_placed", 0)} of \
+{plural(stats["sessions"], "session")}.
 - `participants.tsv`: pseudonym, age band, gender.
 - `splits/participant_folds.tsv` (5 participant-disjoint folds, paper 4.4) and
   `splits/condition_folds.tsv` (per condition: 20% test, 10% validation).

@@ -47,7 +47,7 @@ from ommdb_collect.log.regular_files import open_regular
 from ommdb_label.label_store import AnnotatorLabels
 from ommdb_label.release.checksums import WRITE_BITS
 
-FORMAT = 2  # of an entry; a change of the entry's layout changes every key
+FORMAT = 3  # of an entry; a change of the entry's layout changes every key
 ARRAYS = ("phase3", "phase4", "cue_phase", "motor_mm")
 DIGESTS = "log-digests.json"
 COPY_BLOCK = 4 << 20

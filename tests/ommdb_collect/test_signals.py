@@ -40,6 +40,53 @@ def test_missing_frames_are_skipped_and_every_nth_taken():
     assert motion == pytest.approx([0, 8, 4], abs=1.0)
 
 
+def scene(person_up_px: int, room_down_px: int) -> bytes:
+    """A person (a striped band, middle half) in front of a room (stripes in the outer
+    quarters of the upper half); the room moves when the camera does, the person also when
+    they breathe."""
+    rows = np.arange(HEIGHT)[:, None]
+    person_rows = rows + person_up_px - room_down_px  # the person moves with the view too
+    band = (person_rows > 120) & (person_rows < 260)
+    person = np.where(band, 128 + 60 * np.sin(person_rows / 7.0), 40)
+    room = 120 + 50 * np.sin((rows - room_down_px) / 5.0)
+    pixels = np.repeat(room, WIDTH, axis=1)
+    pixels[HEIGHT // 2 :, :] = 40  # below, the room is out of sight
+    pixels[:, WIDTH // 4 : 3 * WIDTH // 4] = person
+    out = io.BytesIO()
+    Image.fromarray(pixels.astype(np.uint8)).save(out, "JPEG", quality=90)
+    return out.getvalue()
+
+
+def test_the_room_moves_with_the_camera_and_the_person_against_the_room():
+    from ommdb_collect.log.signals import picture_motion
+
+    poses = [(0, 0), (4, 0), (4, 4), (0, 8), (-4, -4), (8, 12)]
+    used, person, room = picture_motion([scene(*p) for p in poses], every=1)
+    assert used.tolist() == list(range(len(poses)))
+    assert room == pytest.approx([r for _, r in poses], abs=1.0)
+    assert person == pytest.approx([up for up, _ in poses], abs=1.0)  # against the room
+    _, in_picture = breathing_motion([scene(*p) for p in poses], every=1)
+    assert in_picture == pytest.approx([up - down for up, down in poses], abs=1.0)
+
+
+def test_a_plain_wall_reads_no_motion_rather_than_noise():
+    """With the person out of frame, an empty room's middle has no rows to match: the best
+    of a featureless match is noise (12 px sd on a fake session), so it reads 0."""
+    from ommdb_collect.log.signals import picture_motion
+
+    plain = np.full((HEIGHT, WIDTH), 150, np.uint8)
+    rng = np.random.default_rng(0)
+    frames = []
+    for _ in range(6):
+        out = io.BytesIO()
+        noisy = np.clip(plain + rng.normal(0, 2, plain.shape), 0, 255).astype(np.uint8)
+        Image.fromarray(noisy).save(out, "JPEG", quality=90)
+        frames.append(out.getvalue())
+    used, person, room = picture_motion(frames, every=1)
+    assert len(used) == 6 and not person.any() and not room.any()
+    assert not breathing_motion(frames, every=1)[1].any()
+
+
 def test_a_damaged_frame_still_decodes_as_pillow_would():
     """Cut short in its image data: libjpeg warns and fills the rest, it does not refuse."""
     used, motion = breathing_motion([picture(0), picture(4), picture(8)[:5000]], every=1)

@@ -10,7 +10,7 @@ import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
-from ommdb_collect.log.alignment import lag, session_lags
+from ommdb_collect.log.alignment import lag, places_camera, session_lags
 from ommdb_collect.log.layout import SessionId
 from ommdb_collect.log.session import load_session
 from ommdb_label.cleaning import Cleaned
@@ -69,14 +69,30 @@ def test_the_check_recovers_a_known_shift(data, person, expected_ms):
     assert found.peak_r > 0.975 and found.state() == ("ok" if expected_ms == 0 else "flagged")
 
 
-def test_an_unshifted_lap_session_is_not_flagged(tmp_path):
-    """This session's camera-belt peak (r 0.96) sat 100-150 ms off, the lap's sway confounding
-    the picture: it is not measurable now, and no pair flags it."""
-    record_fake(tmp_path, "203", "not-breathing-lap", "4444")
-    session = load_session(tmp_path, SessionId.parse("203_not-breathing-lap_4444"), frames=True)
-    lags = {g.pair: g for g in session_lags(session)}
-    assert lags["camera-belt"].lag_ms is None and 0.9 < lags["camera-belt"].peak_r < 0.975
-    assert all(g.state() != "flagged" for g in lags.values())
+CAMERA_FIRST = {"camera-belt": 1, "camera-motor": 1, "imu-camera": -1}  # the sign of a late camera
+
+
+@pytest.mark.parametrize(
+    "condition", ["not-breathing-table", "breathing-table", "not-breathing-lap", "breathing-lap"]
+)
+@pytest.mark.parametrize("late_ms", [0, 100])
+def test_a_late_camera_is_placed_in_every_condition(tmp_path, condition, late_ms):
+    """Each condition has a pair that places the camera: the belt at a still table, the
+    motor when the robot breathes there (the camera rides on the body, so the room drops as
+    it rises), the IMU against the shake in the lap. Every pair that measures agrees."""
+    rig = ["--rig", "fake"]
+    if late_ms:
+        profile = tmp_path / "late.toml"
+        profile.write_text(f'name = "late"\n[fake]\nshift_ms = {{ camera = {late_ms} }}\n')
+        rig = ["--rig", str(profile)]
+    record_fake(tmp_path, "204", condition, "4444", *rig)
+    session = load_session(tmp_path, SessionId.parse(f"204_{condition}_4444"), frames=True)
+    lags = session_lags(session)
+    assert places_camera(lags)
+    placed = {g.pair: g.lag_ms for g in lags if g.pair in CAMERA_FIRST and g.lag_ms is not None}
+    for pair, found in placed.items():
+        assert found == pytest.approx(CAMERA_FIRST[pair] * late_ms, abs=WITHIN_MS), pair
+    assert all(g.state() == ("flagged" if late_ms else "ok") for g in lags if g.lag_ms is not None)
 
 
 def test_without_a_clear_peak_the_lag_is_not_measurable():
@@ -100,6 +116,10 @@ def test_the_build_names_the_shifted_sessions_and_the_table_carries_the_lags(dat
     assert lags == [pytest.approx(v, abs=WITHIN_MS) for v in (-200, 0, 100)]
     assert sorted(r["alignment"] for r in rows) == ["flagged", "flagged", "ok"]
     assert all(r["lag_imu_motor_ms"] is None and r["r_imu_motor"] is None for r in rows)
+    assert all(r["lag_camera_motor_ms"] is None for r in rows)  # the robot rests
+    assert "The camera's stamps placed by a measured pair: 3 of 3 sessions (100%)." in text
+    card = " ".join((report.root / "README.md").read_text().split())
+    assert "A measured pair places the camera's stamps in 3 of 3 sessions." in card
 
     # a release whose streams are off as a rule fails verify
     copy = tmp_path / "copy"
