@@ -9,7 +9,8 @@ or `rigs/fake-real-weight.toml` (frames as heavy as the Pi camera's, issue 26). 
 prints where one 16-session build spends its time, in this process.
 
 First, alignment's camera signal on one session beside the previous way of computing it
-(Pillow's draft decode and a shift search per frame), which must give the same values.
+(Pillow's draft decode and a shift search per frame, with round 28's triangle through the
+peak), which must give the same values.
 
 .venv/bin/python bench/bench_build.py [--profile] [--sizes 16,32,64] [--jobs 1,2] [--rig R]
 """
@@ -95,9 +96,9 @@ def pillow_motion(frames: list[bytes | None], every: int) -> np.ndarray:
         ]
         best = int(np.argmax(scores))
         offset = 0.0
-        if 0 < best < len(scores) - 1:
+        if 0 < best < len(scores) - 1:  # a triangle through the peak and its neighbours
             a, b, c = scores[best - 1 : best + 2]
-            offset = 0.5 * (a - c) / (a - 2 * b + c) if a - 2 * b + c else 0.0
+            offset = (c - a) / (2 * (b - min(a, c))) if b > min(a, c) else 0.0
         return best - MAX_SHIFT + offset
 
     reference = profile(frames[0])

@@ -31,28 +31,36 @@ def lap_offsets(n: int) -> list[tuple[float, float, float]]:
     for i in range(n):
         t = i / 30
         tilt = lap.tilt(t)
-        out.append((-7 * (0.5 + 0.5 * np.sin(2 * np.pi * t / 16)), 530 * tilt[1], 530 * tilt[0]))
+        chest = -7 * (0.5 + 0.5 * np.sin(2 * np.pi * t / 16))
+        out.append((chest, round(530 * tilt[1]), round(530 * tilt[0])))
     return out
 
 
 def bench_scene(n: int = 900) -> None:
+    """A lap's 30 s of poses (its shake in whole pixels, as the world gives it) rendered
+    three ways, and a still table's prewarm."""
     offsets = lap_offsets(n)
     scene = SyntheticScene(seed=2, max_view_px=3)
     start = time.perf_counter()
     for o in offsets:
-        scene._encode(*scene._key(*o))  # baseline: encode every frame
+        scene._encode(scene._frame(scene._key(*o)))  # baseline: encode every frame
     encode_fps = n / (time.perf_counter() - start)
+    rates = []
+    for _ in range(2):  # first each pose is encoded when first shown, then all are memoised
+        start = time.perf_counter()
+        for o in offsets:
+            scene.render(*o)
+        rates.append(n / (time.perf_counter() - start))
+    still = SyntheticScene(seed=2)
     warm = time.perf_counter()
-    scene.prewarm()
+    still.prewarm()
     prewarm_s = time.perf_counter() - warm
-    start = time.perf_counter()
-    for o in offsets:
-        scene.render(*o)
-    cached_fps = n / (time.perf_counter() - start)
     print(f"scene: encode every frame {encode_fps:8.0f} fps (baseline)")
-    print(f"scene: memoised render    {cached_fps:8.0f} fps  ratio {cached_fps / encode_fps:6.0f}x")
-    print(f"scene: prewarm of {scene.distinct_frames} pictures {prewarm_s:.2f} s")
-    print(f"scene: 50x speed needs    {30 * 50:8.0f} fps")
+    print(f"scene: memoised, first    {rates[0]:8.0f} fps  ratio {rates[0] / encode_fps:6.1f}x")
+    print(f"scene: memoised, again    {rates[1]:8.0f} fps  ratio {rates[1] / encode_fps:6.0f}x")
+    print(f"scene: {scene.distinct_frames} distinct lap pictures in {n} frames")
+    print(f"scene: a still table's prewarm, {still.distinct_frames} pictures: {prewarm_s:.2f} s")
+    print(f"scene: 10x speed needs    {30 * 10:8.0f} fps; 50x {30 * 50:.0f}")
 
 
 def bench_writer(n: int = 20 * 3600) -> None:
