@@ -76,10 +76,8 @@ def session_lags(session: Session) -> list[Lag]:
     except UnreadableFrameError:  # the camera's pairs are not measurable; the others are
         camera = None
     condition = session.id.condition  # vocabulary.CONDITIONS and the companion extensions
-    robot_breathes, at_table = (
-        not condition.startswith("not-breathing-"),
-        condition.endswith("table"),
-    )
+    robot_breathes = not condition.startswith("not-breathing-")
+    at_table = condition.endswith("table")
     if camera is not None and not robot_breathes and "belt" in session.streams:
         belt = session.stream("belt")
         force = belt.column("force_n")
