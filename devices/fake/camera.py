@@ -23,9 +23,10 @@ class FakeCamera:
     in the sensor timestamps. A rig on a faster clock gives it proportionally more buffers,
     so host scheduling hiccups do not become drops that the real camera would not have.
     `stall_s = (from, to)`, in seconds from the first frame, is a stretch in which the camera
-    delivers nothing, as a starved or wedged camera pipeline does. `prewarm` encodes every
-    picture the scene allows at open, so rendering keeps up with real (or scaled) time; on a
-    simulated clock, which waits for the camera, each picture is encoded when first shown."""
+    delivers nothing, as a starved or wedged camera pipeline does. `prewarm` lets the scene
+    encode ahead at open what it can (a still view's poses), so rendering keeps up with real
+    (or scaled) time; otherwise, and always on a simulated clock, which waits for the camera,
+    each picture is encoded when first shown."""
 
     name = "camera"
     nominal_rate_hz = FPS
