@@ -9,7 +9,10 @@ truth instead of the estimate (offline, with a body that moves at constant speed
 of the loss is the controller's own.
 
 .venv/bin/python bench/bench_companion.py [--participants 4] [--rig rigs/fake-own-pace.toml]
-    [--model tests/fixtures/live-model.pt] [--duration 90]
+    [--model tests/fixtures/live-model.pt] [--duration 90] [--first 501]
+
+The figures in the docs are of participants 501 onwards; choose a setting on others
+(`--first 521`), so that the figure is not the one it was chosen on.
 """
 
 from __future__ import annotations
@@ -99,8 +102,9 @@ def main() -> None:
     parser.add_argument("--rig", default=str(REPO / "rigs" / "fake-own-pace.toml"))
     parser.add_argument("--model", type=Path, default=REPO / "tests" / "fixtures" / "live-model.pt")
     parser.add_argument("--duration", type=float, default=90.0)
+    parser.add_argument("--first", type=int, default=501, help="the first participant's id")
     args = parser.parse_args()
-    people = [str(501 + i) for i in range(args.participants)]
+    people = [str(args.first + i) for i in range(args.participants)]
     conditions = ("companion-lap", "breathing-lap")
     with tempfile.TemporaryDirectory() as tmp:
         model = onnx_model(args.model, Path(tmp))
