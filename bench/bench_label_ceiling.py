@@ -43,12 +43,12 @@ def study_labels(data: Path) -> dict[str, list[Region]]:
     """Each session's primary labels, phases and deviance, as the release takes them."""
     preferred = list(read_release_toml(data / "release.toml").primary_annotators)
     labels = session_labels(data)
-    return {
-        name: [*first.regions, *first.deviance]
-        for name, annotators in labels.items()
-        if annotators
-        for first in primary_first(annotators, preferred)[:1]
-    }
+    primary = {}
+    for name, annotators in labels.items():
+        if annotators:
+            first = primary_first(annotators, preferred)[0]
+            primary[name] = [*first.regions, *first.deviance]
+    return primary
 
 
 def session_rows(session: Session, regions: list[Region]) -> dict[str, np.ndarray]:
