@@ -10,7 +10,8 @@ prints where one 16-session build spends its time, in this process.
 
 First, alignment's camera signal on one session beside the previous way of computing it
 (Pillow's draft decode and a shift search per frame, with round 28's triangle through the
-peak), which must give the same values.
+peak), which must give the same values; it reads the middle half only, where today's
+signal reads the room too, so the ratio is its least.
 
 .venv/bin/python bench/bench_build.py [--profile] [--sizes 16,32,64] [--jobs 1,2] [--rig R]
 """
@@ -37,7 +38,7 @@ from PIL import Image
 from ommdb_collect.log.alignment import FRAMES_EVERY
 from ommdb_collect.log.layout import SessionId
 from ommdb_collect.log.session import load_session
-from ommdb_collect.log.signals import MAX_SHIFT, SCALE, breathing_motion
+from ommdb_collect.log.signals import MAX_SHIFT, SCALE, picture_motion
 from ommdb_label.cleaning import Cleaned
 from ommdb_label.label_store import write_labels
 from ommdb_label.phases import DEVIANCE
@@ -109,14 +110,16 @@ def pillow_motion(frames: list[bytes | None], every: int) -> np.ndarray:
 def signal_side_by_side(base: Path) -> None:
     session = load_session(base, SessionId.parse("300_breathing-lap_4444"), frames=True)
     start = time.process_time()
-    _, motion = breathing_motion(session.frames, FRAMES_EVERY)
+    _, person, room = picture_motion(session.frames, FRAMES_EVERY)
+    motion = person - room  # the middle half's own motion, which the baseline computes
     now = time.process_time() - start
     start = time.process_time()
     previous = pillow_motion(session.frames, FRAMES_EVERY)
     before = time.process_time() - start
     assert np.allclose(motion, previous, rtol=0, atol=1e-9), "the signal changed"
     print(
-        f"signal: {len(motion)} frames, simplejpeg and array shifts {now * 1e3:.0f} ms; "
+        f"signal: {len(motion)} frames, simplejpeg and array shifts (the middle and the room) "
+        f"{now * 1e3:.0f} ms; "
         f"Pillow draft and a shift per frame (baseline) {before * 1e3:.0f} ms; "
         f"{before / now:.2f}x, values identical"
     )

@@ -239,7 +239,7 @@ def build(
 
 def _say_built(report, cached: bool) -> None:
     """What the build left out, kept with a warning and found wrong; exit 1 on a problem."""
-    from ommdb_label.release.build import camera_placed
+    from ommdb_label.release.build import camera_placed_line
 
     for session, why in report.excluded:
         say(f"left out {session}: {why}")
@@ -247,7 +247,7 @@ def _say_built(report, cached: bool) -> None:
         say(f"kept, misaligned: {misaligned}")
     for stall in report.stalls:
         say(f"kept, with a stall: {stall}")
-    say(camera_placed(report))
+    say(camera_placed_line(report))
     problems = report.problems
     for p in problems:
         say(f"problem: {p}", err)

@@ -119,13 +119,6 @@ def picture_motion(
     return used, person * SCALE, room * SCALE
 
 
-def breathing_motion(frames: list[bytes | None], every: int = 3) -> tuple[np.ndarray, np.ndarray]:
-    """(indices of the frames used, the middle half's upward displacement in the picture, in
-    px at full size): the upper body's motion, with the camera's own in it."""
-    used, middle, _ = _part_motions(frames, every)
-    return used, np.zeros(len(used)) if middle is None else -middle * SCALE
-
-
 def smooth(values: np.ndarray, window: int) -> np.ndarray:
     """Centred moving average; the ends use the samples they have. A window longer than
     the values is cut to them (numpy's "same" would return the window's length)."""

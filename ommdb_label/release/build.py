@@ -275,7 +275,8 @@ def build_release(
         work = Work(data_dir, labels, preferred, key, people, staging, jobs, executor, cache)
         built = _sessions(work, sessions, report)
         hashes = {rel: h for b in built for rel, h in b.hashes.items()}
-        hashes |= write_files(staging, _shared_files(built, people, key, info, version))
+        shared = _shared_files(built, people, key, info, version, report.camera_placed)
+        hashes |= write_files(staging, shared)
         hashes |= write_files(staging, {"croissant.json": croissant(info, version, hashes)})
         sums = "".join(f"{hashes[rel]}  {rel}\n" for rel in sorted(hashes))
         (staging / "SHA256SUMS").write_text(sums)
@@ -298,7 +299,7 @@ def build_release(
             f"Included, with a stream silent for over {STALL_REPORT_S:g} s "
             f"(check them):\n{stalls}\n"
             f"Included, with streams misaligned by over {BOUND_MS:g} ms as their content shows "
-            f"(check them):\n{misaligned}\n{camera_placed(report)}\n"
+            f"(check them):\n{misaligned}\n{camera_placed_line(report)}\n"
         )
     hosts = {host for b in built for host in b.hosts}
     linked = [rel for b in built if b.verified for rel in b.hashes if rel.startswith(LINKED)]
@@ -365,7 +366,7 @@ def _sessions(work: Work, sessions: list[SessionId], report: BuildReport) -> lis
     return built
 
 
-def camera_placed(report: BuildReport) -> str:
+def camera_placed_line(report: BuildReport) -> str:
     included = len(report.included)
     share = report.camera_placed / included if included else 0.0
     return (
@@ -414,9 +415,15 @@ def report_path(root: Path) -> Path:
 
 
 def _shared_files(
-    built: list[_Built], people: dict, key: bytes, info: ReleaseInfo, version: str
+    built: list[_Built],
+    people: dict,
+    key: bytes,
+    info: ReleaseInfo,
+    version: str,
+    camera_placed: int,
 ) -> dict[str, bytes]:
-    """The release's files beside the sessions' own, all but croissant.json."""
+    """The release's files beside the sessions' own, all but croissant.json; `camera_placed`
+    is the build report's count of sessions whose camera a measured pair places."""
     files: dict[str, bytes] = {}
     files["sessions.parquet"] = parquet_bytes(
         pa.table(
@@ -468,7 +475,7 @@ def _shared_files(
         [str(folds[b.participant]) for b in built],
     )
     stats["video_sessions"] = sum(1 for b in built if b.video)
-    stats["camera_placed"] = sum(places_camera(b.lags) for b in built)
+    stats["camera_placed"] = camera_placed
     files["README.md"] = card(info, version, stats).encode()
     files["DATASHEET.md"] = datasheet(info, version, stats).encode()
     files["LICENSE"] = (info.license_text or f"{info.license}\n").encode()

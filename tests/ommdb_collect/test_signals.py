@@ -10,24 +10,33 @@ import pytest
 from PIL import Image
 
 from ommdb_collect.log.errors import UnreadableFrameError
-from ommdb_collect.log.signals import breathing_motion
+from ommdb_collect.log.signals import picture_motion
 
 HEIGHT, WIDTH = 360, 640
 
 
 def picture(up_px: int) -> bytes:
-    """A grey scene with a band of horizontal stripes, raised by `up_px` full-size pixels."""
+    """A band of horizontal stripes in the middle half, raised by `up_px` full-size pixels,
+    before a plain grey room (which reads no motion: the camera is still)."""
     rows = np.arange(HEIGHT)[:, None] + up_px
     band = (rows > 120) & (rows < 260)
-    pixels = np.where(band, 128 + 60 * np.sin(rows / 7.0), 40).astype(np.uint8)
+    person = np.where(band, 128 + 60 * np.sin(rows / 7.0), 40)
+    pixels = np.full((HEIGHT, WIDTH), 40.0)
+    pixels[:, WIDTH // 4 : 3 * WIDTH // 4] = person
     out = io.BytesIO()
-    Image.fromarray(np.repeat(pixels, WIDTH, axis=1)).save(out, "JPEG", quality=90)
+    Image.fromarray(pixels.astype(np.uint8)).save(out, "JPEG", quality=90)
     return out.getvalue()
+
+
+def upper_body(frames: list[bytes | None], every: int) -> tuple[np.ndarray, np.ndarray]:
+    used, person, room = picture_motion(frames, every)
+    assert not room.any()  # a plain room: the camera's own motion reads 0
+    return used, person
 
 
 def test_the_motion_is_how_far_the_picture_moved_up():
     moves = [0, 2, 4, 8, 12, 4, -4, -8]
-    used, motion = breathing_motion([picture(m) for m in moves], every=1)
+    used, motion = upper_body([picture(m) for m in moves], every=1)
     assert used.tolist() == list(range(len(moves)))
     assert motion == pytest.approx(moves, abs=1.0)
     assert np.corrcoef(motion, moves)[0, 1] > 0.99
@@ -35,7 +44,7 @@ def test_the_motion_is_how_far_the_picture_moved_up():
 
 def test_missing_frames_are_skipped_and_every_nth_taken():
     frames = [picture(0), picture(2), None, picture(6), picture(8), picture(10), picture(4)]
-    used, motion = breathing_motion(frames, every=2)
+    used, motion = upper_body(frames, every=2)
     assert used.tolist() == [0, 4, 6]  # 2 is missing; 1, 3 and 5 are not taken
     assert motion == pytest.approx([0, 8, 4], abs=1.0)
 
@@ -58,22 +67,18 @@ def scene(person_up_px: int, room_down_px: int) -> bytes:
 
 
 def test_the_room_moves_with_the_camera_and_the_person_against_the_room():
-    from ommdb_collect.log.signals import picture_motion
-
     poses = [(0, 0), (4, 0), (4, 4), (0, 8), (-4, -4), (8, 12)]
     used, person, room = picture_motion([scene(*p) for p in poses], every=1)
     assert used.tolist() == list(range(len(poses)))
     assert room == pytest.approx([r for _, r in poses], abs=1.0)
     assert person == pytest.approx([up for up, _ in poses], abs=1.0)  # against the room
-    _, in_picture = breathing_motion([scene(*p) for p in poses], every=1)
+    in_picture = person - room  # the upper body's own motion in the picture, up positive
     assert in_picture == pytest.approx([up - down for up, down in poses], abs=1.0)
 
 
 def test_a_plain_wall_reads_no_motion_rather_than_noise():
     """With the person out of frame, an empty room's middle has no rows to match: the best
     of a featureless match is noise (12 px sd on a fake session), so it reads 0."""
-    from ommdb_collect.log.signals import picture_motion
-
     plain = np.full((HEIGHT, WIDTH), 150, np.uint8)
     rng = np.random.default_rng(0)
     frames = []
@@ -84,19 +89,18 @@ def test_a_plain_wall_reads_no_motion_rather_than_noise():
         frames.append(out.getvalue())
     used, person, room = picture_motion(frames, every=1)
     assert len(used) == 6 and not person.any() and not room.any()
-    assert not breathing_motion(frames, every=1)[1].any()
 
 
 def test_a_damaged_frame_still_decodes_as_pillow_would():
     """Cut short in its image data: libjpeg warns and fills the rest, it does not refuse."""
-    used, motion = breathing_motion([picture(0), picture(4), picture(8)[:5000]], every=1)
+    used, motion = upper_body([picture(0), picture(4), picture(8)[:5000]], every=1)
     assert used.tolist() == [0, 1, 2] and motion[1] == pytest.approx(4, abs=1.0)
 
 
 def test_a_frame_the_decoder_refuses_is_named():
     frames = [picture(0), picture(2), picture(4)[:300]]  # its headers, and no image
     with pytest.raises(UnreadableFrameError, match="camera frame 2: "):
-        breathing_motion(frames, every=1)
+        picture_motion(frames, every=1)
 
 
 def test_correlations_agree_with_numpy_and_are_0_where_a_side_is_flat():
