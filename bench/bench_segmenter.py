@@ -13,7 +13,7 @@ Each participant does the 12 sessions of the study (4 conditions x 3 cadences); 
 711 onwards follow the cue, 811 onwards do not. The decoder was tuned on 701-702 and 801-803,
 so none of these.
 
-.venv/bin/python bench/bench_segmenter.py [--participants 4] [--off-cue 5]
+.venv/bin/python bench/bench_segmenter.py [--participants 4] [--off-cue 5] [--duration 90]
 """
 
 from __future__ import annotations
@@ -43,6 +43,7 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--participants", type=int, default=4, help="who follow the cue")
     parser.add_argument("--off-cue", type=int, default=5, help="who depart from it")
+    parser.add_argument("--duration", type=float, default=90.0, help="each session's seconds")
     args = parser.parse_args()
     following = [str(711 + i) for i in range(args.participants)]
     departing = [str(811 + i) for i in range(args.off_cue)]
@@ -53,8 +54,9 @@ def main() -> None:
             'name = "fake-hard-off-cue"\n[fake]\nhard_belt = true\nfollows_cue = 0.0\n'
         )
         started = time.monotonic()
-        record(data, itertools.product(following, CONDITIONS, CADENCES), str(HARD_BELT), 2)
-        record(data, itertools.product(departing, CONDITIONS, CADENCES), str(off_rig), 2)
+        extra = ("--duration", str(args.duration))
+        record(data, itertools.product(following, CONDITIONS, CADENCES), str(HARD_BELT), 2, extra)
+        record(data, itertools.product(departing, CONDITIONS, CADENCES), str(off_rig), 2, extra)
         recorded = time.monotonic() - started
         started = time.monotonic()
         sessions = [load_session(data, s) for s in list_sessions(data)]

@@ -4,7 +4,7 @@ belt's breathing swing and the share of the session on the cue, for participants
 the cue (the default fake rig) and participants who depart from it (rigs/fake-off-cue.toml),
 at 20 s and 90 s (docs/study-day.md).
 
-.venv/bin/python bench/bench_verdict.py [--participants 5]
+.venv/bin/python bench/bench_verdict.py [--participants 5] [--lengths 20,90]
 """
 
 from __future__ import annotations
@@ -30,11 +30,13 @@ KINDS = {"follows": ("fake", 501), "off-cue": (str(ROOT / "rigs" / "fake-off-cue
 def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--participants", type=int, default=5, help="of each kind")
+    parser.add_argument("--lengths", default="20,90", help="the sessions' seconds")
     args = parser.parse_args()
+    lengths = [int(s) for s in args.lengths.split(",")]
     with tempfile.TemporaryDirectory() as tmp:
         started = time.monotonic()
         verdicts = []
-        for (kind, (rig, first)), seconds in itertools.product(KINDS.items(), (20, 90)):
+        for (kind, (rig, first)), seconds in itertools.product(KINDS.items(), lengths):
             data = Path(tmp) / f"{kind}-{seconds}"
             people = [str(first + i) for i in range(args.participants)]
             record(
@@ -54,7 +56,7 @@ def main() -> None:
         f"{'condition':20s} {'kind':8s} {'s':>3s} {'usable':>7s} {'r min':>6s} {'r median':>8s} "
         f"{'swing min':>9s} {'on cue':>10s}  not judged"
     )
-    for condition, (kind, _), seconds in itertools.product(CONDITIONS, KINDS.items(), (20, 90)):
+    for condition, (kind, _), seconds in itertools.product(CONDITIONS, KINDS.items(), lengths):
         rows = [v for v in verdicts if v[:3] == (kind, seconds, condition)]
         if not rows:
             continue
