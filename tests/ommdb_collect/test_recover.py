@@ -2,6 +2,7 @@
 
 import signal
 import time
+from concurrent.futures import ThreadPoolExecutor
 
 import numpy as np
 import pytest
@@ -131,9 +132,14 @@ def kill_and_recover(tmp_path, participant: str, after_s: float) -> dict[str, fl
 @pytest.mark.slow
 @pytest.mark.realtime
 def test_ten_random_kills_lose_at_most_a_second_and_a_half(tmp_path):
-    """kill -9 at 10 random times at real speed: what was flushed (and fsynced) survives."""
+    """kill -9 at 10 random times at real speed: what was flushed (and fsynced) survives.
+    Two sessions at a time, each in a data folder of its own: one after the other they took
+    69 s of the 110 s that CI's realtime phase took."""
     times = np.random.default_rng(2026).uniform(2.0, 9.0, 10)
-    losses = [kill_and_recover(tmp_path, f"9{k}", t) for k, t in enumerate(times)]
+    with ThreadPoolExecutor(max_workers=2) as pool:
+        losses = list(
+            pool.map(kill_and_recover, [tmp_path] * 10, [f"9{k}" for k in range(10)], times)
+        )
     lines = []
     for topic in STREAMS:
         per_kill = np.array([loss[topic] for loss in losses])
