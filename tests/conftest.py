@@ -5,20 +5,16 @@ from pathlib import Path
 
 import pytest
 
+from tests import cli_process
+
 REPO_RIGS = Path(__file__).resolve().parents[1] / "rigs"
 
 
 def collect(
     *args: str, timeout: float = 120, env: dict | None = None
 ) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "ommdb_collect", *args],
-        capture_output=True,
-        text=True,
-        timeout=timeout,
-        stdin=subprocess.DEVNULL,
-        env=env,
-    )
+    """`python -m ommdb_collect ARGS`, forked from a process that imported it once."""
+    return cli_process.run("collect", *args, timeout=timeout, env=env)
 
 
 def collect_popen(*args: str) -> subprocess.Popen:

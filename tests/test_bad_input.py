@@ -8,7 +8,6 @@ import hashlib
 import json
 import os
 import shutil
-import subprocess
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -16,6 +15,7 @@ from pathlib import Path
 
 import pytest
 
+from tests import cli_process
 from tests.conftest import record_fake
 
 SESSION = "101_breathing-table_323"
@@ -842,14 +842,7 @@ def test_bad_input_is_one_line_its_exit_code_and_no_change(case, pristine, tmp_p
     before = digests(data)
     args = [a.format(data=data, tmp=work, log=_log(data)) for a in case.args]
     env = {**os.environ, "PATH": f"{Path(sys.executable).parent}:/usr/bin:/bin", **case.env}
-    done = subprocess.run(
-        [sys.executable, "-m", f"ommdb_{case.tool}", *args],
-        capture_output=True,
-        text=True,
-        timeout=120,
-        stdin=subprocess.DEVNULL,
-        env=env,
-    )
+    done = cli_process.run(case.tool, *args, timeout=120, env=env)
     errors = [line for line in done.stderr.splitlines() if line.startswith("error: ")]
     assert "Traceback" not in done.stderr, done.stderr
     assert done.returncode == case.code, done.stderr

@@ -10,6 +10,7 @@ import json
 import os
 import signal
 import threading
+from functools import partial
 from pathlib import Path
 
 import numpy as np
@@ -27,6 +28,7 @@ from ommdb_collect.run import SessionInputs, run_session
 from protocols.cadence import parse_cadence
 from protocols.conditions import parse_condition
 from protocols.runner import ProtocolSettings
+from tests.cli_process import spawned
 from tests.conftest import collect, record_fake
 from tests.ommdb_collect.mcap_read import json_payloads, ns, read_raw
 
@@ -356,8 +358,8 @@ def test_the_companion_body_follows_the_estimate_within_the_robots_limits(model_
     assert session.metadata.estimator["estimates"] == len(estimate)
 
 
-def run_with(model: Path, data: Path, env: dict | None = None):
-    return collect(
+def run_with(model: Path, data: Path, launch=collect, env: dict | None = None):
+    return launch(
         *("run", "--rig", "fake", "--speed", "sim", "--yes", "--participant", "305"),
         *("--condition", "breathing-lap", "--cadence", "4444", "--duration", "10"),
         *("--data", str(data), "--estimator", str(model)),
@@ -372,7 +374,8 @@ def test_no_onnxruntime_names_the_extra_in_one_line(model_file, tmp_path):
         "raise ImportError('No module named onnxruntime', name='onnxruntime')\n"
     )
     env = {**os.environ, "PYTHONPATH": f"{hidden}{os.pathsep}{os.environ.get('PYTHONPATH', '')}"}
-    done = run_with(Path(model_file), tmp_path / "d", env)
+    # a new interpreter: PYTHONPATH is read at start
+    done = run_with(Path(model_file), tmp_path / "d", partial(spawned, "collect"), env)
     assert done.returncode == 1 and "Traceback" not in done.stderr
     assert done.stderr.strip().splitlines() == [
         "error: --estimator: the live estimate needs onnxruntime: pip install "

@@ -7,13 +7,14 @@ import os
 import secrets
 import socket
 import subprocess
-import sys
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
 import httpx
 import pytest
+
+from tests import cli_process
 
 REPO = Path(__file__).resolve().parents[2]
 LS_EXE = REPO / ".venv-ls" / "bin" / "label-studio"
@@ -79,11 +80,5 @@ def label_studio(tmp_path_factory) -> Server:
 
 
 def label(*args: str, env: dict | None = None) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "ommdb_label", *args],
-        capture_output=True,
-        text=True,
-        timeout=300,
-        env=env,
-        stdin=subprocess.DEVNULL,
-    )
+    """`python -m ommdb_label ARGS`, forked from a process that imported it once."""
+    return cli_process.run("label", *args, timeout=300, env=env)

@@ -5,8 +5,6 @@ against the network run over the whole session at once."""
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import onnx
@@ -18,6 +16,7 @@ from ommdb_estimate import features  # noqa: E402
 from ommdb_model.features import Scaling  # noqa: E402
 from ommdb_model.model_file import SavedModel, save  # noqa: E402
 from ommdb_model.network import HIDDEN, BreathingPhaseNet  # noqa: E402
+from tests.ommdb_model.conftest import model  # noqa: E402
 
 FLOW_SHAPE = (9, 16)  # 160 x 90 frames on 10 x 10 blocks
 FRAMES = 60
@@ -28,12 +27,6 @@ def read_metadata(path) -> dict[str, str]:
     onnxruntime)."""
     props = onnx.load(path).metadata_props
     return {p.key.removeprefix("ommdb."): p.value for p in props if p.key.startswith("ommdb.")}
-
-
-def model(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "ommdb_model", *args], capture_output=True, text=True, timeout=300
-    )
 
 
 def trained_looking_net(seed: int = 3) -> BreathingPhaseNet:

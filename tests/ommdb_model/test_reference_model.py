@@ -5,8 +5,6 @@ references. Its score on the fake study is measured, not tested (docs/reference-
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 from dataclasses import replace
 
 import numpy as np
@@ -26,6 +24,7 @@ from ommdb_model.release_data import Release  # noqa: E402
 from ommdb_model.training import TrainingSettings, fit  # noqa: E402
 from ommdb_model.windows import Packed  # noqa: E402
 from tests.ommdb_label.test_verify_faults import truth_labeled_release  # noqa: E402
+from tests.ommdb_model.conftest import model  # noqa: E402
 
 WINDOWED = ("flow", "imu", "motor", "labels")
 PEOPLE = {
@@ -33,15 +32,6 @@ PEOPLE = {
     "612": ("not-breathing-table", "yes"),  # two of a condition: a camera to swap with
     "613": ("not-breathing-table", "yes"),
 }
-
-
-def model(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "ommdb_model", *args],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
 
 
 @pytest.fixture(scope="module")

@@ -6,8 +6,6 @@ saved models scored again here with scikit-learn."""
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -22,6 +20,7 @@ from ommdb_model.features import IGNORED, raw_inputs  # noqa: E402
 from ommdb_model.model_file import load  # noqa: E402
 from ommdb_model.release_data import Release  # noqa: E402
 from tests.ommdb_label.test_verify_faults import truth_labeled_release  # noqa: E402
+from tests.ommdb_model.conftest import model  # noqa: E402
 
 CONDITIONS = ("breathing-table", "not-breathing-lap")
 # 6 sessions a condition: the split's round(20%) and round(10%) give each 4 to train on, a
@@ -29,12 +28,6 @@ CONDITIONS = ("breathing-table", "not-breathing-lap")
 # on: the all-conditions model tests it, and it has no model of its own.
 PEOPLE = {f"6{30 + i}": (CONDITIONS[i // 6], "yes") for i in range(12)}
 PEOPLE |= {f"6{50 + i}": ("breathing-lap", "yes") for i in range(3)}
-
-
-def model(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "ommdb_model", *args], capture_output=True, text=True, timeout=600
-    )
 
 
 @pytest.fixture(scope="module")
