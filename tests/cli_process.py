@@ -29,8 +29,9 @@ _server = multiprocessing.get_context("forkserver")
 _server.set_forkserver_preload(["ommdb_collect.cli", "ommdb_label.cli"])
 
 
-def _run_as_main(tool: str, args: list[str], env: dict, cwd: str, out: str, err: str) -> None:
-    """In the forked process: its stdio and environment, then the package as `__main__`."""
+def _run_as_main(tool: str, args: list[str], env: dict, out: str, err: str) -> None:
+    """In the forked process: its stdio and environment, then the package as `__main__`.
+    (multiprocessing has already moved it to the caller's working folder.)"""
     for fd, path, flags in (
         (0, os.devnull, os.O_RDONLY),
         (1, out, os.O_WRONLY),
@@ -41,7 +42,6 @@ def _run_as_main(tool: str, args: list[str], env: dict, cwd: str, out: str, err:
         os.close(opened)
     os.environ.clear()
     os.environ.update(env)
-    os.chdir(cwd)
     sys.argv = [f"ommdb_{tool}", *args]
     runpy.run_module(f"ommdb_{tool}", run_name="__main__", alter_sys=True)
 
@@ -60,7 +60,7 @@ def run(
         environment = dict(os.environ if env is None else env)
         process = _server.Process(
             target=_run_as_main,
-            args=(tool, list(args), environment, os.getcwd(), str(out), str(err)),
+            args=(tool, list(args), environment, str(out), str(err)),
         )
         process.start()
         process.join(timeout)
