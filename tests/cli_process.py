@@ -1,6 +1,6 @@
 """The toolkit's command lines as processes, without paying for Python's start each time.
 
-The tests run `python -m ommdb_collect ...` and `ommdb_label` over 400 times, and half of a
+The tests run `python -m ommdb_collect ...` and `ommdb_label` about 430 times, and half of a
 short run was the interpreter importing the same modules (0.5 s of CPU for `collect`). Here a
 multiprocessing fork server imports the two command lines once; each run is a fresh process
 forked from it that runs the package as `python -m` would (`runpy`, as `__main__`), with its
