@@ -56,9 +56,13 @@ def test_the_run_sees_the_environment_it_is_given_and_no_other(tmp_path, monkeyp
 
 
 def test_a_run_past_its_timeout_is_killed(tmp_path):
+    """Killed, not waited for: a 90 s session at real speed is stopped at 1 s, so its log
+    never gets the closing magic bytes that a finished MCAP file ends with."""
     with pytest.raises(subprocess.TimeoutExpired):
         cli_process.run(
             *("collect", "run", "--rig", "fake", "--speed", "1", "--yes", "--participant", "901"),
             *("--condition", "breathing-lap", "--cadence", "4444", "--data", str(tmp_path)),
             timeout=1,
         )
+    (log,) = tmp_path.glob("raw/901/*.mcap")
+    assert not log.read_bytes().endswith(b"\x89MCAP0\r\n")
