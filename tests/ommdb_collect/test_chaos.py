@@ -127,9 +127,17 @@ def test_a_chaos_session_in_simulated_time_finishes_with_every_outage_named(tmp_
     check_chaos_session(*chaos_session(tmp_path, "101", "sim"))
 
 
+# Two lines of seeds, for CI's `--dist loadgroup` (.ci/run): at most two 10x sessions at once,
+# each about a third of a core here, beside the real-speed kills.
+SEEDS_AT_10X = [
+    pytest.param(seed, marks=pytest.mark.xdist_group(f"chaos-at-10x-{line}"))
+    for seed, line in (("201", 1), ("202", 1), ("203", 1), ("204", 2), ("205", 2))
+]
+
+
 @pytest.mark.slow
 @pytest.mark.realtime
-@pytest.mark.parametrize("participant", ["201", "202", "203", "204", "205"])
+@pytest.mark.parametrize("participant", SEEDS_AT_10X)
 def test_chaos_sessions_at_10x_over_5_seeds(tmp_path, participant):
     done, path = chaos_session(tmp_path, participant, "10")
     check_chaos_session(done, path, host_share=0.02, burst=BURST_AT_10X)
