@@ -1,20 +1,11 @@
-"""Fake sessions for the benches, recorded in simulated time by `collect run`, a few at a time.
-
-Each session is its own `collect` process, forked from the tests' fork server, which imported
-the command line once (tests/cli_process.py): a bench that records 24 sessions no longer pays
-24 times for Python importing the same modules (0.5-0.8 s of CPU each)."""
+"""Fake sessions for the benches, recorded in simulated time by `collect run`, a few at a time."""
 
 from __future__ import annotations
 
+import subprocess
 import sys
 from collections.abc import Iterable
-from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # the repo, for tests/
-from tests import cli_process
-
-SESSION_TIMEOUT_S = 1800  # a 10-minute session in simulated time takes about a minute here
 
 
 def record(
@@ -25,17 +16,23 @@ def record(
     extra: tuple[str, ...] = (),
 ) -> None:
     """Record (participant, condition, cadence) sessions into the data folder `folder`."""
-
-    def one(session: tuple[str, str, str]) -> None:
-        participant, condition, cadence = session
-        done = cli_process.run(
-            *("collect", "run", "--rig", rig, "--speed", "sim", "--yes"),
-            *("--condition", condition, "--cadence", cadence),
-            *("--participant", participant, "--data", str(folder), *extra),
-            timeout=SESSION_TIMEOUT_S,
-        )
-        if done.returncode != 0:
-            raise SystemExit(f"recording {session} failed: {done.stderr.strip().splitlines()[-1:]}")
-
-    with ThreadPoolExecutor(at_once) as pool:
-        list(pool.map(one, sessions))
+    pending = list(sessions)
+    while pending:
+        batch, pending = pending[:at_once], pending[at_once:]
+        jobs = [
+            subprocess.Popen(
+                [
+                    *(sys.executable, "-m", "ommdb_collect", "run", "--rig", rig),
+                    *("--speed", "sim", "--yes", "--condition", condition, "--cadence", cadence),
+                    *("--participant", participant, "--data", str(folder), *extra),
+                ],
+                stdout=subprocess.DEVNULL,
+                stderr=subprocess.PIPE,
+                text=True,
+            )
+            for participant, condition, cadence in batch
+        ]
+        for job, session in zip(jobs, batch, strict=True):
+            _, err = job.communicate()
+            if job.returncode != 0:
+                raise SystemExit(f"recording {session} failed: {err.strip().splitlines()[-1:]}")
