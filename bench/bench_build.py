@@ -52,7 +52,23 @@ ethics_approval = "none"\ncitation = "c"\ncontact = "c@example.org"\n"""
 
 
 def record_base(folder: Path, rig: str = "fake") -> None:
-    record(folder, [("300", c, "4444") for c in CONDITIONS], rig=rig)
+    """The four sessions every prepared study is linked from. Those already in `folder` are
+    kept: in simulated time a session is the same every run, so benches may share a folder
+    (`--base`, as bench/quick does)."""
+    sessions = [("300", c, "4444") for c in CONDITIONS]
+    record(folder, [s for s in sessions if not base_log(folder, s[1]).exists()], rig=rig)
+
+
+def base_log(folder: Path, condition: str) -> Path:
+    return folder / "raw" / "300" / f"300_{condition}_4444.mcap"
+
+
+def base_folder(shared: Path | None, temporary: Path, rig: str) -> Path:
+    """Where the rig's base sessions are: in the `--base` folder when one is given."""
+    return (shared or temporary) / Path(rig).stem
+
+
+BASE_HELP = "a folder to keep the recorded base sessions in, shared with the other benches"
 
 
 def prepare(base: Path, data: Path, sessions: int) -> None:
@@ -67,7 +83,7 @@ def prepare(base: Path, data: Path, sessions: int) -> None:
         folder.mkdir(parents=True, exist_ok=True)
         session = f"{participant}_{condition}_4444"
         # a link, not a copy: 280 real-weight logs would be 31 GB on disk
-        os.link(base / "raw" / "300" / f"300_{condition}_4444.mcap", folder / f"{session}.mcap")
+        os.link(base_log(base, condition), folder / f"{session}.mcap")
         write_labels(data, session, "a@lab", 1, truth[condition])
         if participant not in people:
             people.append(participant)
@@ -160,15 +176,17 @@ def main() -> None:
     parser.add_argument("--sizes", default="16,32,64")
     parser.add_argument("--jobs", default="1,2", help="the --jobs of each build")
     parser.add_argument("--rig", default="fake", help="the rig whose scene is recorded")
+    parser.add_argument("--base", type=Path, help=BASE_HELP)
     args = parser.parse_args()
     sizes = [int(s) for s in args.sizes.split(",")]
     jobs_list = [int(j) for j in args.jobs.split(",")]
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
-        record_base(root / "base", args.rig)
-        signal_side_by_side(root / "base")
+        base = base_folder(args.base, root, args.rig)
+        record_base(base, args.rig)
+        signal_side_by_side(base)
         if args.profile:
-            prepare(root / "base", root / "p", 16)
+            prepare(base, root / "p", 16)
             profiler = cProfile.Profile()
             profiler.runcall(build_release, root / "p", root / "pout", "1.0.0", KEY, 1)
             pstats.Stats(profiler).sort_stats("cumulative").print_stats(30)
@@ -177,7 +195,7 @@ def main() -> None:
         print(f"rig: {args.rig}")
         for n in sizes:
             data = root / f"d{n}"
-            prepare(root / "base", data, n)
+            prepare(base, data, n)
             for jobs in jobs_list:
                 seconds, cpu = timed_build(data, root / f"out{n}-{jobs}", jobs)
                 figures[jobs].append((n, seconds))

@@ -1,10 +1,11 @@
 """Benchmarks of the recording path; prints figures and ratios against baselines run here.
 
-.venv/bin/python bench/bench_collect.py
+.venv/bin/python bench/bench_collect.py [--hogs 2]
 """
 
 from __future__ import annotations
 
+import argparse
 import contextlib
 import io
 import os
@@ -143,15 +144,16 @@ def cpu_hog(processes: int):
             h.wait()
 
 
-def bench_session() -> None:
+def bench_session(hogs: int) -> None:
     """A 90 s session (95 s recorded) at 10x, the baseline, against simulated time, idle and
-    under a CPU hog on both cores; simulated time must give the same messages both times."""
+    under `hogs` busy loops; simulated time must give the same messages both times."""
     with tempfile.TemporaryDirectory() as tmp:
         scaled_s, scaled = record_session("10", f"{tmp}/10x")
         sim_s, sim = record_session("sim", f"{tmp}/sim")
-        with cpu_hog(os.cpu_count() or 2):
-            loaded_s, loaded = record_session("sim", f"{tmp}/loaded")
-        same = messages(sim) == messages(loaded)
+        if hogs:
+            with cpu_hog(hogs):
+                loaded_s, loaded = record_session("sim", f"{tmp}/loaded")
+            same = messages(sim) == messages(loaded)
         from ommdb_collect.log.reader import SessionLog
         from ommdb_collect.log.records import CueRecord
 
@@ -160,10 +162,11 @@ def bench_session() -> None:
         late = [(c.actual_start_ns - c.planned_start_ns) / 10 / 1e6 for c in cues]
     print(f"session: 95 s at 10x           wall {scaled_s:5.2f} s (baseline, ideal 9.5 s)")
     print(f"session: 95 s simulated        wall {sim_s:5.2f} s  ratio {scaled_s / sim_s:5.2f}x")
-    print(
-        f"session: 95 s simulated, hogged wall {loaded_s:5.2f} s  ratio "
-        f"{scaled_s / loaded_s:5.2f}x; same messages as idle: {same}"
-    )
+    if hogs:
+        print(
+            f"session: 95 s simulated, hogged wall {loaded_s:5.2f} s  ratio "
+            f"{scaled_s / loaded_s:5.2f}x; same messages as idle: {same} ({hogs} busy loops)"
+        )
     median, worst = np.median(late), np.max(late)
     print(f"session: 10x cue lateness in host ms: median {median:.2f}, max {worst:.2f}")
 
@@ -236,5 +239,11 @@ def session_hand_overs() -> int:
 if __name__ == "__main__":
     bench_scene()
     bench_writer()
+    parser = argparse.ArgumentParser()
+    parser.add_argument(
+        "--hogs", type=int, default=os.cpu_count() or 2,
+        help="busy loops beside the hogged session (one a core); 0: no hogged session",
+    )  # fmt: skip
+    args = parser.parse_args()
     bench_hand_over()
-    bench_session()
+    bench_session(args.hogs)

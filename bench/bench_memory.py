@@ -3,7 +3,7 @@ simulated time; the recorder's queues and the live view's history are bounded, s
 flat), with light frames and with frames as heavy as the Pi camera's, side by side; and `label
 build` of 16 sessions, its main process and each worker.
 
-.venv/bin/python bench/bench_memory.py [--minutes 1.5,10] [--sessions 16] [--rigs R,R]
+.venv/bin/python bench/bench_memory.py [--minutes 1.5,10] [--sessions 16] [--rigs R,R] [--base DIR]
 """
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ import tempfile
 from pathlib import Path
 from threading import Event
 
-from bench_build import KEY, prepare, record_base  # beside this script
+from bench_build import BASE_HELP, KEY, base_folder, prepare, record_base  # beside this script
 
 RUN = [sys.executable, "-m", "ommdb_collect", "run", "--yes"]
 RIGS = "fake,rigs/fake-real-weight.toml"
@@ -67,6 +67,7 @@ def main() -> None:
     parser.add_argument("--sessions", type=int, default=16, help="sessions to build")
     parser.add_argument("--rigs", default=RIGS, help="the rigs to record on, side by side")
     parser.add_argument("--speed", default="sim", help="collect run's --speed")
+    parser.add_argument("--base", type=Path, help=BASE_HELP)
     args = parser.parse_args()
     with tempfile.TemporaryDirectory() as tmp:
         root = Path(tmp)
@@ -83,8 +84,9 @@ def main() -> None:
                     f"peak RSS {mb:6.1f} MB (log {size:.0f} MB; the disk check expected "
                     f"{projected_mb(rig, minutes * 60):.0f} MB for its {minutes:g} min)"
                 )
-        record_base(root / "base")
-        prepare(root / "base", root / "d", args.sessions)
+        base = base_folder(args.base, root, "fake")
+        record_base(base)
+        prepare(base, root / "d", args.sessions)
         for jobs in (1, 2):
             main_mb, worker_mb = build_in_child(root / "d", root / f"out{jobs}", jobs)
             workers = f", largest worker {worker_mb:6.1f} MB" if jobs > 1 else ""

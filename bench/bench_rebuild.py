@@ -22,7 +22,14 @@ import time
 from collections import Counter
 from pathlib import Path
 
-from bench_build import label, label_build, prepare, record_base  # beside this script
+from bench_build import (  # beside this script
+    BASE_HELP,
+    base_folder,
+    label,
+    label_build,
+    prepare,
+    record_base,
+)
 
 from ommdb_label.cleaning import Cleaned
 from ommdb_label.label_store import session_labels, write_labels
@@ -83,10 +90,11 @@ def hub_figures(root: Path) -> None:
             print(f"release: {folder}/: {len(inside)} files, {sum(inside) / 1e9:.2f} GB")
 
 
-def one_rig(rig: str, sessions: int, root: Path) -> None:
-    record_base(root / "base", rig)
+def one_rig(rig: str, sessions: int, root: Path, shared: Path | None) -> None:
+    base = base_folder(shared, root, rig)
+    record_base(base, rig)
     data, cache = root / "data", root / "cache"
-    prepare(root / "base", data, sessions)
+    prepare(base, data, sessions)
     print(f"rig: {rig}; {sessions} sessions; label build --jobs 2, fresh processes")
     seconds, line = timed(data, root / "first", "--cache", str(cache))
     print(f"rebuild: first build, empty cache: {seconds:6.1f} s ({line})")
@@ -107,10 +115,11 @@ def main() -> None:
     parser = argparse.ArgumentParser()
     parser.add_argument("--sessions", type=int, default=280)
     parser.add_argument("--rigs", default="fake", help="the rigs whose scenes are recorded")
+    parser.add_argument("--base", type=Path, help=BASE_HELP)
     args = parser.parse_args()
     for rig in args.rigs.split(","):
         with tempfile.TemporaryDirectory() as tmp:
-            one_rig(rig, args.sessions, Path(tmp))
+            one_rig(rig, args.sessions, Path(tmp), args.base)
     print(f"machine: {os.cpu_count()} cores")
 
 
