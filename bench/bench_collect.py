@@ -237,13 +237,13 @@ def session_hand_overs() -> int:
 
 
 if __name__ == "__main__":
-    bench_scene()
-    bench_writer()
     parser = argparse.ArgumentParser()
     parser.add_argument(
         "--hogs", type=int, default=os.cpu_count() or 2,
         help="busy loops beside the hogged session (one a core); 0: no hogged session",
     )  # fmt: skip
     args = parser.parse_args()
+    bench_scene()
+    bench_writer()
     bench_hand_over()
     bench_session(args.hogs)

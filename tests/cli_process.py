@@ -50,7 +50,8 @@ def run(
     tool: str, *args: str, timeout: float = 120, env: dict | None = None
 ) -> subprocess.CompletedProcess:
     """`python -m ommdb_<tool> ARGS` in a forked process, as `subprocess.run` would return it
-    with text output captured."""
+    with text output captured. From one thread at a time: multiprocessing's `start` in one
+    thread polls the children another waits for (docs/decisions.md, round 32)."""
     if tool not in TOOLS:
         raise ValueError(f"unknown tool {tool!r}: one of {', '.join(TOOLS)}")
     with tempfile.TemporaryDirectory(prefix="cli-") as folder:
