@@ -124,7 +124,8 @@ class SyntheticScene:
     def prewarm(self, stop: threading.Event | None = None) -> None:
         """With the view still (the robot at rest on the table), encode each of the person's
         poses up front (57, about 0.3 s), unless stopped. When the view moves, the poses are
-        too many: each is encoded when first shown, in about 2.5 ms, which keeps up to 10x."""
+        too many: each is composed and encoded when first shown, in about 1 ms (0.6 ms and
+        0.4 ms on the machine of docs/benchmarks.md), which keeps up to 10x."""
         if self.max_view_px:
             return
         low, high = self.person_range_px
@@ -169,11 +170,22 @@ class SyntheticScene:
             top, left = MARGIN - y - down, MARGIN - x - right
             return view[top : top + h, left : left + w]
 
-        upper = _between(cut(0, 0), cut(0, 1), fx)  # the content moves right as x grows
-        lower = _between(cut(1, 0), cut(1, 1), fx)  # ... and down as y grows
-        mixed = upper * (STEPS_PER_PX - fy) + lower * fy  # 16 times the picture
-        half = STEPS_PER_PX * STEPS_PER_PX // 2
-        return ((mixed + half) // (STEPS_PER_PX * STEPS_PER_PX)).astype(np.uint8)
+        # the content moves right as x grows and down as y grows; each whole-pixel cut is
+        # weighted by its overlap, in sixteenths, summed in place (weights of 0 skipped)
+        weights = {
+            (0, 0): (STEPS_PER_PX - fx) * (STEPS_PER_PX - fy),
+            (0, 1): fx * (STEPS_PER_PX - fy),
+            (1, 0): (STEPS_PER_PX - fx) * fy,
+            (1, 1): fx * fy,
+        }
+        mixed = np.full((h, w, 3), STEPS_PER_PX**2 // 2, np.uint16)  # rounds the division
+        term = np.empty_like(mixed)
+        for (down, right), weight in weights.items():
+            if weight:
+                np.multiply(cut(down, right), weight, out=term, dtype=np.uint16)
+                mixed += term
+        mixed //= STEPS_PER_PX**2
+        return mixed.astype(np.uint8)
 
     def _encode(self, frame: np.ndarray) -> bytes:
         """JPEG by simplejpeg with 4:2:0 chroma, as picamera2's software JPEG encoder."""

@@ -118,6 +118,27 @@ def test_offsets_below_a_pixel_are_drawn_area_weighted():
     assert scene.render(0.2, 0, 0) == scene.render(0.25, 0, 0)
 
 
+def test_a_pose_between_pixels_on_both_axes_is_the_bilinear_mix_of_its_four_neighbours():
+    """Before JPEG: the picture a quarter pixel right and three down, against a float
+    reference built from the four whole-pixel pictures around it, rounded half up."""
+    scene = SyntheticScene(seed=5, max_view_px=3)
+    person_q, x, y, fx, fy = 2, -1, 1, 1, 3
+    quarters = scene._frame((person_q, 4 * x + fx, 4 * y + fy))
+    corner = {
+        (down, right): scene._frame((person_q, 4 * (x + right), 4 * (y + down))).astype(float)
+        for down in (0, 1)
+        for right in (0, 1)
+    }
+    mix = (
+        (4 - fx) * (4 - fy) * corner[0, 0]
+        + fx * (4 - fy) * corner[0, 1]
+        + (4 - fx) * fy * corner[1, 0]
+        + fx * fy * corner[1, 1]
+    )
+    assert np.array_equal(quarters, np.floor(mix / 16 + 0.5).astype(np.uint8))
+    assert not np.array_equal(quarters, corner[0, 0].astype(np.uint8))
+
+
 def test_camera_stamps_sensor_time_and_drops_only_past_its_buffer():
     clock = ManualClock()
     scene = SyntheticScene(seed=6)
