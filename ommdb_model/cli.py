@@ -5,10 +5,7 @@ from __future__ import annotations
 
 import os
 import sys
-import time
 from collections.abc import Callable
-from concurrent.futures import ProcessPoolExecutor
-from multiprocessing import get_context
 from pathlib import Path
 from typing import Annotated
 
@@ -18,25 +15,16 @@ import typer
 
 from ommdb_collect.console import err, new_app, run_app, say
 from ommdb_estimate.features import Scaling
-from ommdb_model import ablation, report
 from ommdb_model.ablation import PARTS, shifted_flow, swapped_flow
 from ommdb_model.errors import ModelInputError
-from ommdb_model.evaluation import (
-    breakdown,
-    condition_f1,
-    fitted_lag,
-    person_blind,
-    predict,
-    predict_windows,
-    scores,
-)
-from ommdb_model.features import Inputs, raw_inputs
-from ommdb_model.flow import release_flows
-from ommdb_model.folds import Fold, folds_of
-from ommdb_model.model_file import SavedModel, load, save
+from ommdb_model.evaluation import condition_f1, predict, predict_windows, scores
+from ommdb_model.features import Inputs
+from ommdb_model.folds import folds_of
+from ommdb_model.model_file import SavedModel, load
 from ommdb_model.network import BreathingPhaseNet
 from ommdb_model.release_data import Release
-from ommdb_model.training import Trained, TrainingSettings, check_windows, fit
+from ommdb_model.run import RunPlan, ablated, release_inputs, train_run
+from ommdb_model.training import TrainingSettings
 from ommdb_model.windows import TRAINING_WINDOW, WINDOW
 
 Predictor = Callable[[BreathingPhaseNet, Scaling, Inputs], np.ndarray]
@@ -55,54 +43,6 @@ TrainJobsOpt = Annotated[
         "--jobs", min=1, help="processes computing flow; folds trained side by side, a thread each"
     ),
 ]
-
-
-def _inputs(release: Release, cache: Path, jobs: int) -> dict[str, Inputs]:
-    flows = release_flows(release, cache / "flow", jobs)
-    inputs = {}
-    for s in release.sessions:
-        rows = release.rows(s)
-        if len(rows.t) != len(flows[s["session"]]):
-            raise ModelInputError(
-                f"{release.video_path(s)}: {len(flows[s['session']])} frames for "
-                f"{len(rows.t)} rows; run `label verify` on the release"
-            )
-        inputs[s["session"]] = raw_inputs(rows, flows[s["session"]])
-    return inputs
-
-
-def _train_fold(
-    fold: Fold, inputs: dict[str, Inputs], settings: TrainingSettings, without: str = ""
-) -> tuple[Trained, dict[str, np.ndarray], report.FoldResult]:
-    """The model trains and is tested on the inputs `without` a part; the guesses that read
-    no person keep every column."""
-
-    def pick(part: list[dict]) -> list[Inputs]:
-        return [inputs[s["session"]] for s in part]
-
-    def seen(part: list[dict]) -> list[Inputs]:
-        return [_ablated(s, without) for s in pick(part)]
-
-    trained = fit(seen(fold.train), seen(fold.validation), settings)
-    test = pick(fold.test)
-    guesses = {s.session: predict(trained.net, trained.scaling, s) for s in seen(fold.test)}
-    lag = fitted_lag(pick(fold.train))
-    result = report.FoldResult(
-        fold.name,
-        {"train": len(fold.train), "validation": len(fold.validation), "test": len(fold.test)},
-        scores(
-            np.concatenate([s.labels for s in test]),
-            np.concatenate([guesses[s.session] for s in test]),
-            person_blind(pick(fold.train), test),
-        ),
-        trained.best_epoch,
-        len(trained.history),
-        trained.seconds,
-        breakdown(test, guesses, lag),
-        fold.only,
-        torch.get_num_threads(),
-    )
-    return trained, guesses, result
 
 
 @app.command()
@@ -136,15 +76,6 @@ def train(
         raise ModelInputError(f"--out {out}: exists; give a new folder (a run never overwrites)")
     if without and without not in PARTS:
         raise ModelInputError(f"--without {without}: use {' or '.join(PARTS)}")
-    the_release = Release.open(release)
-    plan = folds_of(the_release, folds)[: only_folds or None]
-    torch.set_num_threads(jobs)
-    used = {s["session"] for f in plan for s in (*f.train, *f.validation, *f.test)}
-    inputs = _inputs(
-        Release(the_release.folder, [s for s in the_release.sessions if s["session"] in used]),
-        cache,
-        jobs,
-    )
     settings = TrainingSettings(
         learning_rate=learning_rate,
         max_epochs=max_epochs,
@@ -153,35 +84,12 @@ def train(
         window=window,
         batch_rows=batch_rows,
     )
-    for fold in plan:  # before --out is made
-        check_windows(
-            [inputs[s["session"]] for s in fold.train],
-            [inputs[s["session"]] for s in fold.validation],
-            window,
-        )
-    name = the_release.folder.resolve().name
-    out.mkdir(parents=True)
-    start = time.perf_counter()
-    results = _train_folds(the_release, name, plan, inputs, settings, out, without, jobs)
-    every_condition = [r for r in results if not r.only]  # the mean's folds
-    run = {
-        "release": name,
-        "folds": folds,
-        "settings": settings.__dict__,
-        "without": without,
-        "threads": max(r.threads for r in results),  # a fold's
-        "folds_side_by_side": min(jobs, len(plan)),
-        "versions": {"torch": torch.__version__, "opencv": _opencv_version()},
-        "train_seconds": time.perf_counter() - start,
-        "figure_session": plan[0].test[0]["session"],
-        "summary": report.summary(every_condition),
-        "table2": report.table2(results),
-    }
-    report.write(out, run, results)
+    plan = RunPlan(folds, only_folds, settings, without, jobs)
+    run = train_run(Release.open(release), plan, cache, out)
     total = run["summary"]
     _say_table2(run["table2"])
     say(
-        f"mean macro F1 {total['mean_macro_f1']:.3f} over {len(every_condition)} fold(s); "
+        f"mean macro F1 {total['mean_macro_f1']:.3f} over {total['folds']} fold(s); "
         f"best naive baseline {total['best_naive_baseline']:.3f} "
         f"({total['ratio_to_best_naive']:.2f}x); {run['train_seconds']:.0f} s of training; "
         f"report in {out / 'report.md'}"
@@ -197,82 +105,6 @@ def _say_table2(rows: list[dict]) -> None:
             f"or test on), all {row['all']:.3f}"
         )
         say(f"table 2: {row['condition']}: {same} (cue + lag {row['cue_lag']:.3f})")
-
-
-def _train_folds(
-    release: Release,
-    name: str,
-    plan: list[Fold],
-    inputs: dict[str, Inputs],
-    settings: TrainingSettings,
-    out: Path,
-    without: str,
-    jobs: int,
-) -> list[report.FoldResult]:
-    """With `jobs` cores, that many folds train side by side on one torch thread each: this
-    small network makes poor use of a second thread. Three epochs of a fold took 19 s on 2
-    threads, and two folds side by side 27 s (docs/reference-model.md, "A fresh study")."""
-    side_by_side = min(jobs, len(plan))
-    args = [(release, name, fold, i, inputs, settings, out, without) for i, fold in enumerate(plan)]
-    if side_by_side == 1:
-        return [_fold_to_disk(*a) for a in args]
-    # fork: the parent has run no torch operation, so no thread pool is copied mid-use
-    threads = max(1, jobs // side_by_side)
-    with ProcessPoolExecutor(
-        side_by_side, get_context("fork"), initializer=torch.set_num_threads, initargs=(threads,)
-    ) as pool:
-        futures = [pool.submit(_fold_to_disk, *a) for a in args]
-        try:
-            return [f.result() for f in futures]
-        except BaseException:
-            pool.shutdown(wait=False, cancel_futures=True)  # the folds not yet begun
-            raise
-
-
-def _fold_to_disk(
-    release: Release,
-    name: str,
-    fold: Fold,
-    i: int,
-    inputs: dict[str, Inputs],
-    settings: TrainingSettings,
-    out: Path,
-    without: str,
-) -> report.FoldResult:
-    """Train one fold, save it as fold-i/model.pt and print its line; the first fold also
-    draws its first test session (the paper's Figure 5)."""
-    say(
-        f"{fold.name}: training on {len(fold.train)} sessions, validating on {len(fold.validation)}"
-    )
-    trained, guesses, result = _train_fold(fold, inputs, settings, without)
-    names = [s["session"] for s in fold.test]
-    (out / f"fold-{i}").mkdir()
-    save(
-        out / f"fold-{i}" / "model.pt",
-        SavedModel(trained.net, trained.scaling, name, fold.name, names, without),
-    )
-    if i == 0:
-        report.session_png(out / f"{names[0]}.png", release.rows(fold.test[0]), guesses[names[0]])
-    s = result.scores
-    say(
-        f"{fold.name}: {len(names)} test sessions, {s.frames} frames: macro F1 "
-        f"{s.macro_f1:.3f} (cue + lag {s.cue_lag:.3f}, motor slope {s.motor_slope:.3f}, "
-        f"always hold {s.always_hold:.3f}, random {s.random:.3f}, weighted random "
-        f"{s.weighted_random:.3f}); best epoch {result.best_epoch} of "
-        f"{result.epochs}, {result.seconds:.0f} s"
-    )
-    off = result.breakdown["off_cue"]
-    say(
-        f"{fold.name}: off-cue frames {off['frames']} ({off['share']:.1%} of the cued): macro F1 "
-        f"{off['model']:.3f} (cue + lag 0 by definition, weighted random "
-        f"{off['weighted_random']:.3f})"
-    )
-    for condition, c in result.breakdown["by_condition"].items():
-        say(
-            f"{fold.name}: {condition}: macro F1 {c['model']:.3f} (cue + lag {c['cue_lag']:.3f}, "
-            f"motor slope {c['motor_slope']:.3f}, weighted random {c['weighted_random']:.3f})"
-        )
-    return result
 
 
 @app.command()
@@ -350,8 +182,8 @@ def _test_inputs(
         for s in release.sessions
         if s["session"] in names or (partners and s["condition"] in conditions)
     ]
-    inputs = _inputs(Release(release.folder, wanted), cache, jobs)
-    return {k: _ablated(v, saved.without) for k, v in inputs.items()}
+    inputs = release_inputs(Release(release.folder, wanted), cache, jobs)
+    return {k: ablated(v, saved.without) for k, v in inputs.items()}
 
 
 def _say_scores(
@@ -379,10 +211,6 @@ def _rows_list(text: str) -> list[int]:
     return rows
 
 
-def _ablated(session: Inputs, part: str) -> Inputs:
-    return ablation.without(session, part) if part else session
-
-
 @app.command()
 def export(
     model: Annotated[Path, typer.Argument(help="a fold's model.pt from `train`")],
@@ -398,12 +226,6 @@ def export(
         )
     export_onnx(saved, out)
     say(f"{out}: {saved.fold} of {saved.release}, one frame a call; scaling and flow inside")
-
-
-def _opencv_version() -> str:
-    import cv2
-
-    return cv2.__version__
 
 
 def main() -> None:
