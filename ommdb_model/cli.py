@@ -84,12 +84,14 @@ def train(
         window=window,
         batch_rows=batch_rows,
     )
-    plan = RunPlan(folds, only_folds, settings, without, jobs)
+    plan = RunPlan(
+        scheme=folds, only_folds=only_folds, settings=settings, without=without, jobs=jobs
+    )
     run = train_run(Release.open(release), plan, cache, out)
     total = run["summary"]
     _say_table2(run["table2"])
     say(
-        f"mean macro F1 {total['mean_macro_f1']:.3f} over {total['folds']} fold(s); "
+        f"mean macro F1 {total['mean_macro_f1']:.3f} over {total['folds_in_mean']} fold(s); "
         f"best naive baseline {total['best_naive_baseline']:.3f} "
         f"({total['ratio_to_best_naive']:.2f}x); {run['train_seconds']:.0f} s of training; "
         f"report in {out / 'report.md'}"

@@ -65,7 +65,7 @@ def summary(folds: list[FoldResult]) -> dict:
     )
     cue_lag = float(np.mean([f.scores.cue_lag for f in folds]))
     return {
-        "folds": len(folds),
+        "folds_in_mean": len(folds),
         "mean_macro_f1": mean,
         "best_naive_baseline": naive,
         "ratio_to_best_naive": mean / naive if naive else float("nan"),

@@ -26,10 +26,10 @@ from ommdb_model.training import Trained, TrainingSettings, check_windows, fit
 
 @dataclass(frozen=True)
 class RunPlan:
-    """What a run is asked: the fold scheme (and the first `only_folds` of it, 0 for all), how
+    """What a run is asked: the fold scheme (and its first `only_folds` folds, 0 for all), how
     each fold trains, the part left out (an ablation, or ""), and the cores it may use."""
 
-    folds: str
+    scheme: str
     only_folds: int
     settings: TrainingSettings
     without: str
@@ -38,8 +38,8 @@ class RunPlan:
 
 def train_run(release: Release, plan: RunPlan, cache: Path, out: Path) -> dict:
     """Train, save and report every fold into `out`, made only once the inputs are known to
-    hold enough windows; returns the run's record (report.json's "run")."""
-    folds = folds_of(release, plan.folds)[: plan.only_folds or None]
+    hold enough windows; returns the run's record, the top level of results.json."""
+    folds = folds_of(release, plan.scheme)[: plan.only_folds or None]
     torch.set_num_threads(plan.jobs)
     used = {s["session"] for f in folds for s in (*f.train, *f.validation, *f.test)}
     inputs = release_inputs(
@@ -60,7 +60,7 @@ def train_run(release: Release, plan: RunPlan, cache: Path, out: Path) -> dict:
     every_condition = [r for r in results if not r.only]  # the mean's folds
     run = {
         "release": name,
-        "folds": plan.folds,
+        "folds": plan.scheme,
         "settings": plan.settings.__dict__,
         "without": plan.without,
         "threads": max(r.threads for r in results),  # a fold's

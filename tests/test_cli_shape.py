@@ -1,6 +1,7 @@
-"""The command lines parse, call and print (issue 25): no function of a `cli.py` holds more
-than 40 lines of code. A command's options are declared in its signature, one or three lines
-each, so the count starts below the signature and the docstring."""
+"""The command lines parse, call and print (issue 25): no function of a `cli.py` is longer
+than 40 lines. A command's options are declared in its signature, one or three lines each,
+so the count starts below the signature and the docstring; blank lines and comments
+count."""
 
 from __future__ import annotations
 

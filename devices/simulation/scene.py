@@ -124,8 +124,8 @@ class SyntheticScene:
     def prewarm(self, stop: threading.Event | None = None) -> None:
         """With the view still (the robot at rest on the table), encode each of the person's
         poses up front (57, about 0.3 s), unless stopped. When the view moves, the poses are
-        too many: each is composed and encoded when first shown, in about 1 ms (0.6 ms and
-        0.4 ms on the machine of docs/benchmarks.md), which keeps up to 10x."""
+        too many: each is composed and encoded when first shown, in about 0.5 ms for a lap's
+        poses on round 33's machine (docs/benchmarks.md), which keeps up to 10x."""
         if self.max_view_px:
             return
         low, high = self.person_range_px

@@ -119,8 +119,10 @@ def test_offsets_below_a_pixel_are_drawn_area_weighted():
 
 
 def test_a_pose_between_pixels_on_both_axes_is_the_bilinear_mix_of_its_four_neighbours():
-    """Before JPEG: the picture a quarter pixel right and three down, against a float
-    reference built from the four whole-pixel pictures around it, rounded half up."""
+    """Before JPEG: the picture 0.75 px left and 1.75 px down, against a float reference
+    built from the four whole-pixel pictures around it (whose shifts the tests above
+    check), rounded half up. Its weights are 3, 1, 9 and 3 sixteenths: two sides swapped
+    show; no quarter pose has four different weights."""
     scene = SyntheticScene(seed=5, max_view_px=3)
     person_q, x, y, fx, fy = 2, -1, 1, 1, 3
     quarters = scene._frame((person_q, 4 * x + fx, 4 * y + fy))

@@ -87,6 +87,7 @@ def test_condition_folds_print_the_same_and_the_all_conditions_model_per_test_co
         )
     # the mean and the confusion are the all-conditions model's alone: each frame once
     assert f"mean macro F1 {folds[0]['macro_f1']:.3f} over 1 fold" in done.stdout
+    assert results["summary"]["folds_in_mean"] == 1 and len(folds) == 3
     assert np.sum(results["confusion"]) == folds[0]["frames"]
     assert "| test condition | same F1 | all F1 | delta F1 |" in (out / "report.md").read_text()
     # a one-condition model validates on its condition's validation session
