@@ -127,11 +127,13 @@ def test_a_chaos_session_in_simulated_time_finishes_with_every_outage_named(tmp_
     check_chaos_session(*chaos_session(tmp_path, "101", "sim"))
 
 
-# Two lines of seeds, for CI's `--dist loadgroup` (.ci/run): at most two 10x sessions at once,
-# each about a third of a core here, beside the real-speed kills.
+# One line of seeds, for CI's `--dist loadgroup` (.ci/run): one 10x session at a time, beside
+# the real-speed kills. Two at a time lost 263-359 camera frames on a host 3.6x slower than
+# round 33's, and failed the same way here on one core shared with a busy loop, where one at
+# a time passed (docs/decisions.md, round 33).
 SEEDS_AT_10X = [
-    pytest.param(seed, marks=pytest.mark.xdist_group(f"chaos-at-10x-{line}"))
-    for seed, line in (("201", 1), ("202", 1), ("203", 1), ("204", 2), ("205", 2))
+    pytest.param(seed, marks=pytest.mark.xdist_group("chaos-at-10x"))
+    for seed in ("201", "202", "203", "204", "205")
 ]
 
 
