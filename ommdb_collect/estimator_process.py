@@ -108,7 +108,7 @@ def _answer(estimator, frame: FrameInput) -> Answer:
 
     began = time.perf_counter()
     if frame.after_gap:  # flow across a gap would be motion no frame pair of training had
-        estimator.restart_flow()
+        estimator.restart_motion()
     try:
         e = estimator.estimate(frame.jpeg, frame.imu, frame.motor_mm)
     except FrameError as err:

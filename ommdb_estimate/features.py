@@ -1,7 +1,9 @@
 """The model's inputs from the robot's streams (paper 4.2): dense Farneback optical flow
 between consecutive 10 Hz frames, decoded at a quarter size (160 x 90) and averaged over
-10 x 10 blocks (16 x 9 cells), and the scaling fitted on a fold's training sessions (flow and
-IMU z-scored, the motor min-max scaled). 5 x 5 blocks trained 4x slower per epoch
+10 x 10 blocks (16 x 9 cells); the motor's position and, beyond the paper, its velocity since
+the frame before; and the scaling fitted on a fold's training sessions (flow and IMU
+z-scored, the motor min-max scaled). 5 x 5 blocks trained 4x slower per epoch, and the
+velocity scored higher on validation sessions than the position alone
 (docs/reference-model.md)."""
 
 from __future__ import annotations
@@ -12,6 +14,7 @@ from dataclasses import dataclass
 import cv2
 import numpy as np
 
+FRAME_HZ = 10  # the model's frames a second: the release's rows, the live estimate's frames
 BLOCK = 10  # pixels of the quarter-size frame per flow cell
 FARNEBACK = dict(
     pyr_scale=0.5, levels=3, winsize=9, iterations=3, poly_n=5, poly_sigma=1.1, flags=0
@@ -65,6 +68,28 @@ def session_flow(frames: list[bytes]) -> np.ndarray:
     return np.stack([stream.next(f) for f in frames])
 
 
+MOTOR_COLUMNS = "position,velocity"  # the motor's inputs, as exported models declare them
+
+
+class MotorStream:
+    """The motor's position (mm) and its velocity since the frame before (mm/s), one frame at
+    a time; the first frame's velocity is zero, as its flow is still."""
+
+    def __init__(self) -> None:
+        self._previous: float | None = None
+
+    def next(self, position_mm: float) -> np.ndarray:
+        previous = position_mm if self._previous is None else self._previous
+        self._previous = float(position_mm)
+        return np.array([position_mm, (position_mm - previous) * FRAME_HZ], np.float32)
+
+
+def session_motor(position_mm: np.ndarray) -> np.ndarray:
+    """(n, 2) float32: each row's position and velocity, as `MotorStream` gives them live."""
+    stream = MotorStream()
+    return np.array([stream.next(float(p)) for p in position_mm], np.float32).reshape(-1, 2)
+
+
 @dataclass(frozen=True)
 class Scaling:
     flow_mean: float
@@ -78,8 +103,9 @@ class Scaling:
     def fit(
         cls, flows: list[np.ndarray], imus: list[np.ndarray], motors: list[np.ndarray]
     ) -> Scaling:
+        """`motors` as `session_motor` gives them; the span is the position's."""
         flow = np.concatenate([f.ravel() for f in flows])
-        imu, motor = np.concatenate(imus), np.concatenate(motors)
+        imu, motor = np.concatenate(imus), np.concatenate([m[:, 0] for m in motors])
         return cls(
             flow_mean=float(flow.mean()),
             flow_std=float(flow.std()) or 1.0,
@@ -92,12 +118,13 @@ class Scaling:
     def scale(
         self, flow: np.ndarray, imu: np.ndarray, motor: np.ndarray
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """Any number of frames: flow (..., 2, H, W), imu (..., 6), motor (...)."""
+        """Any number of frames: flow (..., 2, H, W), imu (..., 6), motor (..., 2): the
+        position min-max scaled, and the velocity in spans a second."""
         span = self.motor_max - self.motor_min or 1.0
         return (
             ((flow - self.flow_mean) / self.flow_std).astype(np.float32),
             ((imu - self.imu_mean) / self.imu_std).astype(np.float32),
-            ((motor - self.motor_min) / span).astype(np.float32),
+            ((motor - [self.motor_min, 0.0]) / span).astype(np.float32),
         )
 
     def to_dict(self) -> dict:

@@ -10,7 +10,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ommdb_estimate.features import SETTINGS_TAG, FlowStream, Scaling
+from ommdb_estimate.features import MOTOR_COLUMNS, SETTINGS_TAG, FlowStream, MotorStream, Scaling
 
 METADATA_PREFIX = "ommdb."
 
@@ -65,6 +65,11 @@ class PhaseEstimator:
                 f"estimator computes {SETTINGS_TAG} (OpenCV or flow settings differ); install the "
                 "OpenCV the model was trained with"
             )
+        if self.metadata.get("motor_inputs") != MOTOR_COLUMNS:
+            raise ModelFileError(
+                f"{path}: takes the motor as {self.metadata.get('motor_inputs', 'position')}, this "
+                f"estimator gives {MOTOR_COLUMNS}; export a model trained by this toolkit"
+            )
         self.scaling = Scaling.from_dict(json.loads(self.metadata["scaling"]))
         self.classes = tuple(json.loads(self.metadata["classes"]))
         hidden = next(i for i in self._session.get_inputs() if i.name == "h").shape[-1]
@@ -73,16 +78,18 @@ class PhaseEstimator:
 
     def reset(self) -> None:
         """A new session: still first frame, zero state."""
-        self.restart_flow()
+        self.restart_motion()
         self._h, self._c = self._zero, self._zero
 
-    def restart_flow(self) -> None:
-        """After a gap in the frames: the next frame's flow is still, as a first frame's, and
-        not motion over the gap; the state carries on."""
-        self._flow = FlowStream()
+    def restart_motion(self) -> None:
+        """After a gap in the frames: the next frame's flow is still and its motor velocity
+        zero, as a first frame's, and not motion over the gap; the state carries on."""
+        self._flow, self._motor = FlowStream(), MotorStream()
 
     def logits(self, jpeg: bytes, imu: np.ndarray, motor_mm: float) -> np.ndarray:
-        scaled = self.scaling.scale(self._flow.next(jpeg), np.asarray(imu), np.asarray(motor_mm))
+        scaled = self.scaling.scale(
+            self._flow.next(jpeg), np.asarray(imu), self._motor.next(motor_mm)
+        )
         return self.step(*scaled)
 
     def step(self, flow: np.ndarray, imu: np.ndarray, motor: np.ndarray) -> np.ndarray:
@@ -92,7 +99,7 @@ class PhaseEstimator:
             {
                 "flow": flow[None, None],
                 "imu": imu.reshape(1, 1, 6),
-                "motor": motor.reshape(1, 1),
+                "motor": motor.reshape(1, 1, 2),
                 "h": self._h,
                 "c": self._c,
             },

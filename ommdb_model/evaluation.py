@@ -123,7 +123,7 @@ def _blind(test: list[Inputs], lag: int) -> dict[str, float]:
     if breathing:
         truth = np.concatenate([s.labels for s in breathing])
         guess = np.concatenate(
-            [CUE_TO_THREE[motor_slope(s.motor, RELEASE_ROW_S)] for s in breathing]
+            [CUE_TO_THREE[motor_slope(s.motor[:, 0], RELEASE_ROW_S)] for s in breathing]
         )
         out["motor_slope"] = _f1(truth, guess)
     return out

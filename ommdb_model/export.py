@@ -20,7 +20,7 @@ from ommdb_estimate import features
 from ommdb_estimate.step import METADATA_PREFIX
 from ommdb_model.errors import ModelInputError
 from ommdb_model.model_file import SavedModel
-from ommdb_model.network import CLASS_NAMES, HIDDEN, BreathingPhaseNet
+from ommdb_model.network import CLASS_NAMES, HIDDEN, MOTOR_INPUTS, BreathingPhaseNet
 
 INPUTS = ("flow", "imu", "motor", "h", "c")
 OUTPUTS = ("logits", "h_next", "c_next")
@@ -51,7 +51,7 @@ def first_frame(net: BreathingPhaseNet) -> tuple[torch.Tensor, ...]:
     return (
         torch.zeros(1, 1, 2, height, width),
         torch.zeros(1, 1, 6),
-        torch.zeros(1, 1),
+        torch.zeros(1, 1, MOTOR_INPUTS),
         torch.zeros(1, 1, HIDDEN),
         torch.zeros(1, 1, HIDDEN),
     )
@@ -66,6 +66,7 @@ def metadata(model: SavedModel) -> dict[str, str]:
         "flow_decode": features.DECODE_NAME,
         "flow_farneback": json.dumps(features.FARNEBACK),
         "flow_settings_tag": features.SETTINGS_TAG,
+        "motor_inputs": features.MOTOR_COLUMNS,
         "release": model.release,
         "fold": model.fold,
     }

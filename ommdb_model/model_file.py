@@ -9,7 +9,7 @@ from pathlib import Path
 
 import torch
 
-from ommdb_estimate.features import Scaling
+from ommdb_estimate.features import MOTOR_COLUMNS, Scaling
 from ommdb_model.errors import ModelInputError
 from ommdb_model.network import BreathingPhaseNet
 
@@ -34,6 +34,7 @@ def save(path: Path, model: SavedModel) -> None:
             "fold": model.fold,
             "test_sessions": model.test_sessions,
             "without": model.without,
+            "motor_inputs": MOTOR_COLUMNS,
         },
         path,
     )
@@ -42,6 +43,12 @@ def save(path: Path, model: SavedModel) -> None:
 def load(path: Path) -> SavedModel:
     try:
         saved = torch.load(path, weights_only=True)
+        motor = saved.get("motor_inputs", "position")  # saved before round 34: position alone
+        if motor != MOTOR_COLUMNS:
+            raise ModelInputError(
+                f"{path}: takes the motor as {motor}, not {MOTOR_COLUMNS}; train it again "
+                "with `python -m ommdb_model train`"
+            )
         net = BreathingPhaseNet(tuple(saved["flow_shape"]))
         net.load_state_dict(saved["weights"])
         model = SavedModel(
@@ -52,7 +59,14 @@ def load(path: Path) -> SavedModel:
             list(saved["test_sessions"]),
             str(saved.get("without", "")),
         )
-    except (OSError, RuntimeError, KeyError, TypeError, pickle.UnpicklingError) as e:
+    except (
+        OSError,
+        RuntimeError,
+        KeyError,
+        TypeError,
+        AttributeError,
+        pickle.UnpicklingError,
+    ) as e:
         raise ModelInputError(
             f"{path}: not a model saved by `python -m ommdb_model train` ({e.__class__.__name__}); "
             "give a fold's model.pt"

@@ -1,13 +1,15 @@
 """The network of paper 4.3, with departures (docs/reference-model.md, "What it is"): a CNN on
 the flow (16 then 32 channels of 3 x 3, a pool after each, fully connected to 150 then 50
 features), an IMU part whose first layer is shared by acceleration and angular velocity
-(then one layer to 10 features), and the motor value, into a one-layer LSTM with 50 hidden
-units that labels every frame."""
+(then one layer to 10 features), and the motor's position and, beyond the paper, its
+velocity, into a one-layer LSTM with 50 hidden units that labels every frame."""
 
 from __future__ import annotations
 
 import torch
 from torch import nn
+
+from ommdb_estimate.features import MOTOR_COLUMNS
 
 CLASS_NAMES = ("inhale", "hold", "exhale")  # the output's order
 CLASSES = len(CLASS_NAMES)
@@ -15,6 +17,7 @@ FLOW_FEATURES = 50
 IMU_EXPANSION = 10
 IMU_FEATURES = 10
 HIDDEN = 50
+MOTOR_INPUTS = len(MOTOR_COLUMNS.split(","))  # position and velocity; the paper's: position
 
 State = tuple[torch.Tensor, torch.Tensor]
 
@@ -61,18 +64,18 @@ class BreathingPhaseNet(nn.Module):
         self.flow_shape = flow_shape
         self.cnn = FlowCNN(flow_shape)
         self.imu = ImuNet()
-        self.lstm = nn.LSTM(FLOW_FEATURES + IMU_FEATURES + 1, HIDDEN, batch_first=True)
+        self.lstm = nn.LSTM(FLOW_FEATURES + IMU_FEATURES + MOTOR_INPUTS, HIDDEN, batch_first=True)
         self.head = nn.Linear(HIDDEN, CLASSES)
 
     def forward(
         self,
         flow: torch.Tensor,  # (batch, time, 2, H, W)
         imu: torch.Tensor,  # (batch, time, 6)
-        motor: torch.Tensor,  # (batch, time)
+        motor: torch.Tensor,  # (batch, time, 2)
         state: State | None = None,
     ) -> tuple[torch.Tensor, State]:
         batch, time = flow.shape[:2]
         seen = self.cnn(flow.flatten(0, 1)).view(batch, time, -1)
-        joined = torch.cat([seen, self.imu(imu), motor.unsqueeze(-1)], dim=-1)
+        joined = torch.cat([seen, self.imu(imu), motor], dim=-1)
         out, state = self.lstm(joined, state)
         return self.head(out), state

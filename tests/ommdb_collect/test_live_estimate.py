@@ -138,7 +138,7 @@ def replay(log: Path, model: Path) -> tuple[float, int, int]:
     for row, payload in zip(topics["/estimate/phase"], logged, strict=True):
         stamp = row[2]
         if last is not None and stamp - last > GAP_NS:
-            estimator.restart_flow()
+            estimator.restart_motion()
         last = stamp
         a = next((p for t, p in reversed(imu) if t <= stamp), None)
         m = next((p for t, p in reversed(motor) if t <= stamp), None)

@@ -20,7 +20,7 @@ def session(name: str, condition: str, n: int = 12) -> Inputs:
         name,
         rng.normal(size=(n, 2, 3, 4)).astype(np.float32),
         rng.normal(size=(n, 6)).astype(np.float32),
-        rng.random(n).astype(np.float32),
+        rng.random((n, 2)).astype(np.float32),
         rng.integers(0, 3, n),
         rng.integers(0, 3, n),
         condition,

@@ -45,7 +45,7 @@ def session(seed: int = 4) -> tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     return (
         torch.randn(1, FRAMES, 2, *FLOW_SHAPE, generator=g),
         torch.randn(1, FRAMES, 6, generator=g),
-        torch.rand(1, FRAMES, generator=g),
+        torch.rand(1, FRAMES, 2, generator=g),
     )
 
 
@@ -96,6 +96,7 @@ def test_the_file_carries_the_scaling_the_flow_settings_and_the_class_order(expo
     assert json.loads(meta["flow_farneback"])["winsize"] == 9
     assert int(meta["flow_block"]) == 10 and meta["flow_decode"] == "IMREAD_REDUCED_GRAYSCALE_4"
     assert meta["flow_settings_tag"] == features.SETTINGS_TAG
+    assert meta["motor_inputs"] == "position,velocity"
     assert (meta["release"], meta["fold"]) == ("ommdb-0.1.0", "participant fold 0")
     assert done.stdout.strip().startswith(f"{path}: participant fold 0 of ommdb-0.1.0")
 
@@ -135,6 +136,44 @@ def test_an_existing_out_is_never_overwritten_and_a_bad_model_is_named(exported,
     assert sorted(p.name for p in tmp_path.iterdir()) == ["taken.onnx"]  # no partial left
 
 
+def test_after_a_gap_the_estimator_feeds_no_motion_over_it(exported, monkeypatch):
+    """The motor's velocity, like the flow, restarts after lost frames: a move over the gap
+    is not motion one frame apart, which is all the model trained on."""
+    pytest.importorskip("onnxruntime", reason="the estimate extra: pip install -e '.[estimate]'")
+    cv2 = pytest.importorskip("cv2", reason="the model extra: pip install -e '.[model]'")
+    from ommdb_estimate.step import PhaseEstimator
+
+    _, path, _ = exported
+    estimator, fed = PhaseEstimator(path), []
+    monkeypatch.setattr(estimator, "step", lambda *inputs: fed.append(inputs) or np.zeros(3))
+    rng = np.random.default_rng(0)
+    texture = cv2.GaussianBlur(rng.uniform(0, 255, (380, 640)), (0, 0), 4).astype(np.uint8)
+    frames = [cv2.imencode(".jpg", texture[k : k + 360])[1].tobytes() for k in (0, 8, 16)]
+    for jpeg, position_mm in zip(frames[:2], (2.0, 4.0), strict=True):
+        estimator.logits(jpeg, np.zeros(6), position_mm)
+    estimator.restart_motion()
+    estimator.logits(frames[2], np.zeros(6), 9.0)
+    (_, _, first), (moving_flow, _, moving), (after_flow, _, after) = fed
+    assert first[1] == 0 and moving[1] == pytest.approx(20 / 7)  # 20 mm/s over a 7 mm span
+    assert after.tolist() == [1.0, 0.0]  # at the span's top, and still
+    assert np.abs(moving_flow - (-0.25 / 1.5)).max() > 0.5  # the texture moved between frames
+    assert after_flow == pytest.approx(np.full_like(after_flow, -0.25 / 1.5))  # no flow
+
+
+def test_a_model_saved_before_the_motor_velocity_is_named_with_the_fix(exported, tmp_path):
+    _, path, _ = exported
+    older = torch.load(path.with_name("model.pt"), weights_only=True)
+    del older["motor_inputs"]
+    torch.save(older, tmp_path / "older.pt")
+    done = model("export", str(tmp_path / "older.pt"), "--out", str(tmp_path / "older.onnx"))
+    assert done.returncode == 2
+    assert done.stderr.strip() == (
+        f"error: {tmp_path / 'older.pt'}: takes the motor as position, not position,velocity; "
+        "train it again with `python -m ommdb_model train`"
+    )
+    assert not (tmp_path / "older.onnx").exists()
+
+
 def test_the_estimator_refuses_a_file_that_is_not_a_model_or_has_other_flow_settings(
     exported, tmp_path
 ):
@@ -153,4 +192,14 @@ def test_the_estimator_refuses_a_file_that_is_not_a_model_or_has_other_flow_sett
     onnx.save(proto, other)
     with pytest.raises(ModelFileError, match="trained on flow settings 0ther0cv, this estimator"):
         PhaseEstimator(other)
+    proto = onnx.load(path)  # an export from before the motor's velocity was an input
+    proto.metadata_props.remove(
+        next(p for p in proto.metadata_props if p.key == "ommdb.motor_inputs")
+    )
+    older = tmp_path / "position-only.onnx"
+    onnx.save(proto, older)
+    with pytest.raises(
+        ModelFileError, match="takes the motor as position, this estimator gives position,velocity"
+    ):
+        PhaseEstimator(older)
     assert PhaseEstimator(path).classes == ("inhale", "hold", "exhale")

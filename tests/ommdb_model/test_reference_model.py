@@ -14,7 +14,7 @@ from sklearn.metrics import confusion_matrix, f1_score
 torch = pytest.importorskip("torch", reason="the model extra: pip install -e '.[model]'")
 cv2 = pytest.importorskip("cv2", reason="the model extra: pip install -e '.[model]'")
 
-from ommdb_estimate.features import Scaling, session_flow  # noqa: E402
+from ommdb_estimate.features import MotorStream, Scaling, session_flow, session_motor  # noqa: E402
 from ommdb_model.errors import ModelInputError  # noqa: E402
 from ommdb_model.evaluation import scores, session_logits, window_logits  # noqa: E402
 from ommdb_model.features import IGNORED, Inputs, fit_scaling, raw_inputs, scaled  # noqa: E402
@@ -287,6 +287,26 @@ def test_scores_agree_with_scikit_learn():
     assert s.frames == keep.sum()
 
 
+def test_the_motor_velocity_is_the_change_since_the_frame_before_in_spans_a_second():
+    """Frames at 10 Hz: 0, 1, 3 and 6 mm are 0, 10, 20 and 30 mm/s, the first one still as
+    the first flow is; a session gives what the live stream gives frame by frame."""
+    positions = np.array([0.0, 1.0, 3.0, 6.0], np.float32)
+    motor = session_motor(positions)
+    assert motor.shape == (4, 2) and motor.dtype == np.float32
+    assert motor[:, 0].tolist() == positions.tolist()
+    assert motor[:, 1] == pytest.approx([0.0, 10.0, 20.0, 30.0])
+    stream = MotorStream()
+    assert np.array_equal(np.stack([stream.next(float(p)) for p in positions]), motor)
+    assert session_motor(np.zeros(0, np.float32)).shape == (0, 2)
+    scaling = Scaling.fit(
+        [np.zeros((4, 2, 1, 1))], [np.zeros((4, 6))], [motor + np.array([2.0, 0.0])]
+    )
+    assert (scaling.motor_min, scaling.motor_max) == (2.0, 8.0)  # the position's span, 6 mm
+    _, _, scaled_motor = scaling.scale(np.zeros((4, 2, 1, 1)), np.zeros((4, 6)), motor)
+    assert scaled_motor[:, 0] == pytest.approx([-1 / 3, -1 / 6, 1 / 6, 2 / 3])
+    assert scaled_motor[:, 1] == pytest.approx([0.0, 10 / 6, 20 / 6, 30 / 6])
+
+
 def test_flow_sees_a_texture_move_down():
     """A texture moving 4 px down per frame at full size moves 1 px at the quarter size the
     flow is computed at."""
@@ -312,7 +332,7 @@ def inputs(n: int, seed: int, label: int | None = None) -> Inputs:
         f"s{seed}",
         rng.normal(size=(n, 2, 8, 12)).astype(np.float32),
         rng.normal(size=(n, 6)).astype(np.float32),
-        rng.random(n).astype(np.float32),
+        rng.random((n, 2)).astype(np.float32),
         labels,
     )
 
