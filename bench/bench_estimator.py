@@ -161,7 +161,7 @@ def main() -> None:
             estimator.estimate(jpeg, imu, motor)
             whole.append(time.perf_counter() - start)
         flow = features.session_flow(frames[:2])[1]
-        scaled = estimator.scaling.scale(flow, imu, np.asarray(motor))
+        scaled = estimator.scaling.scale(flow, imu, features.MotorStream().next(motor))
         network = []
         for _ in frames:
             start = time.perf_counter()

@@ -107,7 +107,7 @@ def _answer(estimator, frame: FrameInput) -> Answer:
     from ommdb_estimate.features import FrameError
 
     began = time.perf_counter()
-    if frame.after_gap:  # flow across a gap would be motion no frame pair of training had
+    if frame.after_gap:  # motion across a gap is motion no frame pair of training had
         estimator.restart_motion()
     try:
         e = estimator.estimate(frame.jpeg, frame.imu, frame.motor_mm)

@@ -43,7 +43,7 @@ class EstimateStats:
     dropped: int = 0  # the oldest waiting, dropped for a newer one
     estimates: int = 0
     skipped: int = 0  # frames it could not decode
-    gaps: int = 0  # frames estimated after a gap (camera, queue drop, skip): flow restarted
+    gaps: int = 0  # frames estimated after a gap (camera, queue drop, skip): motion restarted
     outage: str | None = None
     last: EstimateRecord | None = None
     history: deque[tuple[int, str]] = field(

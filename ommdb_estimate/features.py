@@ -79,9 +79,10 @@ class MotorStream:
         self._previous: float | None = None
 
     def next(self, position_mm: float) -> np.ndarray:
-        previous = position_mm if self._previous is None else self._previous
-        self._previous = float(position_mm)
-        return np.array([position_mm, (position_mm - previous) * FRAME_HZ], np.float32)
+        position = float(position_mm)
+        previous = position if self._previous is None else self._previous
+        self._previous = position
+        return np.array([position, (position - previous) * FRAME_HZ], np.float32)
 
 
 def session_motor(position_mm: np.ndarray) -> np.ndarray:
@@ -120,6 +121,10 @@ class Scaling:
     ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """Any number of frames: flow (..., 2, H, W), imu (..., 6), motor (..., 2): the
         position min-max scaled, and the velocity in spans a second."""
+        if np.shape(motor)[-1:] != (2,):
+            raise ValueError(
+                f"motor of shape {np.shape(motor)}: give (..., 2), as MotorStream does"
+            )
         span = self.motor_max - self.motor_min or 1.0
         return (
             ((flow - self.flow_mean) / self.flow_std).astype(np.float32),

@@ -59,16 +59,17 @@ class PhaseEstimator:
                 f"{path}: has no scaling in its metadata; export it with `python -m ommdb_model "
                 "export`"
             )
+        if self.metadata.get("motor_inputs") != MOTOR_COLUMNS:
+            raise ModelFileError(
+                f"{path}: takes the motor as {self.metadata.get('motor_inputs', 'position')}, this "
+                f"estimator gives {MOTOR_COLUMNS}; train it again with `python -m ommdb_model "
+                "train`, then export it"
+            )
         if self.metadata.get("flow_settings_tag") != SETTINGS_TAG:
             raise ModelFileError(
                 f"{path}: trained on flow settings {self.metadata.get('flow_settings_tag')}, this "
                 f"estimator computes {SETTINGS_TAG} (OpenCV or flow settings differ); install the "
                 "OpenCV the model was trained with"
-            )
-        if self.metadata.get("motor_inputs") != MOTOR_COLUMNS:
-            raise ModelFileError(
-                f"{path}: takes the motor as {self.metadata.get('motor_inputs', 'position')}, this "
-                f"estimator gives {MOTOR_COLUMNS}; export a model trained by this toolkit"
             )
         self.scaling = Scaling.from_dict(json.loads(self.metadata["scaling"]))
         self.classes = tuple(json.loads(self.metadata["classes"]))

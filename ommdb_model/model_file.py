@@ -43,14 +43,20 @@ def save(path: Path, model: SavedModel) -> None:
 def load(path: Path) -> SavedModel:
     try:
         saved = torch.load(path, weights_only=True)
-        motor = saved.get("motor_inputs", "position")  # saved before round 34: position alone
+        if not isinstance(saved, dict):
+            raise TypeError(f"a {type(saved).__name__}, not a saved fold's dict")
+        weights, flow_shape, motor = (
+            saved["weights"],
+            tuple(saved["flow_shape"]),
+            saved.get("motor_inputs", "position"),  # saved before round 34: the position alone
+        )
         if motor != MOTOR_COLUMNS:
             raise ModelInputError(
                 f"{path}: takes the motor as {motor}, not {MOTOR_COLUMNS}; train it again "
                 "with `python -m ommdb_model train`"
             )
-        net = BreathingPhaseNet(tuple(saved["flow_shape"]))
-        net.load_state_dict(saved["weights"])
+        net = BreathingPhaseNet(flow_shape)
+        net.load_state_dict(weights)
         model = SavedModel(
             net,
             Scaling.from_dict(saved["scaling"]),
@@ -59,14 +65,7 @@ def load(path: Path) -> SavedModel:
             list(saved["test_sessions"]),
             str(saved.get("without", "")),
         )
-    except (
-        OSError,
-        RuntimeError,
-        KeyError,
-        TypeError,
-        AttributeError,
-        pickle.UnpicklingError,
-    ) as e:
+    except (OSError, EOFError, RuntimeError, KeyError, TypeError, pickle.UnpicklingError) as e:
         raise ModelInputError(
             f"{path}: not a model saved by `python -m ommdb_model train` ({e.__class__.__name__}); "
             "give a fold's model.pt"

@@ -159,9 +159,10 @@ def test_the_logged_estimates_are_the_model_fed_those_frames_and_readings(sessio
     assert worst < 1e-5 and same == estimates
 
 
-def test_after_a_camera_stall_the_flow_starts_again(model_file, tmp_path):
-    """Frames lost for a second: the estimate goes on after them with the flow restarted, as
-    a replay that restarts it there gives (one that does not differs, planted)."""
+def test_after_a_camera_stall_the_flow_and_the_motor_velocity_start_again(model_file, tmp_path):
+    """Frames lost for a second: the estimate goes on after them with the flow and the motor's
+    velocity restarted, as a replay that restarts them there gives (one that does not
+    differs, planted)."""
     rig = tmp_path / "stall.toml"
     rig.write_text("[fake]\ncamera_stall_s = [8.0, 9.0]\n")
     record_fake(

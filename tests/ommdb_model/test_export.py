@@ -163,7 +163,9 @@ def test_after_a_gap_the_estimator_feeds_no_motion_over_it(exported, monkeypatch
 def test_a_model_saved_before_the_motor_velocity_is_named_with_the_fix(exported, tmp_path):
     _, path, _ = exported
     older = torch.load(path.with_name("model.pt"), weights_only=True)
-    del older["motor_inputs"]
+    del older["motor_inputs"]  # and an LSTM fed one motor value, as every model before it
+    weights = older["weights"]
+    weights["lstm.weight_ih_l0"] = weights["lstm.weight_ih_l0"][:, :-1].clone()
     torch.save(older, tmp_path / "older.pt")
     done = model("export", str(tmp_path / "older.pt"), "--out", str(tmp_path / "older.onnx"))
     assert done.returncode == 2
@@ -172,6 +174,10 @@ def test_a_model_saved_before_the_motor_velocity_is_named_with_the_fix(exported,
         "train it again with `python -m ommdb_model train`"
     )
     assert not (tmp_path / "older.onnx").exists()
+    torch.save({"epoch": 3}, tmp_path / "other-tool.pt")  # a checkpoint of something else
+    done = model("export", str(tmp_path / "other-tool.pt"), "--out", str(tmp_path / "o.onnx"))
+    assert done.returncode == 2
+    assert "other-tool.pt: not a model saved by `python -m ommdb_model train`" in done.stderr
 
 
 def test_the_estimator_refuses_a_file_that_is_not_a_model_or_has_other_flow_settings(
