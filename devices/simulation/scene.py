@@ -5,10 +5,13 @@ camera than the wall, further than the wall as the camera rides on the robot's b
 whole view moves with the camera: the body's rise and the lap's shake. A frame is the
 composed view encoded as JPEG.
 
-Offsets are rendered to a quarter of a pixel, area-weighted: a whole-pixel picture moves in
-steps, so a breath or the body's slow rise shows as a staircase whose timing lives only in
-when each step falls, where a real sensor's picture moves smoothly. Each distinct offset is
-encoded once and memoised, which keeps a table session to a few hundred pictures.
+Offsets are rendered to a sixteenth of a pixel, area-weighted: a whole-pixel picture moves
+in steps, so a breath or the body's slow rise shows as a staircase whose timing lives only in
+when each step falls, where a real sensor's picture moves smoothly. Quarter pixels (round 28)
+were still a staircase: at 10 frames a second most frames of a breath's slow start and end
+repeated the one before, and a reader of the picture saw a breath begin a few frames late.
+Each distinct offset is encoded once and memoised, which keeps a still table session to a few
+hundred pictures.
 """
 
 from __future__ import annotations
@@ -19,8 +22,9 @@ import numpy as np
 import simplejpeg
 
 MARGIN = 24  # pixels of world around the view, the most any offset may move it
-STEPS_PER_PX = 4  # offsets are rendered to a quarter of a pixel
-Key = tuple[int, int, int]  # (person dy, view dx, view dy) in quarter pixels
+STEPS_PER_PX = 16  # offsets are rendered to a sixteenth of a pixel
+Key = tuple[int, int, int]  # (person dy, view dx, view dy) in sixteenths of a pixel
+VIEWS_KEPT = 16  # composed views memoised; a pose moves a few steps a frame
 
 
 def _ellipse(yy: np.ndarray, xx: np.ndarray, cy: float, cx: float, ry: float, rx: float):
@@ -28,8 +32,8 @@ def _ellipse(yy: np.ndarray, xx: np.ndarray, cy: float, cx: float, ry: float, rx
 
 
 def _between(low: np.ndarray, high: np.ndarray, step: int) -> np.ndarray:
-    """`step` quarters of the way from `low` to `high`, times `STEPS_PER_PX` (uint16, so the
-    caller rounds once)."""
+    """`step` sixteenths of the way from `low` to `high`, times `STEPS_PER_PX` (uint16, so
+    the caller rounds once)."""
     if step == 0:
         return low.astype(np.uint16) * STEPS_PER_PX
     return low.astype(np.uint16) * (STEPS_PER_PX - step) + high.astype(np.uint16) * step
@@ -93,18 +97,18 @@ class SyntheticScene:
         self._mask = (torso | neck | head)[..., None] & person_visible
         self._cache: dict[Key, bytes] = {}
         self._whole: dict[int, np.ndarray] = {}  # the view with the person at whole pixels
-        self._views: dict[int, np.ndarray] = {}  # ... and at quarter pixels
+        self._views: dict[int, np.ndarray] = {}  # ... and between: the last VIEWS_KEPT
         self._lock = threading.Lock()
 
     def _key(self, person_dy: float, view_dx: float, view_dy: float) -> Key:
-        def quarters(v: float, lo: int, hi: int) -> int:
+        def steps(v: float, lo: int, hi: int) -> int:
             return round(min(max(v, lo), hi) * STEPS_PER_PX)
 
         (low, high), most = self.person_range_px, self.max_view_px
         return (
-            quarters(person_dy, low, high),
-            quarters(view_dx, -most, most),
-            quarters(view_dy, -most, most),
+            steps(person_dy, low, high),
+            steps(view_dx, -most, most),
+            steps(view_dy, -most, most),
         )
 
     def render(self, person_dy: float, view_dx: float, view_dy: float) -> bytes:
@@ -123,7 +127,7 @@ class SyntheticScene:
 
     def prewarm(self, stop: threading.Event | None = None) -> None:
         """With the view still (the robot at rest on the table), encode each of the person's
-        poses up front (57, about 0.3 s), unless stopped. When the view moves, the poses are
+        poses up front (225, about 0.4 s), unless stopped. When the view moves, the poses are
         too many: each is composed and encoded when first shown, in about 0.5 ms for a lap's
         poses on round 33's machine (docs/benchmarks.md), which keeps up to 10x."""
         if self.max_view_px:
@@ -148,13 +152,16 @@ class SyntheticScene:
         return view
 
     def _view(self, person_q: int) -> np.ndarray:
-        """The composed view, the person `person_q` quarter pixels down: the two whole-pixel
-        compositions either side, weighted by how near each is."""
+        """The composed view, the person `person_q` sixteenths of a pixel down: the two
+        whole-pixel compositions either side, weighted by how near each is. Only the last
+        few are kept (0.8 MB each): all of a session's would be a few hundred."""
         view = self._views.get(person_q)
         if view is None:
             whole, step = divmod(person_q, STEPS_PER_PX)
             mixed = _between(self._whole_view(whole), self._whole_view(whole + 1), step)
             view = ((mixed + STEPS_PER_PX // 2) // STEPS_PER_PX).astype(np.uint8)
+            if len(self._views) >= VIEWS_KEPT:
+                self._views.pop(next(iter(self._views)))
             self._views[person_q] = view
         return view
 
@@ -171,7 +178,8 @@ class SyntheticScene:
             return view[top : top + h, left : left + w]
 
         # the content moves right as x grows and down as y grows; each whole-pixel cut is
-        # weighted by its overlap, in sixteenths, summed in place (weights of 0 skipped)
+        # weighted by its overlap, in STEPS_PER_PX ** 2 parts, summed in place (weights of 0
+        # skipped); 255 x 256 parts and the rounding half still fit in uint16
         weights = {
             (0, 0): (STEPS_PER_PX - fx) * (STEPS_PER_PX - fy),
             (0, 1): fx * (STEPS_PER_PX - fy),

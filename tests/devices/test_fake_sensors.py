@@ -1,5 +1,6 @@
 import io
 import itertools
+import math
 import threading
 
 import numpy as np
@@ -13,7 +14,7 @@ from devices.fake.imu import FakeImu
 from devices.pacing import Ticker
 from devices.simulation.egomotion import LapMotion
 from devices.simulation.participant import Instruction, ParticipantTraits, SimulatedParticipant
-from devices.simulation.scene import SyntheticScene
+from devices.simulation.scene import STEPS_PER_PX, VIEWS_KEPT, SyntheticScene
 from devices.simulation.world import SimulatedWorld
 
 STOP = threading.Event()
@@ -99,10 +100,11 @@ def test_scene_person_rises_and_view_shakes():
 
 
 def test_offsets_below_a_pixel_are_drawn_area_weighted():
-    """A quarter-pixel pose lies between the whole-pixel ones either side, weighted by how
+    """A pose below a pixel lies between the whole-pixel ones either side, weighted by how
     near each is: the picture moves smoothly, not in steps."""
     scene = SyntheticScene(seed=5, max_view_px=3)
     for offsets, moved in (
+        ((0.125, 0, 0), (1, 0, 0)),
         ((0.25, 0, 0), (1, 0, 0)),
         ((0, 0, 0.5), (0, 0, 1)),
         ((0, 0.75, 0), (0, 1, 0)),
@@ -114,31 +116,55 @@ def test_offsets_below_a_pixel_are_drawn_area_weighted():
         inner = (slice(30, -30), slice(30, -30))
         assert np.abs(between - expected)[inner].mean() < 1.0, offsets  # JPEG's error
         assert np.abs(between - at_rest)[inner].mean() > 0.1  # it did move
-    assert scene.render(0.1, 0, 0) == scene.render(0, 0, 0)  # quarters: 0.1 rounds to 0
-    assert scene.render(0.2, 0, 0) == scene.render(0.25, 0, 0)
+    assert scene.render(0.03, 0, 0) == scene.render(0, 0, 0)  # sixteenths: 0.03 rounds to 0
+    assert scene.render(0.05, 0, 0) == scene.render(0.0625, 0, 0)
+    assert scene.render(0.0625, 0, 0) != scene.render(0, 0, 0)
+
+
+def test_a_breath_moves_the_picture_from_its_second_frame_at_10_hz():
+    """A breath starts and ends slowly (eased, as the simulated chest does): a 6.3 px rise
+    over 4 s moves 0.01 px in its first tenth of a second. To a quarter of a pixel, 15 of
+    its 40 frames at 10 Hz repeated the one before, the first move came at the fourth,
+    and a reader of the picture saw each breath begin 0.3 s late."""
+    scene = SyntheticScene(seed=5)
+    rise = [-6.3 * (0.5 - 0.5 * math.cos(math.pi * i / 40)) for i in range(41)]
+    frames = [scene.render(dy, 0, 0) for dy in rise]
+    repeated = [i for i in range(1, 41) if frames[i] == frames[i - 1]]
+    assert repeated == [1, 3, 40]  # where the rise is under a sixteenth of a pixel
+
+
+def test_the_scene_keeps_a_few_composed_views_and_draws_an_evicted_one_the_same():
+    """All 225 of a still table's views would hold 190 MB a camera."""
+    scene = SyntheticScene(seed=5)
+    first = scene._frame((-8 * STEPS_PER_PX, 0, 0))
+    scene.prewarm()
+    assert scene.distinct_frames == 14 * STEPS_PER_PX + 1
+    assert len(scene._views) == VIEWS_KEPT
+    assert np.array_equal(scene._frame((-8 * STEPS_PER_PX, 0, 0)), first)
 
 
 def test_a_pose_between_pixels_on_both_axes_is_the_bilinear_mix_of_its_four_neighbours():
-    """Before JPEG: the picture 0.75 px left and 1.75 px down, against a float reference
+    """Before JPEG: the picture 11/16 px left and 19/16 px down, against a float reference
     built from the four whole-pixel pictures around it (whose shifts the tests above
-    check), rounded half up. Its weights are 3, 1, 9 and 3 sixteenths: two sides swapped
-    show; no quarter pose has four different weights."""
+    check), rounded half up. Its weights are 143, 65, 33 and 15 of 256, all different, so
+    any two swapped show."""
     scene = SyntheticScene(seed=5, max_view_px=3)
-    person_q, x, y, fx, fy = 2, -1, 1, 1, 3
-    quarters = scene._frame((person_q, 4 * x + fx, 4 * y + fy))
+    n = STEPS_PER_PX
+    person_q, x, y, fx, fy = 2, -1, 1, 5, 3
+    between = scene._frame((person_q, n * x + fx, n * y + fy))
     corner = {
-        (down, right): scene._frame((person_q, 4 * (x + right), 4 * (y + down))).astype(float)
+        (down, right): scene._frame((person_q, n * (x + right), n * (y + down))).astype(float)
         for down in (0, 1)
         for right in (0, 1)
     }
     mix = (
-        (4 - fx) * (4 - fy) * corner[0, 0]
-        + fx * (4 - fy) * corner[0, 1]
-        + (4 - fx) * fy * corner[1, 0]
+        (n - fx) * (n - fy) * corner[0, 0]
+        + fx * (n - fy) * corner[0, 1]
+        + (n - fx) * fy * corner[1, 0]
         + fx * fy * corner[1, 1]
     )
-    assert np.array_equal(quarters, np.floor(mix / 16 + 0.5).astype(np.uint8))
-    assert not np.array_equal(quarters, corner[0, 0].astype(np.uint8))
+    assert np.array_equal(between, np.floor(mix / n**2 + 0.5).astype(np.uint8))
+    assert not np.array_equal(between, corner[0, 0].astype(np.uint8))
 
 
 def test_camera_stamps_sensor_time_and_drops_only_past_its_buffer():

@@ -79,7 +79,7 @@ def test_the_camera_encodes_up_front_only_on_a_host_clock():
     counts = {key: camera.scene.distinct_frames for key, camera in cameras.items()}
     assert counts == {
         ("sim", "not-breathing-table"): 0,
-        ("10x", "not-breathing-table"): 14 * 4 + 1,  # the person -8..6 px, in quarters
+        ("10x", "not-breathing-table"): 14 * 16 + 1,  # the person -8..6 px, in sixteenths
         ("sim", "breathing-lap"): 0,
         ("10x", "breathing-lap"): 0,
     }
