@@ -97,10 +97,12 @@ def test_evaluate_scores_the_same_sessions_with_the_camera_late_and_swapped(run,
     """Each figure equals the saved model's score on inputs built here from the release's own
     frames: the flow late by whole rows, or the other not-breathing-table session's flow. The
     fold's weights are drawn afresh: two epochs learn to say hold whatever the picture, and an
-    untrained network's guesses move with every input."""
+    untrained network's guesses move with every input. Not every draw's do: seeds 1 and 3
+    say one class throughout, and seed 0 scored the windows as the whole session (0.254) on
+    round 35's frames; the guard below names such a draw."""
     out, cache, _ = run
     trained = load(out / f"fold-{fold_testing(out, 'not-breathing-table')}" / "model.pt")
-    torch.manual_seed(0)
+    torch.manual_seed(2)
     path = tmp_path / "model.pt"
     save(path, replace(trained, net=BreathingPhaseNet(trained.net.flow_shape).eval()))
     args = ("--cache", str(cache), "--shift-flow", "1,3", "--swap-camera", "--windows")
@@ -141,7 +143,7 @@ def test_evaluate_scores_the_same_sessions_with_the_camera_late_and_swapped(run,
     names.append(": 10-row windows from a zero state")
     flows = [test.flow, *late, swapped_flow]
     figures = [f"{f1(flow):.3f}" for flow in flows] + [f"{windows_f1():.3f}"]
-    assert figures[0] not in figures[1:], figures  # else a line could not show its ablation
+    assert len(set(figures)) == len(figures), figures  # else two lines could swap unseen
     assert len(lines) == 5
     for line, name, figure in zip(lines, names, figures, strict=True):
         assert line == (
