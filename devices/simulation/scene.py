@@ -128,8 +128,8 @@ class SyntheticScene:
     def prewarm(self, stop: threading.Event | None = None) -> None:
         """With the view still (the robot at rest on the table), encode each of the person's
         poses up front (225, about 0.4 s), unless stopped. When the view moves, the poses are
-        too many: each is composed and encoded when first shown, in about 0.5 ms for a lap's
-        poses on round 33's machine (docs/benchmarks.md), which keeps up to 10x."""
+        too many: each is composed and encoded when first shown, in about 1.3 ms for a lap's
+        poses in sixteenths (docs/benchmarks.md, round 35), which keeps up to 10x."""
         if self.max_view_px:
             return
         low, high = self.person_range_px
@@ -160,9 +160,10 @@ class SyntheticScene:
             whole, step = divmod(person_q, STEPS_PER_PX)
             mixed = _between(self._whole_view(whole), self._whole_view(whole + 1), step)
             view = ((mixed + STEPS_PER_PX // 2) // STEPS_PER_PX).astype(np.uint8)
-            if len(self._views) >= VIEWS_KEPT:
-                self._views.pop(next(iter(self._views)))
-            self._views[person_q] = view
+            with self._lock:  # two threads may render one scene; the pop must not race
+                if len(self._views) >= VIEWS_KEPT:
+                    self._views.pop(next(iter(self._views)))
+                self._views[person_q] = view
         return view
 
     def _frame(self, key: Key) -> np.ndarray:

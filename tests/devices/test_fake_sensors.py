@@ -136,11 +136,12 @@ def test_a_breath_moves_the_picture_from_its_second_frame_at_10_hz():
 def test_the_scene_keeps_a_few_composed_views_and_draws_an_evicted_one_the_same():
     """All 225 of a still table's views would hold 190 MB a camera."""
     scene = SyntheticScene(seed=5)
-    first = scene._frame((-8 * STEPS_PER_PX, 0, 0))
+    pose = (-8 * STEPS_PER_PX + 5, 0, 0)  # between pixels, so the view is a mix
+    first = scene._frame(pose)
     scene.prewarm()
     assert scene.distinct_frames == 14 * STEPS_PER_PX + 1
-    assert len(scene._views) == VIEWS_KEPT
-    assert np.array_equal(scene._frame((-8 * STEPS_PER_PX, 0, 0)), first)
+    assert len(scene._views) == VIEWS_KEPT and pose[0] not in scene._views
+    assert np.array_equal(scene._frame(pose), first)
 
 
 def test_a_pose_between_pixels_on_both_axes_is_the_bilinear_mix_of_its_four_neighbours():
