@@ -124,8 +124,9 @@ def test_offsets_below_a_pixel_are_drawn_area_weighted():
 def test_a_breath_moves_the_picture_from_its_second_frame_at_10_hz():
     """A breath starts and ends slowly (eased, as the simulated chest does): a 6.3 px rise
     over 4 s moves 0.01 px in its first tenth of a second. To a quarter of a pixel, 15 of
-    its 40 frames at 10 Hz repeated the one before, the first move came at the fourth,
-    and a reader of the picture saw each breath begin 0.3 s late."""
+    its 40 frames at 10 Hz repeated the one before and the first move came at the fourth
+    (0.4 s in), so a reader of the picture saw each breath begin late; in sixteenths it
+    comes at the second (0.2 s in)."""
     scene = SyntheticScene(seed=5)
     rise = [-6.3 * (0.5 - 0.5 * math.cos(math.pi * i / 40)) for i in range(41)]
     frames = [scene.render(dy, 0, 0) for dy in rise]
