@@ -45,11 +45,8 @@ def load(path: Path) -> SavedModel:
         saved = torch.load(path, weights_only=True)
         if not isinstance(saved, dict):
             raise TypeError(f"a {type(saved).__name__}, not a saved fold's dict")
-        weights, flow_shape, motor = (
-            saved["weights"],
-            tuple(saved["flow_shape"]),
-            saved.get("motor_inputs", "position"),  # saved before round 34: the position alone
-        )
+        weights, flow_shape = saved["weights"], tuple(saved["flow_shape"])  # a model's keys
+        motor = saved.get("motor_inputs", "position")  # saved before round 34: position alone
         if motor != MOTOR_COLUMNS:
             raise ModelInputError(
                 f"{path}: takes the motor as {motor}, not {MOTOR_COLUMNS}; train it again "
