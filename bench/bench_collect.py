@@ -33,12 +33,12 @@ def lap_offsets(n: int) -> list[tuple[float, float, float]]:
         t = i / 30
         tilt = lap.tilt(t)
         chest = -7 * (0.5 + 0.5 * np.sin(2 * np.pi * t / 16))
-        out.append((chest, round(530 * tilt[1]), round(530 * tilt[0])))
+        out.append((chest, 530 * tilt[1], 530 * tilt[0]))
     return out
 
 
 def bench_scene(n: int = 900) -> None:
-    """A lap's 30 s of poses (its shake in whole pixels, as the world gives it) rendered
+    """A lap's 30 s of poses (its shake below a pixel, as the world gives it) rendered
     three ways, and a still table's prewarm."""
     offsets = lap_offsets(n)
     scene = SyntheticScene(seed=2, max_view_px=3)

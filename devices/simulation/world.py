@@ -69,17 +69,16 @@ class SimulatedWorld:
         return force
 
     def camera_offsets_px(self, realtime_ns: int) -> tuple[float, float, float]:
-        """(person dy on the wall, view dx, view dy) in pixels, down and right positive. The
-        lap's shake is whole pixels: a shake below a pixel would make nearly every lap frame
-        a new picture to encode (docs/fake-rig.md)."""
+        """(person dy on the wall, view dx, view dy) in pixels, down and right positive; the
+        lap's shake too is below a pixel, as a real sensor sees it (docs/fake-rig.md)."""
         body_mm = self._body_mm(realtime_ns)
         person_dy = -CHEST_RISE_PX * self.participant.chest(realtime_ns)
         person_dy += BODY_RISE_PX_PER_MM * body_mm
         view_dx, view_dy = 0.0, VIEW_PX_PER_MM * body_mm
         if self.lap is not None:
             tilt = self.lap.tilt(self._t(realtime_ns))
-            view_dx += round(FOCAL_PX * tilt[1])
-            view_dy += round(FOCAL_PX * tilt[0])
+            view_dx += FOCAL_PX * tilt[1]
+            view_dy += FOCAL_PX * tilt[0]
         return person_dy, view_dx, view_dy
 
     def imu_motion(self, realtime_ns: int) -> tuple[tuple[float, ...], tuple[float, ...]]:

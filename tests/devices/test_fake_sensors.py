@@ -15,7 +15,7 @@ from devices.pacing import Ticker
 from devices.simulation.egomotion import LapMotion
 from devices.simulation.participant import Instruction, ParticipantTraits, SimulatedParticipant
 from devices.simulation.scene import STEPS_PER_PX, VIEWS_KEPT, SyntheticScene
-from devices.simulation.world import SimulatedWorld
+from devices.simulation.world import FOCAL_PX, SimulatedWorld
 
 STOP = threading.Event()
 
@@ -74,6 +74,24 @@ def test_imu_feels_the_lap_but_not_the_table():
     assert table_acc < 0.03 and table_gyro < 0.004
     assert lap_acc > 2 * table_acc and lap_gyro > 2 * table_gyro
     assert (calibration.system, calibration.gyro) == (3, 3)
+
+
+def test_the_lap_moves_the_view_smoothly_as_the_gyro_turns():
+    """The view turns with the robot on the lap by the focal length times the tilt, below a
+    pixel as a real sensor sees it: each 10 Hz frame's move is the gyro's rate over that
+    tenth of a second. Rounded to whole pixels (until round 36), each axis stood still on
+    half or more of the frames and jumped a pixel on the others: 0.3 px a frame from the
+    gyro's account, about twice the chest's own move (7 px over a 4 s inhale)."""
+    person = SimulatedParticipant(ParticipantTraits(), seed=3)
+    world = SimulatedWorld(person, LapMotion(seed=4))
+    stamps = [i * NS_PER_S // 10 for i in range(301)]
+    view = np.array([world.camera_offsets_px(t)[1:] for t in stamps])
+    gyro = np.array([world.imu_motion(t)[1] for t in stamps])
+    turned = FOCAL_PX * (gyro[1:] + gyro[:-1]) / 2 * 0.1  # trapezoid, (wy, wx) -> (dx, dy)
+    moved = np.diff(view, axis=0)
+    assert np.abs(moved).mean() > 0.1  # it does shake
+    assert np.abs(moved - turned[:, [1, 0]]).max() < 0.02
+    assert np.all(moved != 0)
 
 
 def decode(jpeg: bytes) -> np.ndarray:
