@@ -53,5 +53,10 @@ class LapMotion:
     def angular_velocity(self, t_s: float) -> tuple[float, float, float]:
         return tuple(sum(w.rate(t_s) for w in axis) for axis in self._tilt)  # type: ignore[return-value]
 
+    def most_tilt_rad(self) -> tuple[float, float, float]:
+        """The furthest each axis can tilt: its waves' amplitudes summed, reached where they
+        crest together."""
+        return tuple(sum(w.amplitude for w in axis) for axis in self._tilt)  # type: ignore[return-value]
+
     def tilt(self, t_s: float) -> tuple[float, float, float]:
         return tuple(sum(w.value(t_s) for w in axis) for axis in self._tilt)  # type: ignore[return-value]

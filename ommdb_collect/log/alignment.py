@@ -26,7 +26,8 @@ picture and the body's move together: regressing the body out cannot part them, 
 against belt peaked at r >= 0.975 up to 76 ms off on unshifted sessions. The motor (at the
 table) and the shake (in the lap) place the camera there instead. In the lap, camera against
 motor peaked 47-110 ms off on an unshifted session, the gyro's integrated tilt unable to take
-out the whole-pixel shake (docs/dataset-format.md, "Alignment").
+out the shake, whole pixels on the fake rig until round 36 (docs/dataset-format.md,
+"Alignment").
 """
 
 from __future__ import annotations
@@ -189,7 +190,8 @@ def camera_motion(session: Session, every: int = FRAMES_EVERY) -> CameraMotion |
 
 def _imu_against_shake(imu: Stream, camera: CameraMotion) -> Lag:
     """The IMU's angular velocity about the axis that best matches the room's shake rate."""
-    # a third of a second's mean first: the shake moves in whole pixels on the fake rig
+    # a third of a second's mean first, against the flow's noise from frame to frame (kept
+    # from the fake rig's whole-pixel shake, until round 36; the smooth shake is not tried bare)
     shake = np.gradient(smooth(camera.shake, 5), camera.t / 1e9)
     found = [
         lag("imu-camera", imu.times_ns, imu.column(axis), camera.t, shake, either_sign=True)

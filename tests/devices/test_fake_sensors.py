@@ -78,19 +78,19 @@ def test_imu_feels_the_lap_but_not_the_table():
 
 def test_the_lap_moves_the_view_smoothly_as_the_gyro_turns():
     """The view turns with the robot on the lap by the focal length times the tilt, below a
-    pixel as a real sensor sees it: each 10 Hz frame's move is the gyro's rate over that
+    pixel as a real sensor sees it: each 10 Hz frame's move is what the gyro turned in that
     tenth of a second. Rounded to whole pixels (until round 36), each axis stood still on
     half or more of the frames and jumped a pixel on the others: 0.3 px a frame from the
     gyro's account, about twice the chest's own move (7 px over a 4 s inhale)."""
     person = SimulatedParticipant(ParticipantTraits(), seed=3)
     world = SimulatedWorld(person, LapMotion(seed=4))
-    stamps = [i * NS_PER_S // 10 for i in range(301)]
-    view = np.array([world.camera_offsets_px(t)[1:] for t in stamps])
-    gyro = np.array([world.imu_motion(t)[1] for t in stamps])
-    turned = FOCAL_PX * (gyro[1:] + gyro[:-1]) / 2 * 0.1  # trapezoid, (wy, wx) -> (dx, dy)
+    view = np.array([world.camera_offsets_px(i * NS_PER_S // 10)[1:] for i in range(101)])
+    gyro = np.array([world.imu_motion(i * NS_PER_S // 1000)[1] for i in range(10_001)])
+    angle = np.vstack([np.zeros(3), np.cumsum((gyro[1:] + gyro[:-1]) / 2 * 1e-3, axis=0)])
+    turned = FOCAL_PX * np.diff(angle[::100], axis=0)  # per frame, (wx, wy, wz) -> px
     moved = np.diff(view, axis=0)
     assert np.abs(moved).mean() > 0.1  # it does shake
-    assert np.abs(moved - turned[:, [1, 0]]).max() < 0.02
+    assert np.abs(moved - turned[:, [1, 0]]).max() < 1e-3  # dx from the turn about y
     assert np.all(moved != 0)
 
 

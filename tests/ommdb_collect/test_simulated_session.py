@@ -9,7 +9,7 @@ from pathlib import Path
 
 from mcap.reader import make_reader
 
-from devices.clock import ScaledClock
+from devices.clock import NS_PER_S, ScaledClock
 from devices.simulated_time import SimulatedClock, realtime_origin_ns
 from ommdb_collect.fake_rig import fake_rig
 from ommdb_collect.rig_choice import session_seed
@@ -63,6 +63,22 @@ def test_the_session_starts_at_the_simulated_instant_its_id_gives(tmp_path):
     origin = realtime_origin_ns(session_seed("101_breathing-lap_4444"))
     assert first_log_ns == origin
     assert datetime.fromtimestamp(origin / 1e9, UTC).year == 2030
+
+
+def test_a_lap_scene_has_room_for_all_of_its_shake():
+    """The scene holds the view still past its bound. A lap's tilt turns the view by up to
+    its waves' amplitudes summed, which passed a fixed 3 px (round 36's recordings: in 8 of
+    48 lap sessions, on up to 2.8% of their frames)."""
+    beyond = []
+    for seed in range(40):
+        rig = fake_rig(SimulatedClock(seed), parse_condition("not-breathing-lap"), "101", seed)
+        camera = rig.sensors[0]
+        world = camera.offsets_px.__self__
+        stamps = range(world.origin_ns, world.origin_ns + 90 * NS_PER_S, NS_PER_S // 10)
+        most = max(max(abs(dx), abs(dy)) for _, dx, dy in map(camera.offsets_px, stamps))
+        assert most <= camera.scene.max_view_px, seed
+        beyond.append(most > 3)
+    assert any(beyond)  # the case the bound is for
 
 
 def test_the_camera_encodes_up_front_only_on_a_host_clock():
