@@ -21,6 +21,7 @@ from mcap.writer import CompressionType, Writer
 
 from devices.simulation.egomotion import LapMotion
 from devices.simulation.scene import SyntheticScene
+from devices.simulation.world import FOCAL_PX
 from ommdb_collect.log.records import encode_json
 from ommdb_collect.log.topics import BELT
 from ommdb_collect.log.writer import SessionLogWriter, durable
@@ -33,7 +34,7 @@ def lap_offsets(n: int) -> list[tuple[float, float, float]]:
         t = i / 30
         tilt = lap.tilt(t)
         chest = -7 * (0.5 + 0.5 * np.sin(2 * np.pi * t / 16))
-        out.append((chest, 530 * tilt[1], 530 * tilt[0]))
+        out.append((chest, FOCAL_PX * tilt[1], FOCAL_PX * tilt[0]))
     return out
 
 

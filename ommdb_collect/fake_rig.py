@@ -26,7 +26,7 @@ from devices.simulation.departures import STYLES
 from devices.simulation.egomotion import LapMotion
 from devices.simulation.participant import Instruction, ParticipantTraits, SimulatedParticipant
 from devices.simulation.real_weight import FRAME_BYTES, scene_named
-from devices.simulation.world import FOCAL_PX, VIEW_PX_PER_MM, BeltFit, SimulatedWorld
+from devices.simulation.world import VIEW_PX_PER_MM, BeltFit, SimulatedWorld
 from ommdb_collect.clock_sync import ChronyTracking, SimulatedTracking
 from ommdb_collect.failures import Failure, chaos_plan
 from ommdb_collect.fake_faults import ProcessFaults, arm
@@ -94,13 +94,6 @@ class FakeSettings:
         return self.drivers == "real" or self.chaos or bool(self.failures)
 
 
-def _shake_px(lap: LapMotion) -> int:
-    """The most the lap's tilt turns the view (the picture's x follows the tilt about y, its
-    y the tilt about x): the scene holds the view still beyond its bound."""
-    x_rad, y_rad, _ = lap.most_tilt_rad()
-    return math.ceil(FOCAL_PX * max(x_rad, y_rad))
-
-
 def fake_rig(
     clock: Clock,
     condition: Condition,
@@ -134,9 +127,7 @@ def fake_rig(
         origin_ns=clock.realtime_ns(),
         belt_artefacts=artefacts,
     )
-    view_px = (_shake_px(lap) if lap is not None else 0) + (
-        BODY_VIEW_PX if condition.robot_breathing else 0
-    )
+    view_px = world.most_shake_px() + (BODY_VIEW_PX if condition.robot_breathing else 0)
     scene = scene_named(
         settings.scene,
         settings.frame_bytes,

@@ -81,6 +81,14 @@ class SimulatedWorld:
             view_dy += FOCAL_PX * tilt[0]
         return person_dy, view_dx, view_dy
 
+    def most_shake_px(self) -> int:
+        """The furthest the lap's tilt turns the view, in whole pixels up: the scene's bound
+        on it, past which the scene would hold the view still."""
+        if self.lap is None:
+            return 0
+        about_x, about_y, _ = self.lap.most_tilt_rad()
+        return math.ceil(FOCAL_PX * max(about_x, about_y))
+
     def imu_motion(self, realtime_ns: int) -> tuple[tuple[float, ...], tuple[float, ...]]:
         """(linear acceleration m/s^2 xyz, angular velocity rad/s xyz), gravity removed."""
         t = self._t(realtime_ns)
