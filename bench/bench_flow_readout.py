@@ -1,7 +1,7 @@
 """How much of the chest's move the model's flow still carries when the lap shakes the view:
-the baseline is the view held still (a robot on the table), the variant the lap's shake
+the baseline is the view held still (a robot at rest on the table), the variant the lap's shake
 below a pixel (devices/simulation/world.py). A linear reader of the 16 x 9 cells' flow
-(least squares, the model's own `session_flow`) is fitted to the chest's move per frame on
+(ridge least squares, of the model's own `session_flow`) is fitted to the chest's move per frame on
 some scenes and tested on others, each scene its own room, person and lap; its output,
 split into inhale, hold and exhale by a threshold fitted with it, is scored against the
 breath's true phases. The breath is a 4444 cycle followed exactly (inhale, hold, exhale,
