@@ -24,7 +24,7 @@ import numpy as np
 
 from devices.simulation.egomotion import LapMotion
 from devices.simulation.scene import SyntheticScene
-from devices.simulation.world import CHEST_RISE_PX, FOCAL_PX
+from devices.simulation.world import SimulatedWorld
 from ommdb_estimate.features import FRAME_HZ, session_flow
 from ommdb_label.baselines import macro_f1
 
@@ -52,16 +52,20 @@ def phases(t: np.ndarray) -> np.ndarray:
     return np.array([0, 1, 2, 1])[u.astype(int)]
 
 
+class ScriptedBreath:
+    """The participant the world asks for the chest: the 4444 breath, followed exactly."""
+
+    def chest(self, realtime_ns: int) -> float:
+        return chest(realtime_ns / 1e9)
+
+
 def scene_flow(seed: int, frames: int, shaken: bool) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """(flow cells per frame, the chest's move per frame in px, true phase) of one scene."""
-    lap = LapMotion(seed=seed)
-    bound = math.ceil(FOCAL_PX * max(lap.most_tilt_rad()[:2]))
-    scene = SyntheticScene(seed=seed, max_view_px=bound)
+    """(flow cells per frame, the chest's move per frame in px, true phase) of one scene; the
+    world maps the breath and the lap's tilt to the picture, as in a recorded session."""
+    world = SimulatedWorld(ScriptedBreath(), LapMotion(seed=seed) if shaken else None)
+    scene = SyntheticScene(seed=seed, max_view_px=world.most_shake_px())
     t = np.arange(frames) / FRAME_HZ + 1.3 * seed  # each scene starts at its own point
-    poses = []
-    for ti in t:
-        tilt = lap.tilt(ti) if shaken else (0.0, 0.0, 0.0)
-        poses.append((-CHEST_RISE_PX * chest(ti), FOCAL_PX * tilt[1], FOCAL_PX * tilt[0]))
+    poses = [world.camera_offsets_px(round(ti * 1e9)) for ti in t]
     flow = session_flow([scene.render(*p) for p in poses]).reshape(frames, -1)
     person = np.array([p[0] for p in poses])
     return flow[1:], np.diff(person), phases(t[1:])
