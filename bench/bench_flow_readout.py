@@ -27,6 +27,7 @@ from devices.simulation.scene import SyntheticScene
 from devices.simulation.world import SimulatedWorld
 from ommdb_estimate.features import FRAME_HZ, session_flow
 from ommdb_label.baselines import macro_f1
+from ommdb_model.features import CUE_TO_THREE
 
 PHASE_S = 4.0  # 4444: inhale, top hold, exhale, bottom hold
 THRESHOLDS_PX = np.linspace(0.005, 0.15, 30)  # the reader's hold band, a move per frame
@@ -48,8 +49,7 @@ def chest(t: float) -> float:
 
 def phases(t: np.ndarray) -> np.ndarray:
     """0 inhale, 1 hold, 2 exhale: the model's classes."""
-    u = (t % (4 * PHASE_S)) // PHASE_S
-    return np.array([0, 1, 2, 1])[u.astype(int)]
+    return CUE_TO_THREE[((t % (4 * PHASE_S)) // PHASE_S).astype(int)]
 
 
 class ScriptedBreath:
